@@ -1,0 +1,13 @@
+//! navfield: pose-stabilizing potential-field navigation for a unicycle among star-shaped
+//! obstacles, after Urakubo, Nonlinear Dynamics 81 (2015).
+
+pub mod navigation;
+pub mod obstacle;
+pub mod world;
+
+/// A unicycle state z = (z1, z2, θ) (eq 31), θ continuous (not wrapped).
+pub type State = nalgebra::Vector3<f64>;
+
+/// Numbers the mathematics is generic over: f64 and num-dual's dual numbers on f64.
+pub trait Scalar: num_dual::DualNum<Primitive = f64> + Copy {}
+impl<D: num_dual::DualNum<Primitive = f64> + Copy> Scalar for D {}

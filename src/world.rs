@@ -1,0 +1,576 @@
+//! The world: YAML schema, validation, and the validated obstacle set (index 0 is the boundary).
+
+use crate::obstacle::{Side, StarObstacle, Superellipse};
+use crate::State;
+use nalgebra::{Point2, UnitComplex, Vector2};
+use serde::Deserialize;
+use std::f64::consts::PI;
+use std::fmt;
+use std::path::Path;
+
+/// Parameters of the navigation function (eqs 36-41).
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize, serde::Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct NavigationParams {
+    /// κ of eq 36.
+    #[serde(default = "default_kappa")]
+    pub kappa: f64,
+    /// λ_s of eq 38.
+    #[serde(default = "default_lambda_s")]
+    pub lambda_s: f64,
+    /// k_w of eq 41.
+    #[serde(default = "default_k_w")]
+    pub k_w: f64,
+}
+
+fn default_kappa() -> f64 {
+    2.0
+}
+fn default_lambda_s() -> f64 {
+    1e6
+}
+fn default_k_w() -> f64 {
+    0.1
+}
+
+impl Default for NavigationParams {
+    fn default() -> Self {
+        NavigationParams {
+            kappa: default_kappa(),
+            lambda_s: default_lambda_s(),
+            k_w: default_k_w(),
+        }
+    }
+}
+
+/// Kinds of shape a world file may name.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ShapeKind {
+    Circle,
+    Ellipse,
+    Superellipse,
+}
+
+/// One shape as written in a world file.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ShapeSpec {
+    #[serde(default)]
+    pub name: Option<String>,
+    pub shape: ShapeKind,
+    pub center: [f64; 2],
+    /// Circle only.
+    #[serde(default)]
+    pub radius: Option<f64>,
+    /// Ellipse and superellipse.
+    #[serde(default)]
+    pub semi_axes: Option<[f64; 2]>,
+    /// Superellipse only (>= 2; even for the boundary).
+    #[serde(default)]
+    pub exponent: Option<f64>,
+    /// Radians, counter-clockwise.
+    #[serde(default)]
+    pub rotation: f64,
+    /// ρ_i; default 0.8 x the smallest inflated semi-axis (1.6 x the largest for the boundary).
+    #[serde(default)]
+    pub disk_radius: Option<f64>,
+    /// p_i; default the shape's centre.
+    #[serde(default)]
+    pub disk_center: Option<[f64; 2]>,
+    /// q_i; default the shape's centre.
+    #[serde(default)]
+    pub star_center: Option<[f64; 2]>,
+}
+
+/// A world file as written.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WorldFile {
+    #[serde(default)]
+    pub name: Option<String>,
+    #[serde(default)]
+    pub navigation: NavigationParams,
+    /// Obstacles grow and the boundary shrinks by `robot_radius + inflation_margin`.
+    #[serde(default)]
+    pub robot_radius: f64,
+    #[serde(default)]
+    pub inflation_margin: f64,
+    pub boundary: ShapeSpec,
+    #[serde(default)]
+    pub obstacles: Vec<ShapeSpec>,
+    /// `[x, y, theta]`.
+    #[serde(default)]
+    pub start: Option<[f64; 3]>,
+    /// `[x, y, theta]`.
+    #[serde(default)]
+    pub goal: Option<[f64; 3]>,
+}
+
+/// A validated world.
+#[derive(Debug, Clone)]
+pub struct World {
+    pub name: String,
+    pub nav: NavigationParams,
+    /// O_0 (the boundary) then O_1..O_M, inflated.
+    pub obstacles: Vec<StarObstacle>,
+    /// The same shapes before inflation, for drawing.
+    pub footprints: Vec<Superellipse>,
+    pub inflation: f64,
+    pub start: Option<State>,
+    pub goal: Option<State>,
+}
+
+/// Why a world (or a pose in it) was refused.
+#[derive(Debug, Clone, PartialEq)]
+pub enum WorldError {
+    Io {
+        path: String,
+        reason: String,
+    },
+    Parse {
+        reason: String,
+        line: Option<usize>,
+        column: Option<usize>,
+    },
+    Invalid {
+        field: String,
+        value: String,
+        reason: String,
+    },
+}
+
+impl WorldError {
+    pub fn invalid(
+        field: impl Into<String>,
+        value: impl fmt::Debug,
+        reason: impl Into<String>,
+    ) -> Self {
+        WorldError::Invalid {
+            field: field.into(),
+            value: format!("{value:?}"),
+            reason: reason.into(),
+        }
+    }
+}
+
+impl fmt::Display for WorldError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            WorldError::Io { path, reason } => write!(f, "cannot read world file {path}: {reason}"),
+            WorldError::Parse {
+                reason,
+                line: Some(l),
+                column: Some(c),
+            } => write!(f, "line {l}, column {c}: {reason}"),
+            WorldError::Parse { reason, .. } => write!(f, "{reason}"),
+            WorldError::Invalid {
+                field,
+                value,
+                reason,
+            } => write!(f, "{field} = {value}: {reason}"),
+        }
+    }
+}
+
+impl std::error::Error for WorldError {}
+
+/// Angles at which shapes are sampled for the overlap checks.
+const OVERLAP_SAMPLES: usize = 720;
+
+impl World {
+    /// Reads and validates a world file.
+    pub fn from_file(path: &Path) -> Result<World, WorldError> {
+        let text = std::fs::read_to_string(path).map_err(|e| WorldError::Io {
+            path: path.display().to_string(),
+            reason: e.to_string(),
+        })?;
+        World::from_yaml(&text)
+    }
+
+    /// Parses and validates world YAML.
+    pub fn from_yaml(text: &str) -> Result<World, WorldError> {
+        let file: WorldFile = serde_yaml::from_str(text).map_err(|e| {
+            let loc = e.location();
+            WorldError::Parse {
+                reason: e.to_string(),
+                line: loc.as_ref().map(|l| l.line()),
+                column: loc.as_ref().map(|l| l.column()),
+            }
+        })?;
+        World::from_spec(&file)
+    }
+
+    /// Validates a parsed world file.
+    pub fn from_spec(file: &WorldFile) -> Result<World, WorldError> {
+        let nav = file.navigation;
+        positive("navigation.kappa", nav.kappa)?;
+        if nav.kappa < 1.0 {
+            return Err(WorldError::invalid(
+                "navigation.kappa",
+                nav.kappa,
+                "must be >= 1",
+            ));
+        }
+        positive("navigation.lambda_s", nav.lambda_s)?;
+        positive("navigation.k_w", nav.k_w)?;
+        non_negative("robot_radius", file.robot_radius)?;
+        non_negative("inflation_margin", file.inflation_margin)?;
+        let inflation = file.robot_radius + file.inflation_margin;
+
+        let mut obstacles = Vec::with_capacity(file.obstacles.len() + 1);
+        let mut footprints = Vec::with_capacity(file.obstacles.len() + 1);
+        let (b, fp) = build_obstacle("boundary", &file.boundary, Side::Boundary, inflation)?;
+        obstacles.push(b);
+        footprints.push(fp);
+        for (i, spec) in file.obstacles.iter().enumerate() {
+            let (o, fp) = build_obstacle(&format!("obstacles[{i}]"), spec, Side::Inner, inflation)?;
+            obstacles.push(o);
+            footprints.push(fp);
+        }
+        check_layout(&obstacles)?;
+
+        let world = World {
+            name: file.name.clone().unwrap_or_else(|| "world".into()),
+            nav,
+            obstacles,
+            footprints,
+            inflation,
+            start: file.start.map(State::from),
+            goal: file.goal.map(State::from),
+        };
+        if let Some(s) = world.start {
+            world.check_pose("start", &s)?;
+        }
+        if let Some(g) = world.goal {
+            world.check_pose("goal", &g)?;
+        }
+        Ok(world)
+    }
+
+    /// The boundary O_0.
+    pub fn boundary(&self) -> &StarObstacle {
+        &self.obstacles[0]
+    }
+
+    /// The inner obstacles O_1..O_M.
+    pub fn inner(&self) -> &[StarObstacle] {
+        &self.obstacles[1..]
+    }
+
+    /// min_i O_i(r): positive exactly in the (inflated) free space.
+    pub fn clearance(&self, p: &Point2<f64>) -> f64 {
+        self.obstacles
+            .iter()
+            .map(|o| o.at(p))
+            .fold(f64::INFINITY, f64::min)
+    }
+
+    /// The obstacle with the smallest O_i at `p`, and that value.
+    pub fn closest(&self, p: &Point2<f64>) -> (usize, f64) {
+        self.obstacles
+            .iter()
+            .enumerate()
+            .map(|(i, o)| (i, o.at(p)))
+            .fold((0, f64::INFINITY), |a, b| if b.1 < a.1 { b } else { a })
+    }
+
+    /// Whether `p` is in the inflated free space.
+    pub fn is_free(&self, p: &Point2<f64>) -> bool {
+        self.clearance(p) > 0.0
+    }
+
+    /// Refuses a pose that is not finite or not in free space, naming `field`.
+    pub fn check_pose(&self, field: &str, z: &State) -> Result<(), WorldError> {
+        let v = [z.x, z.y, z.z];
+        if let Some(k) = v.iter().position(|c| !c.is_finite()) {
+            return Err(WorldError::invalid(
+                format!("{field}[{k}]"),
+                v[k],
+                "must be finite",
+            ));
+        }
+        let (i, o) = self.closest(&Point2::new(z.x, z.y));
+        if o <= 0.0 {
+            let what = if i == 0 {
+                "is outside the (shrunk) workspace boundary".to_string()
+            } else {
+                format!(
+                    "is inside obstacle {} (inflated by {} m)",
+                    self.obstacles[i].name, self.inflation
+                )
+            };
+            return Err(WorldError::invalid(field, v, what));
+        }
+        Ok(())
+    }
+
+    /// Axis-aligned box around the workspace boundary: (min, max).
+    pub fn bounds(&self) -> (Point2<f64>, Point2<f64>) {
+        let fp = &self.footprints[0];
+        let (mut lo, mut hi) = (
+            Point2::new(f64::MAX, f64::MAX),
+            Point2::new(f64::MIN, f64::MIN),
+        );
+        for k in 0..OVERLAP_SAMPLES {
+            let p = fp.boundary_point(2.0 * PI * k as f64 / OVERLAP_SAMPLES as f64);
+            lo = lo.inf(&p);
+            hi = hi.sup(&p);
+        }
+        (lo, hi)
+    }
+}
+
+fn positive(field: &str, v: f64) -> Result<(), WorldError> {
+    if v.is_finite() && v > 0.0 {
+        Ok(())
+    } else {
+        Err(WorldError::invalid(field, v, "must be finite and > 0"))
+    }
+}
+
+fn non_negative(field: &str, v: f64) -> Result<(), WorldError> {
+    if v.is_finite() && v >= 0.0 {
+        Ok(())
+    } else {
+        Err(WorldError::invalid(field, v, "must be finite and >= 0"))
+    }
+}
+
+fn finite_point(field: &str, p: [f64; 2]) -> Result<Point2<f64>, WorldError> {
+    if p.iter().all(|c| c.is_finite()) {
+        Ok(Point2::new(p[0], p[1]))
+    } else {
+        Err(WorldError::invalid(field, p, "must be finite"))
+    }
+}
+
+fn build_obstacle(
+    at: &str,
+    s: &ShapeSpec,
+    side: Side,
+    inflation: f64,
+) -> Result<(StarObstacle, Superellipse), WorldError> {
+    let f = |name: &str| format!("{at}.{name}");
+    let center = finite_point(&f("center"), s.center)?;
+    let forbid = |name: &str, present: bool, kind: &str| {
+        if present {
+            Err(WorldError::invalid(
+                f(name),
+                "given",
+                format!("is not used by shape {kind}; remove it"),
+            ))
+        } else {
+            Ok(())
+        }
+    };
+    let (semi_axes, exponent) = match s.shape {
+        ShapeKind::Circle => {
+            forbid("semi_axes", s.semi_axes.is_some(), "circle")?;
+            forbid("exponent", s.exponent.is_some(), "circle")?;
+            let r = s.radius.ok_or_else(|| {
+                WorldError::invalid(f("radius"), "missing", "required for shape circle")
+            })?;
+            positive(&f("radius"), r)?;
+            ([r, r], 2.0)
+        }
+        ShapeKind::Ellipse | ShapeKind::Superellipse => {
+            let kind = if s.shape == ShapeKind::Ellipse {
+                "ellipse"
+            } else {
+                "superellipse"
+            };
+            forbid("radius", s.radius.is_some(), kind)?;
+            let ax = s.semi_axes.ok_or_else(|| {
+                WorldError::invalid(
+                    f("semi_axes"),
+                    "missing",
+                    format!("required for shape {kind}"),
+                )
+            })?;
+            for (k, a) in ax.iter().enumerate() {
+                positive(&f(&format!("semi_axes[{k}]")), *a)?;
+            }
+            let n = if s.shape == ShapeKind::Ellipse {
+                forbid("exponent", s.exponent.is_some(), "ellipse")?;
+                2.0
+            } else {
+                let n = s.exponent.ok_or_else(|| {
+                    WorldError::invalid(f("exponent"), "missing", "required for shape superellipse")
+                })?;
+                if !n.is_finite() || n < 2.0 {
+                    return Err(WorldError::invalid(
+                        f("exponent"),
+                        n,
+                        "must be finite and >= 2",
+                    ));
+                }
+                n
+            };
+            (ax, n)
+        }
+    };
+    if side == Side::Boundary && (exponent.fract() != 0.0 || exponent as i64 % 2 != 0) {
+        return Err(WorldError::invalid(
+            f("exponent"),
+            exponent,
+            "the boundary's exponent must be an even integer",
+        ));
+    }
+    if !s.rotation.is_finite() {
+        return Err(WorldError::invalid(
+            f("rotation"),
+            s.rotation,
+            "must be finite",
+        ));
+    }
+    let footprint = Superellipse {
+        center,
+        semi_axes: Vector2::new(semi_axes[0], semi_axes[1]),
+        exponent,
+        rotation: UnitComplex::new(s.rotation),
+    };
+    let grow = match side {
+        Side::Inner => inflation,
+        Side::Boundary => -inflation,
+    };
+    let shape = footprint.inflated(grow).ok_or_else(|| {
+        WorldError::invalid(
+            f("semi_axes"),
+            semi_axes,
+            format!("nothing is left after shrinking by the inflation {inflation} m"),
+        )
+    })?;
+    let disk_radius = match s.disk_radius {
+        Some(r) => {
+            positive(&f("disk_radius"), r)?;
+            r
+        }
+        None => match side {
+            Side::Inner => 0.8 * shape.semi_axes.min(),
+            Side::Boundary => 1.6 * shape.semi_axes.max(),
+        },
+    };
+    let disk_center = match s.disk_center {
+        Some(p) => finite_point(&f("disk_center"), p)?,
+        None => center,
+    };
+    let star_center = match s.star_center {
+        Some(p) => finite_point(&f("star_center"), p)?,
+        None => center,
+    };
+    if shape.level(star_center.x, star_center.y) >= 1.0 {
+        return Err(WorldError::invalid(
+            f("star_center"),
+            [star_center.x, star_center.y],
+            "must lie strictly inside the (inflated) shape",
+        ));
+    }
+    let name = s.name.clone().unwrap_or_else(|| at.to_string());
+    Ok((
+        StarObstacle {
+            name,
+            shape,
+            side,
+            disk_radius,
+            disk_center,
+            star_center,
+        },
+        footprint,
+    ))
+}
+
+/// Inflated obstacles pairwise disjoint and inside the boundary; model disks likewise.
+fn check_layout(obs: &[StarObstacle]) -> Result<(), WorldError> {
+    let field = |i: usize| {
+        if i == 0 {
+            "boundary".to_string()
+        } else {
+            format!("obstacles[{}]", i - 1)
+        }
+    };
+    for i in 1..obs.len() {
+        let c = obs[i].shape.center;
+        for k in 0..OVERLAP_SAMPLES {
+            let p = obs[i]
+                .shape
+                .boundary_point(2.0 * PI * k as f64 / OVERLAP_SAMPLES as f64);
+            if obs[0].at(&p) <= 0.0 {
+                return Err(WorldError::invalid(
+                    field(i),
+                    obs[i].name.clone(),
+                    "reaches outside the workspace boundary after inflation",
+                ));
+            }
+            for j in 1..obs.len() {
+                if j != i && (obs[j].at(&p) <= 0.0 || obs[j].at(&c) <= 0.0) {
+                    return Err(WorldError::invalid(
+                        field(i),
+                        obs[i].name.clone(),
+                        format!("overlaps {} ({}) after inflation", field(j), obs[j].name),
+                    ));
+                }
+            }
+        }
+        let d0 = (obs[i].disk_center - obs[0].disk_center).norm();
+        if d0 + obs[i].disk_radius >= obs[0].disk_radius {
+            return Err(WorldError::invalid(
+                format!("{}.disk_radius", field(i)),
+                obs[i].disk_radius,
+                "the model disk must lie inside the boundary's model disk",
+            ));
+        }
+        for j in (i + 1)..obs.len() {
+            let d = (obs[i].disk_center - obs[j].disk_center).norm();
+            if d <= obs[i].disk_radius + obs[j].disk_radius {
+                return Err(WorldError::invalid(
+                    format!("{}.disk_radius", field(i)),
+                    obs[i].disk_radius,
+                    format!("the model disk overlaps that of {}", field(j)),
+                ));
+            }
+        }
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn inflated_shapes_contain_the_swept_footprint() {
+        // The robot disk of radius d centred anywhere outside the inflated shape clears the footprint.
+        let d = 0.3;
+        for (n, rot, ax) in [
+            (2.0, 0.0, [1.0, 0.5]),
+            (4.0, 0.7, [1.0, 2.5]),
+            (2.5, -0.3, [0.6, 0.6]),
+        ] {
+            let fp = Superellipse {
+                center: Point2::new(0.2, -0.1),
+                semi_axes: Vector2::new(ax[0], ax[1]),
+                exponent: n,
+                rotation: UnitComplex::new(rot),
+            };
+            let inflated = fp.inflated(d).unwrap();
+            for k in 0..720 {
+                let q = inflated.boundary_point(2.0 * PI * k as f64 / 720.0);
+                for m in 0..72 {
+                    let a = 2.0 * PI * m as f64 / 72.0;
+                    let p = q + Vector2::new(a.cos(), a.sin()) * (d * 0.999);
+                    assert!(fp.level(p.x, p.y) > 1.0 - 1e-9, "n={n} k={k} m={m}");
+                }
+            }
+            let shrunk = fp.inflated(-d * 0.5).unwrap();
+            for k in 0..720 {
+                let q = shrunk.boundary_point(2.0 * PI * k as f64 / 720.0);
+                for m in 0..72 {
+                    let a = 2.0 * PI * m as f64 / 72.0;
+                    let p = q + Vector2::new(a.cos(), a.sin()) * (d * 0.5 * 0.999);
+                    assert!(fp.level(p.x, p.y) < 1.0 + 1e-9, "shrunk n={n} k={k} m={m}");
+                }
+            }
+        }
+    }
+}
