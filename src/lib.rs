@@ -1,8 +1,12 @@
 //! navfield: pose-stabilizing potential-field navigation for a unicycle among star-shaped
 //! obstacles, after Urakubo, Nonlinear Dynamics 81 (2015).
 
+pub mod control;
+pub mod critical;
+pub mod escape;
 pub mod navigation;
 pub mod obstacle;
+pub mod ode;
 pub mod world;
 
 /// A unicycle state z = (z1, z2, θ) (eq 31), θ continuous (not wrapped).

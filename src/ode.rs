@@ -191,11 +191,7 @@ impl Dopri5 {
 
     /// Limit the step-size magnitude (non-positive or NaN means unlimited).
     pub fn set_max_step(&mut self, h_max: f64) {
-        self.h_max = if h_max > 0.0 {
-            h_max
-        } else {
-            f64::INFINITY
-        };
+        self.h_max = if h_max > 0.0 { h_max } else { f64::INFINITY };
     }
 
     /// Current time.
@@ -237,7 +233,7 @@ impl Dopri5 {
                 k
             }
         };
-        if !(self.h > 0.0) {
+        if self.h.is_nan() || self.h <= 0.0 {
             self.h = self.hinit(f, t, &y, &k1, dir, (t_stop - t).abs());
         }
         let hmin = 1e-14 * t.abs().max(1.0);
@@ -245,7 +241,7 @@ impl Dopri5 {
         let mut rejected = false;
         let mut nonfinite_at: Option<f64> = None;
         loop {
-            if !(h >= hmin) {
+            if h.is_nan() || h < hmin {
                 self.h = h;
                 return Err(match nonfinite_at {
                     Some(tn) => OdeError::NonFinite { t: tn },
@@ -350,11 +346,7 @@ impl Dopri5 {
         };
         let k2 = stage(self, t + C2 * hs, y + k1 * (A21 * hs))?;
         let k3 = stage(self, t + C3 * hs, y + (k1 * A31 + k2 * A32) * hs)?;
-        let k4 = stage(
-            self,
-            t + C4 * hs,
-            y + (k1 * A41 + k2 * A42 + k3 * A43) * hs,
-        )?;
+        let k4 = stage(self, t + C4 * hs, y + (k1 * A41 + k2 * A42 + k3 * A43) * hs)?;
         let k5 = stage(
             self,
             t + C5 * hs,
@@ -576,7 +568,9 @@ mod tests {
         let sh5: f64 = (0..7).map(|i| bhat[i] * c[i].powi(4)).sum();
         assert!((sh5 - 0.2).abs() > 1e-6, "bhat should not be 5th order");
         // sum b_i a_ij c_j = 1/6 and sum b_i c_i a_ij c_j = 1/8.
-        let ac: Vec<f64> = (0..7).map(|i| (0..6).map(|j| a[i][j] * c[j]).sum()).collect();
+        let ac: Vec<f64> = (0..7)
+            .map(|i| (0..6).map(|j| a[i][j] * c[j]).sum())
+            .collect();
         let s6: f64 = (0..7).map(|i| b[i] * ac[i]).sum();
         let s8: f64 = (0..7).map(|i| b[i] * c[i] * ac[i]).sum();
         assert!((s6 - 1.0 / 6.0).abs() < 1e-14);
@@ -625,7 +619,10 @@ mod tests {
             .collect();
         for w in errs.windows(2) {
             let ratio = w[0] / w[1];
-            assert!((25.0..40.0).contains(&ratio), "ratio {ratio}, errs {errs:?}");
+            assert!(
+                (25.0..40.0).contains(&ratio),
+                "ratio {ratio}, errs {errs:?}"
+            );
         }
     }
 
@@ -694,7 +691,11 @@ mod tests {
             }
         }
         let tc = found.expect("no crossing");
-        assert!((tc - std::f64::consts::FRAC_PI_2).abs() < 1e-10, "tc - pi/2 = {:e}", tc - std::f64::consts::FRAC_PI_2);
+        assert!(
+            (tc - std::f64::consts::FRAC_PI_2).abs() < 1e-10,
+            "tc - pi/2 = {:e}",
+            tc - std::f64::consts::FRAC_PI_2
+        );
 
         let t_stop = 0.1 + 0.2;
         let mut ode = Dopri5::new(0.0, V3::new(1.0, 0.0, 0.0), Tolerances::default());
@@ -717,7 +718,7 @@ mod tests {
     #[test]
     fn illinois_many_crossings_finds_first() {
         let mut ode = Dopri5::new(0.0, V3::new(0.0, 0.0, 0.0), Tolerances::default());
-        ode.set_max_step(1.0);
+        ode.h = 1.0;
         let mut f = |_t: f64, _y: &V3| V3::new(1.0, 0.0, 0.0);
         let s = ode.step(&mut f, 1.0).unwrap();
         assert_eq!(s.t1, 1.0);
@@ -749,22 +750,32 @@ mod tests {
 
     #[test]
     fn stiff_decay_counts_rejections() {
-        let mut ode = Dopri5::new(0.0, V3::new(1.0, -2.0, 0.5), Tolerances::default());
+        let y0 = V3::new(1.0, -2.0, 0.5);
         let mut f = |_t: f64, y: &V3| -50.0 * y;
+        let mut ode = Dopri5::new(0.0, y0, Tolerances::default());
         while ode.t() < 10.0 {
             ode.step(&mut f, 10.0).unwrap();
         }
         let (acc, rej, nfe) = ode.stats();
         assert!(rej > 0, "no rejected steps ({acc} accepted)");
-        assert!(ode.y().norm() < 1e-9);
-        // at t = 0.2 the solution is e^-10 * y0; check the solver tracks it.
-        let mut ode2 = Dopri5::new(0.0, V3::new(1.0, -2.0, 0.5), Tolerances::default());
-        while ode2.t() < 0.2 {
-            ode2.step(&mut f, 0.2).unwrap();
-        }
-        let exact = V3::new(1.0, -2.0, 0.5) * (-10.0f64).exp();
-        assert!((ode2.y() - exact).norm() < 1e-8);
         assert_eq!(nfe, 6 * (acc + rej) + 2);
+        assert!(ode.y().norm() < 1e-9);
+        // Step size settles at the explicit stability limit |h lambda| ~ 3.3.
+        assert!(ode.h * 50.0 > 2.5 && ode.h * 50.0 < 3.4, "h = {}", ode.h);
+        // A far too large initial step is rejected repeatedly, then accepted.
+        let mut ode = Dopri5::new(0.0, y0, Tolerances::default());
+        ode.h = 1.0;
+        let s = ode.step(&mut f, 0.2).unwrap();
+        let (acc, rej, nfe) = ode.stats();
+        assert_eq!(acc, 1);
+        assert!(rej >= 3, "rejected {rej}");
+        assert_eq!(nfe, 1 + 6 * (acc + rej));
+        assert!(s.h() < 0.01);
+        while ode.t() < 0.2 {
+            ode.step(&mut f, 0.2).unwrap();
+        }
+        let exact = y0 * (-10.0f64).exp();
+        assert!((ode.y() - exact).norm() < 1e-8);
     }
 
     #[test]
@@ -808,7 +819,10 @@ mod tests {
         };
         match r {
             OdeError::StepSizeUnderflow { t, h } => {
-                assert!((t - 1.0).abs() < 1e-3 && h.abs() < 1e-13, "t = {t}, h = {h}")
+                assert!(
+                    (t - 1.0).abs() < 1e-3 && h.abs() < 1e-13,
+                    "t = {t}, h = {h}"
+                )
             }
             OdeError::NonFinite { t } => assert!((t - 1.0).abs() < 1e-3, "t = {t}"),
         }

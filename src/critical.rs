@@ -1,0 +1,248 @@
+//! Critical points of V_n for one goal: found, classified, and checked against the Morse count.
+
+use crate::escape::SaddleTarget;
+use crate::navigation::NavigationFunction;
+use crate::world::World;
+use nalgebra::{Point2, SymmetricEigen, Vector2, Vector3};
+use serde::Serialize;
+use std::f64::consts::PI;
+
+/// What a critical point is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CriticalKind {
+    /// The minimum at the goal.
+    Goal,
+    Saddle,
+    /// A minimum other than the goal: a defect of the world.
+    LocalMinimum,
+    Maximum,
+    /// A singular Hessian.
+    Degenerate,
+}
+
+/// One critical point of V_n, as `navfield world` reports it.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct CriticalPoint {
+    pub kind: CriticalKind,
+    pub x: f64,
+    pub y: f64,
+    /// V_n at the point (= V with zero heading error).
+    pub v: f64,
+    /// Eigenvalues of the Hessian P of V at (x, y, goal heading), ascending (eq 77).
+    pub hessian_eigenvalues: [f64; 3],
+    /// θ_s: direction of the negative eigenvalue's eigenvector in [0, π), saddles only.
+    pub theta_s: Option<f64>,
+    /// Eq 50 with z_1 along the goal heading: ∂²V/∂z_1² >= 0, so the saddle can attract.
+    pub attracting: Option<bool>,
+}
+
+impl CriticalPoint {
+    pub fn position(&self) -> Point2<f64> {
+        Point2::new(self.x, self.y)
+    }
+}
+
+/// All critical points found for one goal, and what is wrong with them.
+#[derive(Debug, Clone, Serialize)]
+pub struct CriticalReport {
+    pub points: Vec<CriticalPoint>,
+    pub warnings: Vec<String>,
+}
+
+impl CriticalReport {
+    pub fn saddles(&self) -> impl Iterator<Item = &CriticalPoint> {
+        self.points.iter().filter(|p| p.kind == CriticalKind::Saddle)
+    }
+
+    /// The saddles as the escape supervisor takes them.
+    pub fn saddle_targets(&self, goal_heading: f64) -> Vec<SaddleTarget> {
+        self.saddles()
+            .map(|p| SaddleTarget::new(p.position(), p.v, p.theta_s.unwrap_or(0.0), goal_heading))
+            .collect()
+    }
+
+    pub fn spurious_minima(&self) -> usize {
+        self.points.iter().filter(|p| p.kind == CriticalKind::LocalMinimum).count()
+    }
+}
+
+/// Grid resolution of the seed search, per axis.
+const GRID: usize = 160;
+/// Newton iterations per seed.
+const NEWTON_ITERS: usize = 60;
+
+/// Finds every critical point of V_n in free space.
+///
+/// Seeds: grid cells where ‖∇V_n‖ is a local minimum, and points in thin layers around each
+/// obstacle, where saddles may hide. Each seed is refined by Newton's method on ∇V_n = 0.
+pub fn critical_points(world: &World, nf: &NavigationFunction, goal_heading: f64) -> CriticalReport {
+    let (lo, hi) = world.bounds();
+    let step = Vector2::new((hi.x - lo.x) / GRID as f64, (hi.y - lo.y) / GRID as f64);
+    let mut gnorm = vec![f64::NAN; (GRID + 1) * (GRID + 1)];
+    let idx = |i: usize, j: usize| i * (GRID + 1) + j;
+    for i in 0..=GRID {
+        for j in 0..=GRID {
+            let p = Point2::new(lo.x + i as f64 * step.x, lo.y + j as f64 * step.y);
+            if world.is_free(&p) {
+                let (_, g) = nf.vn_gradient(&p);
+                gnorm[idx(i, j)] = g.norm();
+            }
+        }
+    }
+    let mut seeds = Vec::new();
+    for i in 1..GRID {
+        for j in 1..GRID {
+            let c = gnorm[idx(i, j)];
+            if !c.is_finite() {
+                continue;
+            }
+            let is_min = (-1i32..=1).all(|di| {
+                (-1i32..=1).all(|dj| {
+                    let n = gnorm[idx((i as i32 + di) as usize, (j as i32 + dj) as usize)];
+                    !(n < c)
+                })
+            });
+            if is_min {
+                seeds.push(Point2::new(lo.x + i as f64 * step.x, lo.y + j as f64 * step.y));
+            }
+        }
+    }
+    // Layers around obstacle surfaces (WORLD_VALIDITY: saddles within ~1 mm of a surface).
+    for o in world.obstacles.iter() {
+        for k in 0..360 {
+            let b = o.shape.boundary_point(2.0 * PI * k as f64 / 360.0);
+            let n = o.shape.normal(&b);
+            let out = if o.side == crate::obstacle::Side::Inner { 1.0 } else { -1.0 };
+            for d in [1e-3, 1e-2, 5e-2] {
+                let p = b + n * (out * d);
+                if world.is_free(&p) {
+                    seeds.push(p);
+                }
+            }
+        }
+    }
+
+    let mut found: Vec<Point2<f64>> = vec![nf.goal()];
+    for s in seeds {
+        if let Some(p) = newton(world, nf, s, step.norm()) {
+            if found.iter().all(|q| (q - p).norm() > 1e-6) {
+                found.push(p);
+            }
+        }
+    }
+
+    let d = Vector2::new(goal_heading.cos(), goal_heading.sin());
+    let mut points: Vec<CriticalPoint> = found
+        .iter()
+        .map(|p| classify(nf, p, &d, (p - nf.goal()).norm() < 1e-9))
+        .collect();
+    points.sort_by(|a, b| {
+        (a.kind != CriticalKind::Goal)
+            .cmp(&(b.kind != CriticalKind::Goal))
+            .then(a.x.total_cmp(&b.x))
+            .then(a.y.total_cmp(&b.y))
+    });
+
+    let mut warnings = Vec::new();
+    let count = |k: CriticalKind| points.iter().filter(|p| p.kind == k).count() as i64;
+    let minima = count(CriticalKind::Goal) + count(CriticalKind::LocalMinimum);
+    let euler = minima - count(CriticalKind::Saddle) + count(CriticalKind::Maximum);
+    let expected = 1 - world.inner().len() as i64;
+    if euler != expected {
+        warnings.push(format!(
+            "Morse count minima - saddles + maxima = {euler}, expected 1 - {} = {expected}: \
+             some critical point was missed or V_n is not a Morse function here",
+            world.inner().len()
+        ));
+    }
+    for p in points.iter().filter(|p| p.kind == CriticalKind::LocalMinimum) {
+        warnings.push(format!(
+            "spurious local minimum at ({:.4}, {:.4}), V = {:.6}: the robot can stop there; \
+             raise navigation.kappa (now {}) or move the disk radii/centres",
+            p.x,
+            p.y,
+            p.v,
+            nf.params().kappa
+        ));
+    }
+    for p in points.iter().filter(|p| p.kind == CriticalKind::Degenerate) {
+        warnings.push(format!(
+            "degenerate critical point at ({:.4}, {:.4}): V_n is not a Morse function there",
+            p.x, p.y
+        ));
+    }
+    CriticalReport { points, warnings }
+}
+
+/// Newton's method on ∇V_n = 0 from `p`, steps no longer than `max_step`, staying in free space.
+fn newton(world: &World, nf: &NavigationFunction, mut p: Point2<f64>, max_step: f64) -> Option<Point2<f64>> {
+    for _ in 0..NEWTON_ITERS {
+        let (_, g, h) = nf.vn_hessian(&p);
+        let mut dp = h.lu().solve(&(-g))?;
+        if !dp.iter().all(|c| c.is_finite()) {
+            return None;
+        }
+        if dp.norm() > max_step {
+            dp *= max_step / dp.norm();
+        }
+        let mut q = p + dp;
+        let mut tries = 0;
+        while !world.is_free(&q) {
+            dp *= 0.5;
+            q = p + dp;
+            tries += 1;
+            if tries > 30 {
+                return None;
+            }
+        }
+        p = q;
+        if dp.norm() < 1e-13 * (1.0 + p.coords.norm()) {
+            break;
+        }
+    }
+    let (_, g, h) = nf.vn_hessian(&p);
+    let scale = h.norm() * 1e-9 + 1e-12;
+    (g.norm() < scale).then_some(p)
+}
+
+fn classify(nf: &NavigationFunction, p: &Point2<f64>, heading: &Vector2<f64>, is_goal: bool) -> CriticalPoint {
+    let (v, _, h2) = nf.vn_hessian(p);
+    let (_, _, h3) = nf.v_hessian(&Vector3::new(p.x, p.y, 0.0));
+    let mut ev3: Vec<f64> = SymmetricEigen::new(h3).eigenvalues.iter().copied().collect();
+    ev3.sort_by(f64::total_cmp);
+    let eig = SymmetricEigen::new(h2);
+    let (l0, l1) = (eig.eigenvalues[0], eig.eigenvalues[1]);
+    let tiny = 1e-9 * h2.norm().max(1e-300);
+    let kind = if l0.abs() < tiny || l1.abs() < tiny {
+        CriticalKind::Degenerate
+    } else if l0 > 0.0 && l1 > 0.0 {
+        if is_goal {
+            CriticalKind::Goal
+        } else {
+            CriticalKind::LocalMinimum
+        }
+    } else if l0 < 0.0 && l1 < 0.0 {
+        CriticalKind::Maximum
+    } else {
+        CriticalKind::Saddle
+    };
+    let (theta_s, attracting) = if kind == CriticalKind::Saddle {
+        let k = if l0 < 0.0 { 0 } else { 1 };
+        let x = eig.eigenvectors.column(k);
+        let th = x[1].atan2(x[0]).rem_euclid(PI);
+        let th = if (PI - th) < 1e-12 { 0.0 } else { th };
+        (Some(th), Some(heading.dot(&(h2 * heading)) >= 0.0))
+    } else {
+        (None, None)
+    };
+    CriticalPoint {
+        kind,
+        x: p.x,
+        y: p.y,
+        v,
+        hessian_eigenvalues: [ev3[0], ev3[1], ev3[2]],
+        theta_s,
+        attracting,
+    }
+}
