@@ -7,6 +7,11 @@ pub mod escape;
 pub mod navigation;
 pub mod obstacle;
 pub mod ode;
+pub mod params;
+pub mod plot;
+pub mod simulate;
+pub mod sweep;
+pub mod unicycle;
 pub mod world;
 
 /// A unicycle state z = (z1, z2, θ) (eq 31), θ continuous (not wrapped).

@@ -1,3 +1,292 @@
-fn main() {
-    println!("Hello, world!");
+//! The `navfield` command line.
+
+use clap::{Args, Parser, Subcommand};
+use indicatif::{ProgressBar, ProgressStyle};
+use navfield::critical::{critical_points, CriticalPoint};
+use navfield::navigation::NavigationFunction;
+use navfield::ode::Tolerances;
+use navfield::params::ControllerConfig;
+use navfield::simulate::{control_at, simulate, Mode, Sample, Scenario, SimOptions};
+use navfield::sweep::{random_starts, sweep};
+use navfield::world::World;
+use navfield::State;
+mod plot {
+    use super::*;
+    pub struct PlotError;
+    impl std::fmt::Display for PlotError { fn fmt(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result { write!(f, "plot") } }
+    pub fn world_plot(_: &Path, _: &World, _: &NavigationFunction, _: &[CriticalPoint], _: &[&[Sample]], _: Option<&State>, _: &State) -> Result<(), PlotError> { Err(PlotError) }
+    pub fn time_plot(_: &Path, _: &[Sample]) -> Result<(), PlotError> { Err(PlotError) }
+}
+use nalgebra::Point2;
+use serde_json::json;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+#[derive(Parser)]
+#[command(name = "navfield", version, about = "Potential-field pose stabilization for a unicycle among obstacles (Urakubo 2015)")]
+struct Cli {
+    #[command(subcommand)]
+    cmd: Cmd,
+}
+
+#[derive(Subcommand)]
+enum Cmd {
+    /// Check a world for a goal: critical points of V_n, their kinds, and warnings, as JSON.
+    World {
+        #[arg(long)]
+        world: PathBuf,
+        /// Goal pose x,y,theta (default: the world file's goal).
+        #[arg(long, value_parser = parse_pose, allow_hyphen_values = true)]
+        goal: Option<State>,
+        /// Draw the world, contours of V_n and the critical points.
+        #[arg(long)]
+        plot: Option<PathBuf>,
+    },
+    /// Run one closed loop and print a JSON summary as the last line.
+    Simulate(SimulateArgs),
+    /// Run many closed loops from random starts, in parallel.
+    Sweep {
+        #[command(flatten)]
+        common: CommonArgs,
+        /// Number of random start poses.
+        #[arg(long, default_value_t = 200)]
+        starts: usize,
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+    },
+    /// The command (u1, u2) for one pose at the start of a goal, as JSON.
+    Control {
+        #[command(flatten)]
+        common: CommonArgs,
+        /// Pose x,y,theta.
+        #[arg(long, value_parser = parse_pose, allow_hyphen_values = true)]
+        pose: State,
+    },
+}
+
+#[derive(Args)]
+struct CommonArgs {
+    #[arg(long)]
+    world: PathBuf,
+    /// Goal pose x,y,theta (default: the world file's goal).
+    #[arg(long, value_parser = parse_pose, allow_hyphen_values = true)]
+    goal: Option<State>,
+    /// Controller parameter file (YAML; see config/controller.yaml).
+    #[arg(long)]
+    params: Option<PathBuf>,
+    /// Turn the saddle escape of Sect. 3.3 off.
+    #[arg(long)]
+    no_saddle_escape: bool,
+    /// Radius τ of the saddle neighbourhoods R_i (eq 52).
+    #[arg(long)]
+    tau: Option<f64>,
+    /// Close the loop at this rate (Hz), holding the command; default continuous (adaptive).
+    #[arg(long)]
+    rate: Option<f64>,
+    /// Simulated time limit, s.
+    #[arg(long, default_value_t = 400.0)]
+    t_max: f64,
+    /// Position tolerance of "reached", m.
+    #[arg(long, default_value_t = 0.01)]
+    xy_tolerance: f64,
+    /// Heading tolerance of "reached", rad.
+    #[arg(long, default_value_t = 0.01)]
+    yaw_tolerance: f64,
+}
+
+#[derive(Args)]
+struct SimulateArgs {
+    #[command(flatten)]
+    common: CommonArgs,
+    /// Start pose x,y,theta (default: the world file's start).
+    #[arg(long, value_parser = parse_pose, allow_hyphen_values = true)]
+    start: Option<State>,
+    /// Write the trajectory as CSV.
+    #[arg(long)]
+    csv: Option<PathBuf>,
+    /// Plot the run: the path on the world (FILE) and time histories (FILE with `_time`).
+    #[arg(long)]
+    plot: Option<PathBuf>,
+}
+
+fn parse_pose(s: &str) -> Result<State, String> {
+    let v: Vec<&str> = s.split(',').map(str::trim).collect();
+    if v.len() != 3 {
+        return Err(format!("'{s}': expected three numbers x,y,theta"));
+    }
+    let mut out = [0.0; 3];
+    for (k, (name, t)) in ["x", "y", "theta"].iter().zip(&v).enumerate() {
+        out[k] = t
+            .parse::<f64>()
+            .ok()
+            .filter(|x| x.is_finite())
+            .ok_or_else(|| format!("{name} = '{t}': not a finite number"))?;
+    }
+    Ok(State::from(out))
+}
+
+/// A failure of the command: exit code 2 for bad input, 1 otherwise.
+struct Failure(u8, String);
+
+fn bad(msg: impl Into<String>) -> Failure {
+    Failure(2, msg.into())
+}
+
+fn load_world(path: &Path) -> Result<World, Failure> {
+    World::from_file(path).map_err(|e| bad(format!("{}: {e}", path.display())))
+}
+
+fn goal_of(world: &World, goal: Option<State>) -> Result<State, Failure> {
+    goal.or(world.goal)
+        .ok_or_else(|| bad("no goal: give --goal X,Y,THETA or a `goal` in the world file"))
+}
+
+fn scenario(c: &CommonArgs) -> Result<Scenario, Failure> {
+    let world = load_world(&c.world)?;
+    let goal = goal_of(&world, c.goal)?;
+    let mut cfg = match &c.params {
+        Some(p) => ControllerConfig::from_file(p).map_err(bad)?,
+        None => ControllerConfig::default(),
+    };
+    if c.no_saddle_escape {
+        cfg.escape.enabled = false;
+    }
+    if let Some(t) = c.tau {
+        cfg.escape.tau = t;
+    }
+    cfg.validate().map_err(bad)?;
+    for (name, v) in [("--t-max", c.t_max), ("--xy-tolerance", c.xy_tolerance), ("--yaw-tolerance", c.yaw_tolerance)] {
+        if !(v.is_finite() && v > 0.0) {
+            return Err(bad(format!("{name} = {v}: must be finite and > 0")));
+        }
+    }
+    if let Some(r) = c.rate {
+        if !(r.is_finite() && r > 0.0) {
+            return Err(bad(format!("--rate = {r}: must be finite and > 0")));
+        }
+    }
+    Scenario::new(world, goal, cfg.control, cfg.escape).map_err(|e| bad(format!("{}: {e}", c.world.display())))
+}
+
+fn options(c: &CommonArgs, record: bool) -> SimOptions {
+    SimOptions {
+        mode: match c.rate {
+            Some(rate) => Mode::Sampled { rate },
+            None => Mode::Adaptive(Tolerances::default()),
+        },
+        t_max: c.t_max,
+        xy_tolerance: c.xy_tolerance,
+        yaw_tolerance: c.yaw_tolerance,
+        record_dt: record.then_some(0.01),
+    }
+}
+
+fn print_json(v: &impl serde::Serialize) {
+    println!("{}", serde_json::to_string(v).expect("plain data serializes"));
+}
+
+fn warn_critical(sc: &Scenario) {
+    for w in &sc.critical.warnings {
+        eprintln!("warning: {w}");
+    }
+}
+
+fn run(cli: Cli) -> Result<(), Failure> {
+    match cli.cmd {
+        Cmd::World { world, goal, plot } => {
+            let w = load_world(&world)?;
+            let g = goal_of(&w, goal)?;
+            let nf = NavigationFunction::new(&w, Point2::new(g.x, g.y)).map_err(|e| bad(format!("{}: {e}", world.display())))?;
+            let report = critical_points(&w, &nf, g.z);
+            if let Some(p) = plot {
+                plot::world_plot(&p, &w, &nf, &report.points, &[], w.start.as_ref(), &g)
+                    .map_err(|e| Failure(1, e.to_string()))?;
+            }
+            print_json(&json!({
+                "world": w.name,
+                "goal": [g.x, g.y, g.z],
+                "critical_points": report.points,
+                "warnings": report.warnings,
+            }));
+        }
+        Cmd::Simulate(a) => {
+            let sc = scenario(&a.common)?;
+            warn_critical(&sc);
+            let start = a
+                .start
+                .or(sc.world.start)
+                .ok_or_else(|| bad("no start: give --start X,Y,THETA or a `start` in the world file"))?;
+            sc.world.check_pose("start", &start).map_err(|e| bad(e.to_string()))?;
+            let record = a.csv.is_some() || a.plot.is_some();
+            let (summary, samples) = simulate(&sc, &start, &options(&a.common, record));
+            if let Some(p) = &a.csv {
+                write_csv(p, &samples).map_err(|e| Failure(1, format!("{}: {e}", p.display())))?;
+            }
+            if let Some(p) = &a.plot {
+                plot_run(p, &sc, &samples, &start)?;
+            }
+            print_json(&summary);
+        }
+        Cmd::Sweep { common, starts, seed } => {
+            let sc = scenario(&common)?;
+            warn_critical(&sc);
+            let poses = random_starts(&sc, starts, seed);
+            let bar = ProgressBar::new(poses.len() as u64);
+            bar.set_style(
+                ProgressStyle::with_template("{bar:40} {pos}/{len} runs {elapsed}").expect("valid template"),
+            );
+            let (summary, _) = sweep(&sc, &poses, &options(&common, false), || bar.inc(1));
+            bar.finish_and_clear();
+            print_json(&summary);
+        }
+        Cmd::Control { common, pose } => {
+            let sc = scenario(&common)?;
+            sc.world.check_pose("pose", &pose).map_err(|e| bad(e.to_string()))?;
+            let (u, v) = control_at(&sc, &pose);
+            print_json(&json!({ "u1": u.x, "u2": u.y, "v": v }));
+        }
+    }
+    Ok(())
+}
+
+fn plot_run(p: &Path, sc: &Scenario, samples: &[Sample], start: &State) -> Result<(), Failure> {
+    let fail = |e: plot::PlotError| Failure(1, e.to_string());
+    let pts: &[CriticalPoint] = &sc.critical.points;
+    plot::world_plot(p, &sc.world, &sc.nf, pts, &[samples], Some(start), &sc.goal).map_err(fail)?;
+    let stem = p.file_stem().and_then(|s| s.to_str()).unwrap_or("run");
+    let time_path = p.with_file_name(format!("{stem}_time.png"));
+    plot::time_plot(&time_path, samples).map_err(fail)
+}
+
+fn write_csv(path: &Path, samples: &[Sample]) -> std::io::Result<()> {
+    use std::io::Write;
+    let mut f = std::io::BufWriter::new(std::fs::File::create(path)?);
+    writeln!(f, "t,x,y,theta,u1,u2,v_tilde,theta_d,step")?;
+    for s in samples {
+        writeln!(
+            f,
+            "{},{},{},{},{},{},{},{},{}",
+            s.t, s.x, s.y, s.theta, s.u1, s.u2, s.v_tilde, s.theta_d, s.step
+        )?;
+    }
+    f.flush()
+}
+
+fn main() -> ExitCode {
+    env_logger::Builder::from_env(env_logger::Env::default().default_filter_or("warn")).init();
+    let cli = match Cli::try_parse() {
+        Ok(c) => c,
+        Err(e) => {
+            let code = if e.use_stderr() { 2 } else { 0 };
+            let _ = e.print();
+            return ExitCode::from(code);
+        }
+    };
+    match run(cli) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(Failure(code, msg)) => {
+            eprintln!("navfield: error: {msg}");
+            ExitCode::from(code)
+        }
+    }
 }

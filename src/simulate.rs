@@ -1,0 +1,369 @@
+//! Closed-loop runs without ROS: adaptive (reference) and sampled with the command held.
+
+use crate::control::{unwrap_goal_heading, ControlParams};
+use crate::critical::{critical_points, CriticalReport};
+use crate::escape::{EscapeParams, SaddleEscape, Step, Transition};
+use crate::navigation::NavigationFunction;
+use crate::ode::{locate_crossing, Dopri5, Tolerances};
+use crate::unicycle::{arc, velocity};
+use crate::world::{World, WorldError};
+use crate::State;
+use nalgebra::{Point2, Vector2, Vector3};
+use serde::Serialize;
+
+/// A world, a goal, and the controller that drives to it.
+#[derive(Debug, Clone)]
+pub struct Scenario {
+    pub world: World,
+    pub nf: NavigationFunction,
+    pub critical: CriticalReport,
+    pub control: ControlParams,
+    pub escape: EscapeParams,
+    /// Goal pose as given; its heading is unwrapped against each run's start.
+    pub goal: State,
+}
+
+impl Scenario {
+    /// Builds V and its critical points for `goal`.
+    pub fn new(
+        world: World,
+        goal: State,
+        control: ControlParams,
+        escape: EscapeParams,
+    ) -> Result<Self, WorldError> {
+        world.check_pose("goal", &goal)?;
+        let nf = NavigationFunction::new(&world, Point2::new(goal.x, goal.y))?;
+        let critical = critical_points(&world, &nf, goal.z);
+        Ok(Scenario {
+            world,
+            nf,
+            critical,
+            control,
+            escape,
+            goal,
+        })
+    }
+
+    /// The supervisor for a run whose goal heading is `goal_heading` (already unwrapped).
+    pub fn supervisor(&self, goal_heading: f64) -> SaddleEscape {
+        SaddleEscape::new(self.escape, self.critical.saddle_targets(goal_heading))
+    }
+}
+
+/// How the loop is closed.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Mode {
+    /// Continuous time, DOPRI5 with switches located on the dense output.
+    Adaptive(Tolerances),
+    /// Command computed at `rate` Hz and held; the robot moves on exact arcs.
+    Sampled { rate: f64 },
+}
+
+/// Run options.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SimOptions {
+    pub mode: Mode,
+    pub t_max: f64,
+    /// Position tolerance of "reached", m.
+    pub xy_tolerance: f64,
+    /// Heading tolerance of "reached", rad.
+    pub yaw_tolerance: f64,
+    /// Keep a sample at most this often (s); 0 keeps every step.
+    pub record_dt: Option<f64>,
+}
+
+impl Default for SimOptions {
+    fn default() -> Self {
+        SimOptions {
+            mode: Mode::Adaptive(Tolerances::default()),
+            t_max: 400.0,
+            xy_tolerance: 0.01,
+            yaw_tolerance: 0.01,
+            record_dt: None,
+        }
+    }
+}
+
+/// One recorded instant.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Sample {
+    pub t: f64,
+    pub x: f64,
+    pub y: f64,
+    pub theta: f64,
+    pub u1: f64,
+    pub u2: f64,
+    /// Ṽ (eq 53).
+    pub v_tilde: f64,
+    /// θ_d (eqs 56-57), relative to the goal heading.
+    pub theta_d: f64,
+    /// The supervisor's step, 1-4.
+    pub step: u8,
+}
+
+/// What `navfield simulate` prints.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct RunSummary {
+    pub reached: bool,
+    pub time_to_goal_s: Option<f64>,
+    pub final_position_error_m: f64,
+    pub final_heading_error_rad: f64,
+    pub min_obstacle_value: f64,
+    pub collided: bool,
+    pub saddle_entries: usize,
+    pub escape_intervals: Vec<[f64; 2]>,
+    pub v_tilde_increases: usize,
+    pub max_abs_u1: f64,
+    pub max_abs_u2: f64,
+    pub t_end: f64,
+    pub steps: usize,
+    pub wall_ms: f64,
+}
+
+/// An increase of Ṽ beyond this (relative) is counted as a violation of eq 55.
+pub const V_TILDE_ROUNDOFF: f64 = 1e-9;
+
+fn step_number(s: &Step) -> u8 {
+    match s {
+        Step::Descend => 1,
+        Step::TurnIn { .. } => 2,
+        Step::Escape { .. } => 3,
+        Step::TurnOut { .. } => 4,
+    }
+}
+
+/// Book-keeping shared by both modes.
+struct Recorder<'a> {
+    sc: &'a Scenario,
+    opts: &'a SimOptions,
+    goal_heading: f64,
+    samples: Vec<Sample>,
+    last_rec: f64,
+    s: RunSummary,
+    last_v: Option<f64>,
+    escape_open: Option<f64>,
+}
+
+impl<'a> Recorder<'a> {
+    fn new(sc: &'a Scenario, opts: &'a SimOptions, goal_heading: f64) -> Self {
+        Recorder {
+            sc,
+            opts,
+            goal_heading,
+            samples: Vec::new(),
+            last_rec: f64::NEG_INFINITY,
+            s: RunSummary {
+                reached: false,
+                time_to_goal_s: None,
+                final_position_error_m: f64::NAN,
+                final_heading_error_rad: f64::NAN,
+                min_obstacle_value: f64::INFINITY,
+                collided: false,
+                saddle_entries: 0,
+                escape_intervals: Vec::new(),
+                v_tilde_increases: 0,
+                max_abs_u1: 0.0,
+                max_abs_u2: 0.0,
+                t_end: 0.0,
+                steps: 0,
+                wall_ms: 0.0,
+            },
+            last_v: None,
+            escape_open: None,
+        }
+    }
+
+    fn errors(&self, z: &State) -> (f64, f64) {
+        let g = self.sc.nf.goal();
+        (
+            (Point2::new(z.x, z.y) - g).norm(),
+            (z.z - self.goal_heading).abs(),
+        )
+    }
+
+    fn within(&self, z: &State) -> bool {
+        let (p, h) = self.errors(z);
+        p < self.opts.xy_tolerance && h < self.opts.yaw_tolerance
+    }
+
+    /// Settled well inside the tolerances: the run can stop.
+    fn settled(&self, z: &State) -> bool {
+        let (p, h) = self.errors(z);
+        p < 0.1 * self.opts.xy_tolerance && h < 0.1 * self.opts.yaw_tolerance
+    }
+
+    fn transition(&mut self, tr: Transition) {
+        match (tr.from, tr.to) {
+            (Step::Descend, Step::TurnIn { .. }) => self.s.saddle_entries += 1,
+            (_, Step::Escape { .. }) => self.escape_open = Some(tr.t),
+            (Step::Escape { .. }, _) => {
+                if let Some(t0) = self.escape_open.take() {
+                    self.s.escape_intervals.push([t0, tr.t]);
+                }
+            }
+            _ => {}
+        }
+    }
+
+    /// Records the state at time `t`; returns false once the run must stop (collision).
+    fn visit(&mut self, t: f64, z: &State, sup: &SaddleEscape, force: bool) -> bool {
+        let clearance = self.sc.world.clearance(&Point2::new(z.x, z.y));
+        self.s.min_obstacle_value = self.s.min_obstacle_value.min(clearance);
+        let fb = sup.command(&self.sc.control, &self.sc.nf, t, z, self.goal_heading);
+        let (th_d, _) = sup.theta_d(t);
+        if let Some(prev) = self.last_v {
+            if fb.v > prev + V_TILDE_ROUNDOFF * prev.max(1e-300) + 1e-300 {
+                self.s.v_tilde_increases += 1;
+            }
+        }
+        self.last_v = Some(fb.v);
+        self.s.max_abs_u1 = self.s.max_abs_u1.max(fb.u.x.abs());
+        self.s.max_abs_u2 = self.s.max_abs_u2.max(fb.u.y.abs());
+        let keep = match self.opts.record_dt {
+            None => false,
+            Some(dt) => force || t - self.last_rec >= dt,
+        };
+        if keep {
+            self.last_rec = t;
+            self.samples.push(Sample {
+                t,
+                x: z.x,
+                y: z.y,
+                theta: z.z,
+                u1: fb.u.x,
+                u2: fb.u.y,
+                v_tilde: fb.v,
+                theta_d: th_d,
+                step: step_number(&sup.step),
+            });
+        }
+        if self.s.time_to_goal_s.is_none() && self.within(z) {
+            self.s.time_to_goal_s = Some(t);
+        }
+        if clearance <= 0.0 {
+            self.s.collided = true;
+            return false;
+        }
+        true
+    }
+
+    fn finish(mut self, t: f64, z: &State, steps: usize, started: std::time::Instant) -> (RunSummary, Vec<Sample>) {
+        if let Some(t0) = self.escape_open.take() {
+            self.s.escape_intervals.push([t0, t]);
+        }
+        let (p, h) = self.errors(z);
+        self.s.final_position_error_m = p;
+        self.s.final_heading_error_rad = h;
+        self.s.reached = !self.s.collided && self.within(z) && self.s.time_to_goal_s.is_some();
+        self.s.t_end = t;
+        self.s.steps = steps;
+        self.s.wall_ms = started.elapsed().as_secs_f64() * 1e3;
+        (self.s, self.samples)
+    }
+}
+
+/// Runs one closed loop from `start`.
+pub fn simulate(sc: &Scenario, start: &State, opts: &SimOptions) -> (RunSummary, Vec<Sample>) {
+    let started = std::time::Instant::now();
+    let goal_heading = unwrap_goal_heading(sc.goal.z, start.z);
+    let mut rec = Recorder::new(sc, opts, goal_heading);
+    let mut sup = sc.supervisor(goal_heading);
+    let mut z = *start;
+    let mut t = 0.0;
+    sup.advance(t, &z, &sc.nf, goal_heading, |tr| rec.transition(tr));
+    let mut steps = 0;
+    if !rec.visit(t, &z, &sup, true) {
+        return rec.finish(t, &z, steps, started);
+    }
+    match opts.mode {
+        Mode::Sampled { rate } => {
+            let dt = 1.0 / rate;
+            while t < opts.t_max - 0.5 * dt && !rec.settled(&z) {
+                let u = sup.command(&sc.control, &sc.nf, t, &z, goal_heading).u;
+                // Clearance along the arc, not only at its ends.
+                for k in 1..8 {
+                    let zk = arc(&z, &u, dt * k as f64 / 8.0);
+                    let c = sc.world.clearance(&Point2::new(zk.x, zk.y));
+                    rec.s.min_obstacle_value = rec.s.min_obstacle_value.min(c);
+                }
+                z = arc(&z, &u, dt);
+                steps += 1;
+                t = steps as f64 * dt;
+                sup.advance(t, &z, &sc.nf, goal_heading, |tr| rec.transition(tr));
+                if !rec.visit(t, &z, &sup, false) || rec.s.min_obstacle_value <= 0.0 {
+                    rec.s.collided = true;
+                    break;
+                }
+            }
+        }
+        Mode::Adaptive(tol) => {
+            let mut solver = Dopri5::new(t, z, tol);
+            solver.set_max_step(0.05);
+            let mut g0 = sup.switch_function(t, &z, &sc.nf, goal_heading);
+            while t < opts.t_max && !rec.settled(&z) {
+                let t_stop = sup.next_time_event().map_or(opts.t_max, |te| te.min(opts.t_max));
+                let step = {
+                    let sup = &sup;
+                    let mut rhs = |t: f64, y: &State| {
+                        velocity(y, &sup.command(&sc.control, &sc.nf, t, y, goal_heading).u)
+                    };
+                    match solver.step(&mut rhs, t_stop) {
+                        Ok(s) => s,
+                        Err(e) => {
+                            log::warn!("integration stopped at t = {t}: {e}");
+                            break;
+                        }
+                    }
+                };
+                steps += 1;
+                let g1 = sup.switch_function(step.t1, &step.y1, &sc.nf, goal_heading);
+                let (t_end, z_end, switched) = if g1 <= 0.0 && g0 > 0.0 && sup.next_time_event().is_none() {
+                    let mut g = |tt: f64, y: &State| sup.switch_function(tt, y, &sc.nf, goal_heading);
+                    let tc = locate_crossing(&step, &mut g, g0, g1, 1e-12);
+                    (tc, step.dense(tc), true)
+                } else {
+                    (step.t1, step.y1, g1 <= 0.0)
+                };
+                // The first time within tolerance, located on the dense output.
+                if rec.s.time_to_goal_s.is_none() && rec.within(&z_end) {
+                    let mut g = |_: f64, y: &State| {
+                        let (p, h) = rec.errors(y);
+                        (p - opts.xy_tolerance).max(h - opts.yaw_tolerance)
+                    };
+                    let a = g(step.t0, &step.y0);
+                    let b = g(t_end, &z_end);
+                    if a > 0.0 && b <= 0.0 {
+                        let tg = locate_crossing(&step, &mut g, a, b, 1e-9);
+                        rec.s.time_to_goal_s = Some(tg.min(t_end));
+                    }
+                }
+                t = t_end;
+                z = z_end;
+                if switched {
+                    sup.advance(t, &z, &sc.nf, goal_heading, |tr| rec.transition(tr));
+                    solver.restart(t, z);
+                }
+                if !rec.visit(t, &z, &sup, switched) {
+                    break;
+                }
+                g0 = sup.switch_function(t, &z, &sc.nf, goal_heading);
+            }
+        }
+    }
+    rec.finish(t, &z, steps, started)
+}
+
+/// The command for one pose, as the node would publish it at time 0 of a new goal.
+pub fn control_at(sc: &Scenario, pose: &State) -> (Vector2<f64>, f64) {
+    let goal_heading = unwrap_goal_heading(sc.goal.z, pose.z);
+    let mut sup = sc.supervisor(goal_heading);
+    sup.advance(0.0, pose, &sc.nf, goal_heading, |_| {});
+    let fb = sup.command(&sc.control, &sc.nf, 0.0, pose, goal_heading);
+    (fb.u, fb.v)
+}
+
+/// V at a pose with zero θ_d, for reports.
+pub fn potential_at(sc: &Scenario, pose: &State) -> f64 {
+    let goal_heading = unwrap_goal_heading(sc.goal.z, pose.z);
+    sc.nf.v(&Vector3::new(pose.x, pose.y, pose.z - goal_heading))
+}

@@ -1,0 +1,88 @@
+//! Many closed loops from random starts, in parallel.
+
+use crate::simulate::{simulate, RunSummary, Scenario, SimOptions};
+use crate::State;
+use nalgebra::Point2;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
+use serde::Serialize;
+use std::f64::consts::PI;
+
+/// `n` start poses, uniform over the free space and headings in (-π, π], from `seed`.
+pub fn random_starts(sc: &Scenario, n: usize, seed: u64) -> Vec<State> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let (lo, hi) = sc.world.bounds();
+    let mut out = Vec::with_capacity(n);
+    while out.len() < n {
+        let p = Point2::new(rng.random_range(lo.x..hi.x), rng.random_range(lo.y..hi.y));
+        let th = PI - rng.random_range(0.0..2.0 * PI);
+        if sc.world.is_free(&p) {
+            out.push(State::new(p.x, p.y, th));
+        }
+    }
+    out
+}
+
+/// What `navfield sweep` prints.
+#[derive(Debug, Clone, Serialize)]
+pub struct SweepSummary {
+    pub runs: usize,
+    pub reached: usize,
+    pub collisions: usize,
+    pub saddle_entries: usize,
+    pub v_tilde_increases: usize,
+    pub median_time_to_goal_s: Option<f64>,
+    pub p90_time_to_goal_s: Option<f64>,
+    pub max_time_to_goal_s: Option<f64>,
+    /// The start of the worst run: one that did not arrive, else the slowest.
+    pub worst_start: Option<[f64; 3]>,
+    pub worst: Option<RunSummary>,
+    pub wall_ms: f64,
+}
+
+/// Runs every start; `tick` is called after each run (for a progress bar).
+pub fn sweep(
+    sc: &Scenario,
+    starts: &[State],
+    opts: &SimOptions,
+    tick: impl Fn() + Sync,
+) -> (SweepSummary, Vec<RunSummary>) {
+    let t0 = std::time::Instant::now();
+    let runs: Vec<RunSummary> = starts
+        .par_iter()
+        .map(|s| {
+            let (r, _) = simulate(sc, s, opts);
+            tick();
+            r
+        })
+        .collect();
+    let mut times: Vec<f64> = runs.iter().filter(|r| r.reached).filter_map(|r| r.time_to_goal_s).collect();
+    times.sort_by(f64::total_cmp);
+    let q = |f: f64| {
+        (!times.is_empty()).then(|| times[((times.len() - 1) as f64 * f).round() as usize])
+    };
+    let worst = runs
+        .iter()
+        .enumerate()
+        .max_by(|(_, a), (_, b)| {
+            let key = |r: &RunSummary| (!r.reached, r.time_to_goal_s.unwrap_or(f64::INFINITY));
+            let (ka, kb) = (key(a), key(b));
+            ka.0.cmp(&kb.0).then(ka.1.total_cmp(&kb.1))
+        })
+        .map(|(i, r)| (i, r.clone()));
+    let summary = SweepSummary {
+        runs: runs.len(),
+        reached: runs.iter().filter(|r| r.reached).count(),
+        collisions: runs.iter().filter(|r| r.collided).count(),
+        saddle_entries: runs.iter().map(|r| r.saddle_entries).sum(),
+        v_tilde_increases: runs.iter().map(|r| r.v_tilde_increases).sum(),
+        median_time_to_goal_s: q(0.5),
+        p90_time_to_goal_s: q(0.9),
+        max_time_to_goal_s: times.last().copied(),
+        worst_start: worst.as_ref().map(|(i, _)| [starts[*i].x, starts[*i].y, starts[*i].z]),
+        worst: worst.map(|(_, r)| r),
+        wall_ms: t0.elapsed().as_secs_f64() * 1e3,
+    };
+    (summary, runs)
+}
