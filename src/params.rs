@@ -61,4 +61,10 @@ mod tests {
         let e = ControllerConfig::from_yaml("escape: { tau: .nan }").unwrap_err();
         assert!(e.contains("escape.tau = NaN"), "{e}");
     }
+
+    #[test]
+    fn the_shipped_file_is_the_defaults() {
+        let c = ControllerConfig::from_yaml(include_str!("../config/controller.yaml")).unwrap();
+        assert_eq!(c, ControllerConfig::default());
+    }
 }
