@@ -101,13 +101,21 @@ impl SaddleEscape {
             Step::TurnIn { i, t0 } => {
                 let th = self.saddles[i].theta_d;
                 let a = PI * ((t - t0) / tt).clamp(0.0, 1.0);
-                let rate = if t - t0 < tt { th / 2.0 * PI / tt * a.sin() } else { 0.0 };
+                let rate = if t - t0 < tt {
+                    th / 2.0 * PI / tt * a.sin()
+                } else {
+                    0.0
+                };
                 (th / 2.0 * (1.0 - a.cos()), rate)
             }
             Step::TurnOut { i, t0 } => {
                 let th = self.saddles[i].theta_d;
                 let a = PI * ((t - t0) / tt).clamp(0.0, 1.0);
-                let rate = if t - t0 < tt { -th / 2.0 * PI / tt * a.sin() } else { 0.0 };
+                let rate = if t - t0 < tt {
+                    -th / 2.0 * PI / tt * a.sin()
+                } else {
+                    0.0
+                };
                 (th / 2.0 * (1.0 + a.cos()), rate)
             }
         }
@@ -123,7 +131,13 @@ impl SaddleEscape {
 
     /// Signed distance to leaving the current step: the step ends where it is <= 0.
     /// Continuous along a run, so an integrator can locate the switch on its dense output.
-    pub fn switch_function(&self, t: f64, z: &State, nf: &NavigationFunction, goal_heading: f64) -> f64 {
+    pub fn switch_function(
+        &self,
+        t: f64,
+        z: &State,
+        nf: &NavigationFunction,
+        goal_heading: f64,
+    ) -> f64 {
         if !self.params.enabled {
             return f64::INFINITY;
         }
@@ -183,8 +197,26 @@ impl SaddleEscape {
                 Step::Escape { i, .. } => Step::TurnOut { i, t0: t },
                 Step::TurnOut { .. } => Step::Descend,
             };
-            on(Transition { t, from, to: self.step });
+            on(Transition {
+                t,
+                from,
+                to: self.step,
+            });
         }
+    }
+
+    /// One sample of the loop as a node runs it: steps 1-4 at `t`, then the command of eq 54.
+    pub fn sample(
+        &mut self,
+        control: &ControlParams,
+        nf: &NavigationFunction,
+        t: f64,
+        z: &State,
+        goal_heading: f64,
+        on: impl FnMut(Transition),
+    ) -> Feedback {
+        self.advance(t, z, nf, goal_heading, on);
+        self.command(control, nf, t, z, goal_heading)
     }
 
     /// The command of eq 54, u = ũ_L + [0, θ̇_d], at time `t`.

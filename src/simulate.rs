@@ -1,6 +1,6 @@
 //! Closed-loop runs without ROS: adaptive (reference) and sampled with the command held.
 
-use crate::control::{unwrap_goal_heading, ControlParams};
+use crate::control::{unwrap_goal_heading, ControlParams, Feedback};
 use crate::critical::{critical_points, CriticalReport};
 use crate::escape::{EscapeParams, SaddleEscape, Step, Transition};
 use crate::navigation::NavigationFunction;
@@ -205,11 +205,10 @@ impl<'a> Recorder<'a> {
         }
     }
 
-    /// Records the state at time `t`; returns false once the run must stop (collision).
-    fn visit(&mut self, t: f64, z: &State, sup: &SaddleEscape, force: bool) -> bool {
+    /// Records the state at time `t` and the command there; false once the run must stop (collision).
+    fn visit(&mut self, t: f64, z: &State, sup: &SaddleEscape, fb: &Feedback, force: bool) -> bool {
         let clearance = self.sc.world.clearance(&Point2::new(z.x, z.y));
         self.s.min_obstacle_value = self.s.min_obstacle_value.min(clearance);
-        let fb = sup.command(&self.sc.control, &self.sc.nf, t, z, self.goal_heading);
         let (th_d, _) = sup.theta_d(t);
         if let Some(prev) = self.last_v {
             if fb.v > prev + V_TILDE_ROUNDOFF * prev.max(1e-300) + 1e-300 {
@@ -247,7 +246,13 @@ impl<'a> Recorder<'a> {
         true
     }
 
-    fn finish(mut self, t: f64, z: &State, steps: usize, started: std::time::Instant) -> (RunSummary, Vec<Sample>) {
+    fn finish(
+        mut self,
+        t: f64,
+        z: &State,
+        steps: usize,
+        started: std::time::Instant,
+    ) -> (RunSummary, Vec<Sample>) {
         if let Some(t0) = self.escape_open.take() {
             self.s.escape_intervals.push([t0, t]);
         }
@@ -272,36 +277,46 @@ pub fn simulate(sc: &Scenario, start: &State, opts: &SimOptions) -> (RunSummary,
     let mut t = 0.0;
     sup.advance(t, &z, &sc.nf, goal_heading, |tr| rec.transition(tr));
     let mut steps = 0;
-    if !rec.visit(t, &z, &sup, true) {
-        return rec.finish(t, &z, steps, started);
-    }
     match opts.mode {
         Mode::Sampled { rate } => {
             let dt = 1.0 / rate;
-            while t < opts.t_max - 0.5 * dt && !rec.settled(&z) {
-                let u = sup.command(&sc.control, &sc.nf, t, &z, goal_heading).u;
+            loop {
+                let fb = sup.sample(&sc.control, &sc.nf, t, &z, goal_heading, |tr| {
+                    rec.transition(tr)
+                });
+                if !rec.visit(t, &z, &sup, &fb, steps == 0) {
+                    break;
+                }
+                if t >= opts.t_max - 0.5 * dt || rec.settled(&z) {
+                    break;
+                }
                 // Clearance along the arc, not only at its ends.
                 for k in 1..8 {
-                    let zk = arc(&z, &u, dt * k as f64 / 8.0);
+                    let zk = arc(&z, &fb.u, dt * k as f64 / 8.0);
                     let c = sc.world.clearance(&Point2::new(zk.x, zk.y));
                     rec.s.min_obstacle_value = rec.s.min_obstacle_value.min(c);
                 }
-                z = arc(&z, &u, dt);
-                steps += 1;
-                t = steps as f64 * dt;
-                sup.advance(t, &z, &sc.nf, goal_heading, |tr| rec.transition(tr));
-                if !rec.visit(t, &z, &sup, false) || rec.s.min_obstacle_value <= 0.0 {
+                if rec.s.min_obstacle_value <= 0.0 {
                     rec.s.collided = true;
                     break;
                 }
+                z = arc(&z, &fb.u, dt);
+                steps += 1;
+                t = steps as f64 * dt;
             }
         }
         Mode::Adaptive(tol) => {
+            let fb = sup.command(&sc.control, &sc.nf, t, &z, goal_heading);
+            if !rec.visit(t, &z, &sup, &fb, true) {
+                return rec.finish(t, &z, steps, started);
+            }
             let mut solver = Dopri5::new(t, z, tol);
             solver.set_max_step(0.05);
             let mut g0 = sup.switch_function(t, &z, &sc.nf, goal_heading);
             while t < opts.t_max && !rec.settled(&z) {
-                let t_stop = sup.next_time_event().map_or(opts.t_max, |te| te.min(opts.t_max));
+                let t_stop = sup
+                    .next_time_event()
+                    .map_or(opts.t_max, |te| te.min(opts.t_max));
                 let step = {
                     let sup = &sup;
                     let mut rhs = |t: f64, y: &State| {
@@ -317,13 +332,15 @@ pub fn simulate(sc: &Scenario, start: &State, opts: &SimOptions) -> (RunSummary,
                 };
                 steps += 1;
                 let g1 = sup.switch_function(step.t1, &step.y1, &sc.nf, goal_heading);
-                let (t_end, z_end, switched) = if g1 <= 0.0 && g0 > 0.0 && sup.next_time_event().is_none() {
-                    let mut g = |tt: f64, y: &State| sup.switch_function(tt, y, &sc.nf, goal_heading);
-                    let tc = locate_crossing(&step, &mut g, g0, g1, 1e-12);
-                    (tc, step.dense(tc), true)
-                } else {
-                    (step.t1, step.y1, g1 <= 0.0)
-                };
+                let (t_end, z_end, switched) =
+                    if g1 <= 0.0 && g0 > 0.0 && sup.next_time_event().is_none() {
+                        let mut g =
+                            |tt: f64, y: &State| sup.switch_function(tt, y, &sc.nf, goal_heading);
+                        let tc = locate_crossing(&step, &mut g, g0, g1, 1e-12);
+                        (tc, step.dense(tc), true)
+                    } else {
+                        (step.t1, step.y1, g1 <= 0.0)
+                    };
                 // The first time within tolerance, located on the dense output.
                 if rec.s.time_to_goal_s.is_none() && rec.within(&z_end) {
                     let mut g = |_: f64, y: &State| {
@@ -343,7 +360,8 @@ pub fn simulate(sc: &Scenario, start: &State, opts: &SimOptions) -> (RunSummary,
                     sup.advance(t, &z, &sc.nf, goal_heading, |tr| rec.transition(tr));
                     solver.restart(t, z);
                 }
-                if !rec.visit(t, &z, &sup, switched) {
+                let fb = sup.command(&sc.control, &sc.nf, t, &z, goal_heading);
+                if !rec.visit(t, &z, &sup, &fb, switched) {
                     break;
                 }
                 g0 = sup.switch_function(t, &z, &sc.nf, goal_heading);
@@ -356,14 +374,15 @@ pub fn simulate(sc: &Scenario, start: &State, opts: &SimOptions) -> (RunSummary,
 /// The command for one pose, as the node would publish it at time 0 of a new goal.
 pub fn control_at(sc: &Scenario, pose: &State) -> (Vector2<f64>, f64) {
     let goal_heading = unwrap_goal_heading(sc.goal.z, pose.z);
-    let mut sup = sc.supervisor(goal_heading);
-    sup.advance(0.0, pose, &sc.nf, goal_heading, |_| {});
-    let fb = sup.command(&sc.control, &sc.nf, 0.0, pose, goal_heading);
+    let fb =
+        sc.supervisor(goal_heading)
+            .sample(&sc.control, &sc.nf, 0.0, pose, goal_heading, |_| {});
     (fb.u, fb.v)
 }
 
 /// V at a pose with zero θ_d, for reports.
 pub fn potential_at(sc: &Scenario, pose: &State) -> f64 {
     let goal_heading = unwrap_goal_heading(sc.goal.z, pose.z);
-    sc.nf.v(&Vector3::new(pose.x, pose.y, pose.z - goal_heading))
+    sc.nf
+        .v(&Vector3::new(pose.x, pose.y, pose.z - goal_heading))
 }
