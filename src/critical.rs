@@ -52,7 +52,9 @@ pub struct CriticalReport {
 
 impl CriticalReport {
     pub fn saddles(&self) -> impl Iterator<Item = &CriticalPoint> {
-        self.points.iter().filter(|p| p.kind == CriticalKind::Saddle)
+        self.points
+            .iter()
+            .filter(|p| p.kind == CriticalKind::Saddle)
     }
 
     /// The saddles as the escape supervisor takes them.
@@ -63,7 +65,10 @@ impl CriticalReport {
     }
 
     pub fn spurious_minima(&self) -> usize {
-        self.points.iter().filter(|p| p.kind == CriticalKind::LocalMinimum).count()
+        self.points
+            .iter()
+            .filter(|p| p.kind == CriticalKind::LocalMinimum)
+            .count()
     }
 }
 
@@ -76,7 +81,11 @@ const NEWTON_ITERS: usize = 60;
 ///
 /// Seeds: grid cells where ‖∇V_n‖ is a local minimum, and points in thin layers around each
 /// obstacle, where saddles may hide. Each seed is refined by Newton's method on ∇V_n = 0.
-pub fn critical_points(world: &World, nf: &NavigationFunction, goal_heading: f64) -> CriticalReport {
+pub fn critical_points(
+    world: &World,
+    nf: &NavigationFunction,
+    goal_heading: f64,
+) -> CriticalReport {
     let (lo, hi) = world.bounds();
     let step = Vector2::new((hi.x - lo.x) / GRID as f64, (hi.y - lo.y) / GRID as f64);
     let mut gnorm = vec![f64::NAN; (GRID + 1) * (GRID + 1)];
@@ -104,7 +113,10 @@ pub fn critical_points(world: &World, nf: &NavigationFunction, goal_heading: f64
                 })
             });
             if is_min {
-                seeds.push(Point2::new(lo.x + i as f64 * step.x, lo.y + j as f64 * step.y));
+                seeds.push(Point2::new(
+                    lo.x + i as f64 * step.x,
+                    lo.y + j as f64 * step.y,
+                ));
             }
         }
     }
@@ -113,7 +125,11 @@ pub fn critical_points(world: &World, nf: &NavigationFunction, goal_heading: f64
         for k in 0..360 {
             let b = o.shape.boundary_point(2.0 * PI * k as f64 / 360.0);
             let n = o.shape.normal(&b);
-            let out = if o.side == crate::obstacle::Side::Inner { 1.0 } else { -1.0 };
+            let out = if o.side == crate::obstacle::Side::Inner {
+                1.0
+            } else {
+                -1.0
+            };
             for d in [1e-3, 1e-2, 5e-2] {
                 let p = b + n * (out * d);
                 if world.is_free(&p) {
@@ -156,7 +172,10 @@ pub fn critical_points(world: &World, nf: &NavigationFunction, goal_heading: f64
             world.inner().len()
         ));
     }
-    for p in points.iter().filter(|p| p.kind == CriticalKind::LocalMinimum) {
+    for p in points
+        .iter()
+        .filter(|p| p.kind == CriticalKind::LocalMinimum)
+    {
         warnings.push(format!(
             "spurious local minimum at ({:.4}, {:.4}), V = {:.6}: the robot can stop there; \
              raise navigation.kappa (now {}) or move the disk radii/centres",
@@ -176,7 +195,12 @@ pub fn critical_points(world: &World, nf: &NavigationFunction, goal_heading: f64
 }
 
 /// Newton's method on ∇V_n = 0 from `p`, steps no longer than `max_step`, staying in free space.
-fn newton(world: &World, nf: &NavigationFunction, mut p: Point2<f64>, max_step: f64) -> Option<Point2<f64>> {
+fn newton(
+    world: &World,
+    nf: &NavigationFunction,
+    mut p: Point2<f64>,
+    max_step: f64,
+) -> Option<Point2<f64>> {
     for _ in 0..NEWTON_ITERS {
         let (_, g, h) = nf.vn_hessian(&p);
         let mut dp = h.lu().solve(&(-g))?;
@@ -206,10 +230,19 @@ fn newton(world: &World, nf: &NavigationFunction, mut p: Point2<f64>, max_step: 
     (g.norm() < scale).then_some(p)
 }
 
-fn classify(nf: &NavigationFunction, p: &Point2<f64>, heading: &Vector2<f64>, is_goal: bool) -> CriticalPoint {
+fn classify(
+    nf: &NavigationFunction,
+    p: &Point2<f64>,
+    heading: &Vector2<f64>,
+    is_goal: bool,
+) -> CriticalPoint {
     let (v, _, h2) = nf.vn_hessian(p);
     let (_, _, h3) = nf.v_hessian(&Vector3::new(p.x, p.y, 0.0));
-    let mut ev3: Vec<f64> = SymmetricEigen::new(h3).eigenvalues.iter().copied().collect();
+    let mut ev3: Vec<f64> = SymmetricEigen::new(h3)
+        .eigenvalues
+        .iter()
+        .copied()
+        .collect();
     ev3.sort_by(f64::total_cmp);
     let eig = SymmetricEigen::new(h2);
     let (l0, l1) = (eig.eigenvalues[0], eig.eigenvalues[1]);

@@ -35,7 +35,9 @@ impl ControllerConfig {
 
     /// Names the first value that is out of range.
     pub fn validate(&self) -> Result<(), String> {
-        self.control.validate().map_err(|e| format!("control.{e}"))?;
+        self.control
+            .validate()
+            .map_err(|e| format!("control.{e}"))?;
         let e = &self.escape;
         for (name, v) in [("tau", e.tau), ("turn_time", e.turn_time)] {
             if !(v.is_finite() && v > 0.0) {
@@ -53,7 +55,10 @@ mod tests {
     #[test]
     fn defaults_are_the_papers_and_errors_name_the_field() {
         let c = ControllerConfig::from_yaml("").unwrap();
-        assert_eq!((c.control.alpha, c.control.beta, c.escape.tau), (10.0, 50.0, 0.01));
+        assert_eq!(
+            (c.control.alpha, c.control.beta, c.escape.tau),
+            (10.0, 50.0, 0.01)
+        );
         let e = ControllerConfig::from_yaml("control: { beta: -1 }").unwrap_err();
         assert!(e.contains("control.beta = -1"), "{e}");
         let e = ControllerConfig::from_yaml("control: { betta: 1 }").unwrap_err();

@@ -386,3 +386,41 @@ pub fn potential_at(sc: &Scenario, pose: &State) -> f64 {
     sc.nf
         .v(&Vector3::new(pose.x, pose.y, pose.z - goal_heading))
 }
+
+/// The sampled closed loop predicted from `z` at time `t`, continuing the supervisor `sup`:
+/// poses every 1/`rate` s for up to `horizon` s, ending early within `tol` (m, rad) of the goal.
+#[allow(clippy::too_many_arguments)]
+pub fn predict(
+    sc: &Scenario,
+    mut sup: SaddleEscape,
+    t: f64,
+    z: &State,
+    goal_heading: f64,
+    rate: f64,
+    horizon: f64,
+    tol: (f64, f64),
+) -> Vec<State> {
+    let dt = 1.0 / rate;
+    let n = (horizon * rate).ceil() as usize;
+    let mut out = Vec::with_capacity(n + 1);
+    let mut z = *z;
+    out.push(z);
+    for k in 0..n {
+        let near = (Point2::new(z.x, z.y) - sc.nf.goal()).norm() < tol.0
+            && (z.z - goal_heading).abs() < tol.1;
+        if near || !sc.world.is_free(&Point2::new(z.x, z.y)) {
+            break;
+        }
+        let fb = sup.sample(
+            &sc.control,
+            &sc.nf,
+            t + k as f64 * dt,
+            &z,
+            goal_heading,
+            |_| {},
+        );
+        z = arc(&z, &fb.u, dt);
+        out.push(z);
+    }
+    out
+}

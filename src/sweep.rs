@@ -57,7 +57,11 @@ pub fn sweep(
             r
         })
         .collect();
-    let mut times: Vec<f64> = runs.iter().filter(|r| r.reached).filter_map(|r| r.time_to_goal_s).collect();
+    let mut times: Vec<f64> = runs
+        .iter()
+        .filter(|r| r.reached)
+        .filter_map(|r| r.time_to_goal_s)
+        .collect();
     times.sort_by(f64::total_cmp);
     let q = |f: f64| {
         (!times.is_empty()).then(|| times[((times.len() - 1) as f64 * f).round() as usize])
@@ -80,7 +84,9 @@ pub fn sweep(
         median_time_to_goal_s: q(0.5),
         p90_time_to_goal_s: q(0.9),
         max_time_to_goal_s: times.last().copied(),
-        worst_start: worst.as_ref().map(|(i, _)| [starts[*i].x, starts[*i].y, starts[*i].z]),
+        worst_start: worst
+            .as_ref()
+            .map(|(i, _)| [starts[*i].x, starts[*i].y, starts[*i].z]),
         worst: worst.map(|(_, r)| r),
         wall_ms: t0.elapsed().as_secs_f64() * 1e3,
     };

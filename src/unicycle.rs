@@ -17,7 +17,10 @@ pub fn arc(z: &State, u: &Vector2<f64>, dt: f64) -> State {
     // sin(a)/a and (1 - cos a)/a, by series where a is small.
     let (sinc, cosc) = if dth.abs() < 1e-4 {
         let a2 = dth * dth;
-        (1.0 - a2 / 6.0 + a2 * a2 / 120.0, dth / 2.0 - dth * a2 / 24.0)
+        (
+            1.0 - a2 / 6.0 + a2 * a2 / 120.0,
+            dth / 2.0 - dth * a2 / 24.0,
+        )
     } else {
         (dth.sin() / dth, (1.0 - dth.cos()) / dth)
     };
@@ -36,7 +39,12 @@ mod tests {
 
     #[test]
     fn arc_matches_a_fine_euler_integration() {
-        for (u, th0) in [((0.7, 1.3), 0.4), ((-0.5, 1e-6), -2.0), ((0.3, 0.0), 1.0), ((0.0, -2.0), 0.0)] {
+        for (u, th0) in [
+            ((0.7, 1.3), 0.4),
+            ((-0.5, 1e-6), -2.0),
+            ((0.3, 0.0), 1.0),
+            ((0.0, -2.0), 0.0),
+        ] {
             let u = Vector2::new(u.0, u.1);
             let z0 = State::new(1.0, -2.0, th0);
             let exact = arc(&z0, &u, 0.8);

@@ -116,6 +116,9 @@ pub struct World {
     pub obstacles: Vec<StarObstacle>,
     /// The same shapes before inflation, for drawing.
     pub footprints: Vec<Superellipse>,
+    /// The robot's own radius, m (part of `inflation`).
+    pub robot_radius: f64,
+    /// Total inflation: robot radius plus margin, m.
     pub inflation: f64,
     pub start: Option<State>,
     pub goal: Option<State>,
@@ -235,6 +238,7 @@ impl World {
             nav,
             obstacles,
             footprints,
+            robot_radius: file.robot_radius,
             inflation,
             start: file.start.map(State::from),
             goal: file.goal.map(State::from),

@@ -1,5 +1,6 @@
 //! Reproduction of Urakubo (2015), Sect. 3.4, and the library's behaviour beyond it.
 
+use nalgebra::Point2;
 use navfield::control::ControlParams;
 use navfield::critical::{critical_points, CriticalKind};
 use navfield::escape::EscapeParams;
@@ -7,12 +8,15 @@ use navfield::navigation::NavigationFunction;
 use navfield::simulate::{simulate, Mode, RunSummary, Scenario, SimOptions};
 use navfield::world::World;
 use navfield::State;
-use nalgebra::Point2;
 use std::f64::consts::PI;
 
 fn world(name: &str) -> World {
-    World::from_file(&std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("config/worlds").join(name))
-        .unwrap()
+    World::from_file(
+        &std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("config/worlds")
+            .join(name),
+    )
+    .unwrap()
 }
 
 fn scenario(name: &str, goal: Option<State>, escape: EscapeParams) -> Scenario {
@@ -44,7 +48,11 @@ fn case1_has_one_saddle_at_the_papers_point() {
     assert!(s.y.abs() < 0.005);
     assert!((s.theta_s.unwrap() - PI / 2.0).abs() < 1e-9);
     assert_eq!(s.attracting, Some(true));
-    assert!(sc.critical.warnings.is_empty(), "{:?}", sc.critical.warnings);
+    assert!(
+        sc.critical.warnings.is_empty(),
+        "{:?}",
+        sc.critical.warnings
+    );
 }
 
 #[test]
@@ -53,11 +61,21 @@ fn case2_has_two_saddles_near_the_papers_points() {
     let saddles: Vec<_> = sc.critical.saddles().collect();
     assert_eq!(saddles.len(), 2, "{:?}", sc.critical.points);
     for (s, (x, y)) in saddles.iter().zip([(-4.23, 0.27), (4.60, 1.02)]) {
-        assert!((s.x - x).abs() < 0.01 && (s.y - y).abs() < 0.01, "{s:?} vs ({x}, {y})");
+        assert!(
+            (s.x - x).abs() < 0.01 && (s.y - y).abs() < 0.01,
+            "{s:?} vs ({x}, {y})"
+        );
     }
     let kinds: Vec<_> = sc.critical.points.iter().map(|p| p.kind).collect();
-    assert_eq!(kinds.iter().filter(|k| **k == CriticalKind::Goal).count(), 1);
-    assert!(sc.critical.warnings.is_empty(), "{:?}", sc.critical.warnings);
+    assert_eq!(
+        kinds.iter().filter(|k| **k == CriticalKind::Goal).count(),
+        1
+    );
+    assert!(
+        sc.critical.warnings.is_empty(),
+        "{:?}",
+        sc.critical.warnings
+    );
 }
 
 #[test]
@@ -98,7 +116,10 @@ fn case1_without_the_escape_stays_at_the_saddle() {
     let r = run(&sc, State::new(-3.85, 0.0, 0.0), adaptive());
     assert!(!r.reached);
     let s = sc.critical.saddles().next().unwrap().position();
-    assert!((r.final_position_error_m - s.coords.norm()).abs() < 1e-3, "{r:?}");
+    assert!(
+        (r.final_position_error_m - s.coords.norm()).abs() < 1e-3,
+        "{r:?}"
+    );
     assert_eq!(r.v_tilde_increases, 0);
 }
 
@@ -115,7 +136,12 @@ fn case2_arrives_without_entering_a_saddle_neighbourhood() {
 fn a_goal_away_from_the_origin_with_a_heading_is_reached() {
     let goal = State::new(-0.5, 2.5, 1.0);
     let sc = scenario("case2.yaml", Some(goal), EscapeParams::default());
-    assert_eq!(sc.critical.spurious_minima(), 0, "{:?}", sc.critical.warnings);
+    assert_eq!(
+        sc.critical.spurious_minima(),
+        0,
+        "{:?}",
+        sc.critical.warnings
+    );
     for start in [
         State::new(3.5, 3.5, 0.0),
         State::new(-3.5, -3.0, 2.0),
@@ -147,10 +173,18 @@ fn spurious_minima_are_reported_and_vanish_with_a_larger_kappa() {
     let goal = Point2::new(1.0, -2.0);
     let nf = NavigationFunction::new(&w, goal).unwrap();
     let rep = critical_points(&w, &nf, 2.5);
-    let minima: Vec<_> = rep.points.iter().filter(|p| p.kind == CriticalKind::LocalMinimum).collect();
+    let minima: Vec<_> = rep
+        .points
+        .iter()
+        .filter(|p| p.kind == CriticalKind::LocalMinimum)
+        .collect();
     assert_eq!(minima.len(), 2, "{:?}", rep.points);
-    assert!(minima.iter().any(|p| (p.x + 0.08).abs() < 0.01 && (p.y - 4.28).abs() < 0.01));
-    assert!(minima.iter().any(|p| (p.x + 2.86).abs() < 0.01 && (p.y - 1.54).abs() < 0.01));
+    assert!(minima
+        .iter()
+        .any(|p| (p.x + 0.08).abs() < 0.01 && (p.y - 4.28).abs() < 0.01));
+    assert!(minima
+        .iter()
+        .any(|p| (p.x + 2.86).abs() < 0.01 && (p.y - 1.54).abs() < 0.01));
     assert!(rep.warnings.iter().any(|m| m.contains("kappa")));
     w.nav.kappa = 3.0;
     let nf = NavigationFunction::new(&w, goal).unwrap();

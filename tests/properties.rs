@@ -32,7 +32,9 @@ fn scenario() -> &'static Scenario {
 fn free_pose() -> impl Strategy<Value = State> {
     (-4.9..4.9f64, -4.9..4.9f64, -3.1..3.1f64)
         .prop_map(|(x, y, th)| State::new(x, y, th))
-        .prop_filter("in free space", |z| world().clearance(&Point2::new(z.x, z.y)) > 1e-3)
+        .prop_filter("in free space", |z| {
+            world().clearance(&Point2::new(z.x, z.y)) > 1e-3
+        })
 }
 
 /// Fourth-order central differences of the plain f64 evaluation.

@@ -1,0 +1,376 @@
+//! The navigator's logic without ROS: goals, odometry, staleness, success, and the command.
+
+use crate::control::{unwrap_goal_heading, wrap_angle, ControlParams};
+use crate::critical::CriticalReport;
+use crate::escape::{EscapeParams, SaddleEscape, Step};
+use crate::simulate::{predict, Scenario};
+use crate::world::World;
+use crate::State;
+use nalgebra::{Point2, Vector2};
+use std::fmt;
+use std::sync::Arc;
+
+/// Navigator settings that are not ROS plumbing.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct NavigatorParams {
+    pub xy_goal_tolerance: f64,
+    pub yaw_goal_tolerance: f64,
+    /// Odometry older than this (s) stops the robot.
+    pub odom_timeout: f64,
+    pub control: ControlParams,
+    pub escape: EscapeParams,
+}
+
+impl Default for NavigatorParams {
+    fn default() -> Self {
+        NavigatorParams {
+            xy_goal_tolerance: 0.01,
+            yaw_goal_tolerance: 0.01,
+            odom_timeout: 0.5,
+            control: ControlParams::default(),
+            escape: EscapeParams::default(),
+        }
+    }
+}
+
+/// What the navigator is doing, as `~/state` shows it.
+#[derive(Debug, Clone, PartialEq)]
+pub enum NavState {
+    Idle,
+    Navigating,
+    EscapingSaddle,
+    Succeeded,
+    Canceled,
+    /// Waiting for (good) odometry while a goal is active.
+    StaleOdom,
+    Refused(String),
+}
+
+impl fmt::Display for NavState {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            NavState::Idle => write!(f, "idle"),
+            NavState::Navigating => write!(f, "navigating"),
+            NavState::EscapingSaddle => write!(f, "escaping_saddle"),
+            NavState::Succeeded => write!(f, "succeeded"),
+            NavState::Canceled => write!(f, "canceled"),
+            NavState::StaleOdom => write!(f, "stale_odom"),
+            NavState::Refused(r) => write!(f, "refused: {r}"),
+        }
+    }
+}
+
+/// The latest odometry, heading unwrapped.
+#[derive(Debug, Clone, Copy)]
+struct Odom {
+    t: f64,
+    z: State,
+}
+
+#[derive(Debug, Clone)]
+struct ActiveGoal {
+    sc: Arc<Scenario>,
+    /// Goal heading, unwrapped against the first odometry after the goal.
+    heading: Option<f64>,
+    sup: SaddleEscape,
+}
+
+/// One control cycle's output.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Tick {
+    /// (v, ω); zero unless navigating.
+    pub u: Vector2<f64>,
+    pub state: NavState,
+    /// Ṽ at the pose, while a goal is active.
+    pub potential: Option<f64>,
+}
+
+/// The navigator: one world, at most one goal.
+#[derive(Debug, Clone)]
+pub struct Navigator {
+    world: World,
+    params: NavigatorParams,
+    goal: Option<ActiveGoal>,
+    odom: Option<Odom>,
+    state: NavState,
+}
+
+impl Navigator {
+    pub fn new(world: World, params: NavigatorParams) -> Self {
+        Navigator {
+            world,
+            params,
+            goal: None,
+            odom: None,
+            state: NavState::Idle,
+        }
+    }
+
+    pub fn world(&self) -> &World {
+        &self.world
+    }
+
+    pub fn params(&self) -> &NavigatorParams {
+        &self.params
+    }
+
+    pub fn state(&self) -> &NavState {
+        &self.state
+    }
+
+    /// The active goal's scenario (V, critical points), if any.
+    pub fn scenario(&self) -> Option<&Arc<Scenario>> {
+        self.goal.as_ref().map(|g| &g.sc)
+    }
+
+    /// Changes gains and limits at run time; refuses invalid values and keeps the old ones.
+    pub fn set_params(&mut self, p: NavigatorParams) -> Result<(), String> {
+        for (name, v) in [
+            ("xy_goal_tolerance", p.xy_goal_tolerance),
+            ("yaw_goal_tolerance", p.yaw_goal_tolerance),
+            ("odom_timeout", p.odom_timeout),
+            ("tau", p.escape.tau),
+            ("turn_time", p.escape.turn_time),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(format!("{name} = {v}: must be finite and > 0"));
+            }
+        }
+        p.control.validate()?;
+        if let Some(g) = &mut self.goal {
+            if p.control != g.sc.control || p.escape != g.sc.escape {
+                let mut sc = (*g.sc).clone();
+                sc.control = p.control;
+                sc.escape = p.escape;
+                g.sup.params = p.escape;
+                g.sc = Arc::new(sc);
+            }
+        }
+        self.params = p;
+        Ok(())
+    }
+
+    /// Takes odometry at time `now`; non-finite odometry is refused and counts as stale.
+    pub fn on_odom(&mut self, now: f64, x: f64, y: f64, yaw: f64) -> Result<(), String> {
+        for (name, v) in [("x", x), ("y", y), ("yaw", yaw)] {
+            if !v.is_finite() {
+                return Err(format!("odometry {name} = {v}: not finite, ignored"));
+            }
+        }
+        let theta = match self.odom {
+            Some(o) => o.z.z + wrap_angle(yaw - o.z.z),
+            None => yaw,
+        };
+        self.odom = Some(Odom {
+            t: now,
+            z: State::new(x, y, theta),
+        });
+        Ok(())
+    }
+
+    /// A new goal preempts the old one. Refused goals stop the robot; the reason is returned.
+    pub fn on_goal(
+        &mut self,
+        frame: &str,
+        world_frame: &str,
+        x: f64,
+        y: f64,
+        yaw: f64,
+    ) -> Result<&CriticalReport, String> {
+        self.goal = None;
+        let refuse = |s: &mut Self, r: String| {
+            s.state = NavState::Refused(r.clone());
+            Err(r)
+        };
+        if frame != world_frame {
+            return refuse(
+                self,
+                format!("goal frame '{frame}' is not the world frame '{world_frame}'"),
+            );
+        }
+        for (name, v) in [("x", x), ("y", y), ("yaw", yaw)] {
+            if !v.is_finite() {
+                return refuse(self, format!("goal {name} = {v} is not finite"));
+            }
+        }
+        let goal = State::new(x, y, yaw);
+        let sc = match Scenario::new(
+            self.world.clone(),
+            goal,
+            self.params.control,
+            self.params.escape,
+        ) {
+            Ok(sc) => sc,
+            Err(e) => return refuse(self, e.to_string()),
+        };
+        let sc = Arc::new(sc);
+        self.goal = Some(ActiveGoal {
+            sup: sc.supervisor(0.0),
+            sc,
+            heading: None,
+        });
+        self.state = NavState::Navigating;
+        Ok(&self.goal.as_ref().expect("just set").sc.critical)
+    }
+
+    /// Drops the goal and stops.
+    pub fn cancel(&mut self) {
+        if self.goal.take().is_some() {
+            self.state = NavState::Canceled;
+        }
+    }
+
+    /// One control cycle at time `now`.
+    pub fn tick(&mut self, now: f64) -> Tick {
+        let stop = |state: NavState, potential| Tick {
+            u: Vector2::zeros(),
+            state,
+            potential,
+        };
+        let Some(g) = &mut self.goal else {
+            return stop(self.state.clone(), None);
+        };
+        let odom = match self.odom {
+            Some(o) if now - o.t <= self.params.odom_timeout => o,
+            _ => {
+                self.state = NavState::StaleOdom;
+                return stop(self.state.clone(), None);
+            }
+        };
+        let heading = match g.heading {
+            Some(h) => h,
+            None => {
+                let h = unwrap_goal_heading(g.sc.goal.z, odom.z.z);
+                g.sup = g.sc.supervisor(h);
+                g.heading = Some(h);
+                h
+            }
+        };
+        let z = odom.z;
+        let pos_err = (Point2::new(z.x, z.y) - g.sc.nf.goal()).norm();
+        let yaw_err = (z.z - heading).abs();
+        if pos_err < self.params.xy_goal_tolerance && yaw_err < self.params.yaw_goal_tolerance {
+            let v = g.sc.nf.v(&nalgebra::Vector3::new(z.x, z.y, z.z - heading));
+            self.goal = None;
+            self.state = NavState::Succeeded;
+            return stop(NavState::Succeeded, Some(v));
+        }
+        let fb = g
+            .sup
+            .sample(&g.sc.control, &g.sc.nf, now, &z, heading, |_| {});
+        self.state = match g.sup.step {
+            Step::Descend => NavState::Navigating,
+            _ => NavState::EscapingSaddle,
+        };
+        Tick {
+            u: fb.u,
+            state: self.state.clone(),
+            potential: Some(fb.v),
+        }
+    }
+
+    /// The closed loop predicted from the latest pose at `rate` Hz for `horizon` s.
+    pub fn plan(&self, now: f64, rate: f64, horizon: f64) -> Vec<State> {
+        match (&self.goal, self.odom) {
+            (Some(g), Some(o)) => {
+                let heading = g
+                    .heading
+                    .unwrap_or_else(|| unwrap_goal_heading(g.sc.goal.z, o.z.z));
+                let tol = (
+                    self.params.xy_goal_tolerance,
+                    self.params.yaw_goal_tolerance,
+                );
+                predict(&g.sc, g.sup.clone(), now, &o.z, heading, rate, horizon, tol)
+            }
+            _ => Vec::new(),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::unicycle::arc;
+
+    fn nav() -> Navigator {
+        let w = World::from_yaml(include_str!("../config/worlds/case2.yaml")).unwrap();
+        Navigator::new(w, NavigatorParams::default())
+    }
+
+    #[test]
+    fn bad_goals_are_refused_with_a_reason_and_the_robot_stops() {
+        let mut n = nav();
+        n.on_odom(0.0, 3.5, 3.5, 0.0).unwrap();
+        let e = n.on_goal("map", "odom", 0.0, 0.0, 0.0).unwrap_err();
+        assert!(e.contains("'map'"), "{e}");
+        assert_eq!(n.tick(0.0).u, Vector2::zeros());
+        assert!(n.state().to_string().starts_with("refused: goal frame"));
+        let e = n.on_goal("odom", "odom", f64::NAN, 0.0, 0.0).unwrap_err();
+        assert!(e.contains("goal x = NaN"), "{e}");
+        let e = n.on_goal("odom", "odom", -1.5, 0.0, 0.0).unwrap_err();
+        assert!(e.contains("inside obstacle O1"), "{e}");
+        let e = n.on_goal("odom", "odom", 7.0, 0.0, 0.0).unwrap_err();
+        assert!(e.contains("outside"), "{e}");
+        assert_eq!(n.tick(0.0).u, Vector2::zeros());
+        // The next good goal is taken.
+        n.on_goal("odom", "odom", 0.0, 0.0, 0.0).unwrap();
+        let t = n.tick(0.0);
+        assert_eq!(t.state, NavState::Navigating);
+        assert!(t.u.norm() > 0.0);
+    }
+
+    #[test]
+    fn stale_or_bad_odometry_stops_and_good_odometry_resumes() {
+        let mut n = nav();
+        n.on_goal("odom", "odom", 0.0, 0.0, 0.0).unwrap();
+        assert_eq!(n.tick(0.0).state, NavState::StaleOdom);
+        n.on_odom(0.0, 3.5, 3.5, 0.0).unwrap();
+        assert!(n.tick(0.4).u.norm() > 0.0);
+        let t = n.tick(0.51);
+        assert_eq!((t.u, t.state), (Vector2::zeros(), NavState::StaleOdom));
+        assert!(n.on_odom(0.6, f64::NAN, 3.5, 0.0).is_err());
+        assert_eq!(n.tick(0.6).state, NavState::StaleOdom);
+        n.on_odom(0.7, 3.5, 3.5, 0.0).unwrap();
+        assert_eq!(n.tick(0.7).state, NavState::Navigating);
+    }
+
+    #[test]
+    fn drives_to_the_goal_and_succeeds_then_cancel_and_preempt() {
+        let mut n = nav();
+        let mut z = State::new(3.5, 3.5, 0.0);
+        n.on_goal("odom", "odom", 0.0, 0.0, 0.0).unwrap();
+        let dt = 0.02;
+        let mut t = 0.0;
+        // Yaw arrives wrapped; the navigator unwraps it.
+        while t < 200.0 {
+            n.on_odom(t, z.x, z.y, crate::control::wrap_angle(z.z))
+                .unwrap();
+            let tick = n.tick(t);
+            if tick.state == NavState::Succeeded {
+                break;
+            }
+            z = arc(&z, &tick.u, dt);
+            t += dt;
+        }
+        assert_eq!(n.state(), &NavState::Succeeded, "at t = {t}: {z:?}");
+        assert_eq!(n.tick(t).u, Vector2::zeros());
+        n.on_goal("odom", "odom", 1.0, 1.0, 0.0).unwrap();
+        n.on_goal("odom", "odom", -1.0, 2.0, 0.0).unwrap();
+        assert!((n.scenario().unwrap().nf.goal() - Point2::new(-1.0, 2.0)).norm() == 0.0);
+        assert!(!n.plan(t, 10.0, 5.0).is_empty());
+        n.cancel();
+        assert_eq!(n.tick(t).state, NavState::Canceled);
+    }
+
+    #[test]
+    fn invalid_parameters_are_refused_and_the_old_ones_kept() {
+        let mut n = nav();
+        let mut p = *n.params();
+        p.control.alpha = -1.0;
+        assert!(n.set_params(p).unwrap_err().contains("alpha"));
+        assert_eq!(n.params().control.alpha, 10.0);
+        p.control.alpha = 5.0;
+        n.set_params(p).unwrap();
+        assert_eq!(n.params().control.alpha, 5.0);
+    }
+}
