@@ -9,21 +9,18 @@ use navfield::params::ControllerConfig;
 use navfield::simulate::{control_at, simulate, Mode, Sample, Scenario, SimOptions};
 use navfield::sweep::{random_starts, sweep};
 use navfield::world::World;
-use navfield::State;
-mod plot {
-    use super::*;
-    pub struct PlotError;
-    impl std::fmt::Display for PlotError { fn fmt(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result { write!(f, "plot") } }
-    pub fn world_plot(_: &Path, _: &World, _: &NavigationFunction, _: &[CriticalPoint], _: &[&[Sample]], _: Option<&State>, _: &State) -> Result<(), PlotError> { Err(PlotError) }
-    pub fn time_plot(_: &Path, _: &[Sample]) -> Result<(), PlotError> { Err(PlotError) }
-}
+use navfield::{plot, State};
 use nalgebra::Point2;
 use serde_json::json;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 #[derive(Parser)]
-#[command(name = "navfield", version, about = "Potential-field pose stabilization for a unicycle among obstacles (Urakubo 2015)")]
+#[command(
+    name = "navfield",
+    version,
+    about = "Potential-field pose stabilization for a unicycle among obstacles (Urakubo 2015)"
+)]
 struct Cli {
     #[command(subcommand)]
     cmd: Cmd,
@@ -155,7 +152,11 @@ fn scenario(c: &CommonArgs) -> Result<Scenario, Failure> {
         cfg.escape.tau = t;
     }
     cfg.validate().map_err(bad)?;
-    for (name, v) in [("--t-max", c.t_max), ("--xy-tolerance", c.xy_tolerance), ("--yaw-tolerance", c.yaw_tolerance)] {
+    for (name, v) in [
+        ("--t-max", c.t_max),
+        ("--xy-tolerance", c.xy_tolerance),
+        ("--yaw-tolerance", c.yaw_tolerance),
+    ] {
         if !(v.is_finite() && v > 0.0) {
             return Err(bad(format!("{name} = {v}: must be finite and > 0")));
         }
@@ -165,7 +166,8 @@ fn scenario(c: &CommonArgs) -> Result<Scenario, Failure> {
             return Err(bad(format!("--rate = {r}: must be finite and > 0")));
         }
     }
-    Scenario::new(world, goal, cfg.control, cfg.escape).map_err(|e| bad(format!("{}: {e}", c.world.display())))
+    Scenario::new(world, goal, cfg.control, cfg.escape)
+        .map_err(|e| bad(format!("{}: {e}", c.world.display())))
 }
 
 fn options(c: &CommonArgs, record: bool) -> SimOptions {
@@ -182,7 +184,10 @@ fn options(c: &CommonArgs, record: bool) -> SimOptions {
 }
 
 fn print_json(v: &impl serde::Serialize) {
-    println!("{}", serde_json::to_string(v).expect("plain data serializes"));
+    println!(
+        "{}",
+        serde_json::to_string(v).expect("plain data serializes")
+    );
 }
 
 fn warn_critical(sc: &Scenario) {
@@ -196,7 +201,8 @@ fn run(cli: Cli) -> Result<(), Failure> {
         Cmd::World { world, goal, plot } => {
             let w = load_world(&world)?;
             let g = goal_of(&w, goal)?;
-            let nf = NavigationFunction::new(&w, Point2::new(g.x, g.y)).map_err(|e| bad(format!("{}: {e}", world.display())))?;
+            let nf = NavigationFunction::new(&w, Point2::new(g.x, g.y))
+                .map_err(|e| bad(format!("{}: {e}", world.display())))?;
             let report = critical_points(&w, &nf, g.z);
             if let Some(p) = plot {
                 plot::world_plot(&p, &w, &nf, &report.points, &[], w.start.as_ref(), &g)
@@ -212,11 +218,12 @@ fn run(cli: Cli) -> Result<(), Failure> {
         Cmd::Simulate(a) => {
             let sc = scenario(&a.common)?;
             warn_critical(&sc);
-            let start = a
-                .start
-                .or(sc.world.start)
-                .ok_or_else(|| bad("no start: give --start X,Y,THETA or a `start` in the world file"))?;
-            sc.world.check_pose("start", &start).map_err(|e| bad(e.to_string()))?;
+            let start = a.start.or(sc.world.start).ok_or_else(|| {
+                bad("no start: give --start X,Y,THETA or a `start` in the world file")
+            })?;
+            sc.world
+                .check_pose("start", &start)
+                .map_err(|e| bad(e.to_string()))?;
             let record = a.csv.is_some() || a.plot.is_some();
             let (summary, samples) = simulate(&sc, &start, &options(&a.common, record));
             if let Some(p) = &a.csv {
@@ -227,13 +234,18 @@ fn run(cli: Cli) -> Result<(), Failure> {
             }
             print_json(&summary);
         }
-        Cmd::Sweep { common, starts, seed } => {
+        Cmd::Sweep {
+            common,
+            starts,
+            seed,
+        } => {
             let sc = scenario(&common)?;
             warn_critical(&sc);
             let poses = random_starts(&sc, starts, seed);
             let bar = ProgressBar::new(poses.len() as u64);
             bar.set_style(
-                ProgressStyle::with_template("{bar:40} {pos}/{len} runs {elapsed}").expect("valid template"),
+                ProgressStyle::with_template("{bar:40} {pos}/{len} runs {elapsed}")
+                    .expect("valid template"),
             );
             let (summary, _) = sweep(&sc, &poses, &options(&common, false), || bar.inc(1));
             bar.finish_and_clear();
@@ -241,7 +253,9 @@ fn run(cli: Cli) -> Result<(), Failure> {
         }
         Cmd::Control { common, pose } => {
             let sc = scenario(&common)?;
-            sc.world.check_pose("pose", &pose).map_err(|e| bad(e.to_string()))?;
+            sc.world
+                .check_pose("pose", &pose)
+                .map_err(|e| bad(e.to_string()))?;
             let (u, v) = control_at(&sc, &pose);
             print_json(&json!({ "u1": u.x, "u2": u.y, "v": v }));
         }
