@@ -11,6 +11,7 @@ pub mod ode;
 pub mod params;
 pub mod plot;
 pub mod robot;
+pub mod ros;
 pub mod simulate;
 pub mod sweep;
 pub mod unicycle;

@@ -1,0 +1,243 @@
+//! ROS 2 plumbing over ros2-client: the nodes translate messages and time, nothing more.
+
+pub mod goal;
+pub mod msg;
+pub mod navigator_node;
+pub mod params;
+pub mod sim_robot_node;
+
+use msg::builtin_interfaces::{Time, TimeExt};
+use ros2_client::log::LogLevel;
+use ros2_client::rosout::RosoutRaw;
+use ros2_client::{
+    Context, Name, Node, NodeName, Publisher, QosProfile, Subscription,
+};
+use rustdds::DomainParticipantBuilder;
+use std::net::Ipv4Addr;
+use std::sync::{Arc, Mutex};
+
+/// `ROS_AUTOMATIC_DISCOVERY_RANGE`, as this node applies it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum DiscoveryRange {
+    /// Loopback only: discovery by unicast to 127.0.0.1.
+    Localhost,
+    /// All interfaces (also the default when the variable is unset, as in ROS 2 Jazzy and later).
+    Subnet,
+}
+
+/// Reads `ROS_DOMAIN_ID` (default 0).
+pub fn domain_id() -> Result<u16, String> {
+    match std::env::var("ROS_DOMAIN_ID") {
+        Ok(s) if s.trim().is_empty() => Ok(0),
+        Ok(s) => s
+            .trim()
+            .parse::<u16>()
+            .ok()
+            .filter(|d| *d <= 232)
+            .ok_or_else(|| format!("ROS_DOMAIN_ID = '{s}': expected an integer 0..=232")),
+        Err(_) => Ok(0),
+    }
+}
+
+/// Reads `ROS_AUTOMATIC_DISCOVERY_RANGE`.
+pub fn discovery_range() -> Result<DiscoveryRange, String> {
+    match std::env::var("ROS_AUTOMATIC_DISCOVERY_RANGE").unwrap_or_default().trim() {
+        "" | "SYSTEM_DEFAULT" | "SUBNET" => Ok(DiscoveryRange::Subnet),
+        "LOCALHOST" => Ok(DiscoveryRange::Localhost),
+        "OFF" => {
+            log::warn!("ROS_AUTOMATIC_DISCOVERY_RANGE=OFF: rustdds cannot limit discovery to one process; using LOCALHOST");
+            Ok(DiscoveryRange::Localhost)
+        }
+        other => Err(format!(
+            "ROS_AUTOMATIC_DISCOVERY_RANGE = '{other}': expected LOCALHOST, SUBNET, OFF or SYSTEM_DEFAULT"
+        )),
+    }
+}
+
+/// A DDS context on `ROS_DOMAIN_ID`, discovering as `ROS_AUTOMATIC_DISCOVERY_RANGE` says.
+pub fn context() -> Result<Context, String> {
+    let domain = domain_id()?;
+    let mut b = DomainParticipantBuilder::new(domain);
+    if discovery_range()? == DiscoveryRange::Localhost {
+        b = b.with_only_networks([Ipv4Addr::LOCALHOST]);
+    }
+    let dp = b.build().map_err(|e| format!("cannot start DDS on domain {domain}: {e}"))?;
+    Context::from_domain_participant(dp).map_err(|e| format!("cannot start ROS context: {e}"))
+}
+
+/// Validates a namespace option: `""`, `"robot1"` or `"/robot1"` become `"/"` or `"/robot1"`.
+pub fn namespace(ns: &str) -> Result<String, String> {
+    let ns = ns.trim().trim_end_matches('/');
+    let ns = if ns.starts_with('/') { ns.to_string() } else { format!("/{ns}") };
+    if ns != "/" {
+        NodeName::new(&ns, "x").map_err(|e| format!("namespace '{ns}': {e:?}"))?;
+    }
+    Ok(if ns.is_empty() { "/".into() } else { ns })
+}
+
+/// `~/topic` for a node: `/<ns>/<node>/topic`.
+pub fn private_name(node: &Node, base: &str) -> Name {
+    let ns = node.namespace().trim_end_matches('/');
+    Name::new(&format!("{ns}/{}", node.base_name()), base).expect("node names are valid name parts")
+}
+
+/// A topic name relative to the node's namespace.
+pub fn relative_name(base: &str) -> Result<Name, String> {
+    Name::parse(base).map_err(|e| format!("topic name '{base}': {e:?}"))
+}
+
+/// Reliable, volatile, keep-last `depth`: what RViz and `ros2 topic pub` use.
+pub fn reliable(depth: usize) -> QosProfile {
+    QosProfile::publisher_default().history(ros2_client::qos::History::KeepLast { depth })
+}
+
+/// Best effort, keep-last `depth`: matches any publisher (sensor data).
+pub fn best_effort(depth: usize) -> QosProfile {
+    QosProfile::subscription_default().history(ros2_client::qos::History::KeepLast { depth })
+}
+
+/// Reliable, transient-local, keep-last 1: late joiners get the last sample (markers).
+pub fn latched() -> QosProfile {
+    reliable(1).durability(ros2_client::qos::Durability::TransientLocal)
+}
+
+/// A publisher on `name` of type `M`.
+pub fn publisher<M: msg::RosMessageType>(node: &mut Node, name: &Name, qos: QosProfile) -> Result<Publisher<M>, String> {
+    let topic = node
+        .create_topic(name, M::type_name(), &qos)
+        .map_err(|e| format!("topic {name}: {e:?}"))?;
+    node.create_publisher::<M>(&topic, Some(qos)).map_err(|e| format!("publisher {name}: {e:?}"))
+}
+
+/// A subscription on `name` of type `M`.
+pub fn subscription<M: msg::RosMessageType + 'static>(
+    node: &mut Node,
+    name: &Name,
+    qos: QosProfile,
+) -> Result<Subscription<M>, String> {
+    let topic = node
+        .create_topic(name, M::type_name(), &qos)
+        .map_err(|e| format!("topic {name}: {e:?}"))?;
+    node.create_subscription::<M>(&topic, Some(qos))
+        .map_err(|e| format!("subscription {name}: {e:?}"))
+}
+
+/// ROS time: the wall clock, or `/clock` (rosgraph_msgs/Clock) when `use_sim_time` is set.
+#[derive(Debug, Clone)]
+pub struct RosClock {
+    sim: Option<Arc<Mutex<Option<f64>>>>,
+}
+
+impl RosClock {
+    pub fn wall() -> Self {
+        RosClock { sim: None }
+    }
+
+    /// A clock fed by [`RosClock::set_sim`].
+    pub fn simulated() -> Self {
+        RosClock {
+            sim: Some(Arc::new(Mutex::new(None))),
+        }
+    }
+
+    pub fn is_simulated(&self) -> bool {
+        self.sim.is_some()
+    }
+
+    /// Takes a `/clock` sample; time never runs backwards (a restarted clock is ignored until it catches up).
+    pub fn set_sim(&self, t: f64) {
+        if let Some(s) = &self.sim {
+            let mut g = s.lock().unwrap_or_else(|p| p.into_inner());
+            if g.is_none_or(|old| t >= old) {
+                *g = Some(t);
+            }
+        }
+    }
+
+    /// Seconds of ROS time; `None` on sim time before the first `/clock`.
+    pub fn now(&self) -> Option<f64> {
+        match &self.sim {
+            None => Some(
+                std::time::SystemTime::now()
+                    .duration_since(std::time::UNIX_EPOCH)
+                    .map(|d| d.as_secs_f64())
+                    .unwrap_or(0.0),
+            ),
+            Some(s) => *s.lock().unwrap_or_else(|p| p.into_inner()),
+        }
+    }
+
+    /// `now` as a message stamp (zero before sim time starts).
+    pub fn stamp(&self) -> Time {
+        Time::from_secs_f64(self.now().unwrap_or(0.0))
+    }
+}
+
+/// Logs through `log` and to `/rosout`.
+pub fn report(node: &Node, level: log::Level, msg: &str) {
+    log::log!(level, "{}: {msg}", node.fully_qualified_name());
+    let l = match level {
+        log::Level::Error => LogLevel::Error,
+        log::Level::Warn => LogLevel::Warn,
+        log::Level::Info => LogLevel::Info,
+        _ => LogLevel::Debug,
+    };
+    node.rosout_raw(
+        ros2_client::builtin_interfaces::Time::now(),
+        l,
+        node.base_name(),
+        msg,
+        file!(),
+        "",
+        line!(),
+    );
+}
+
+/// The default log filter: our own messages at info; rustdds's localhost-mode noise hidden.
+pub const DEFAULT_LOG_FILTER: &str = "info,rustdds=error,ros2_client=warn";
+
+/// Resolves on Ctrl-C or SIGTERM.
+pub async fn shutdown_signal() {
+    let ctrl_c = tokio::signal::ctrl_c();
+    #[cfg(unix)]
+    {
+        use tokio::signal::unix::{signal, SignalKind};
+        match signal(SignalKind::terminate()) {
+            Ok(mut term) => {
+                tokio::select! {
+                    _ = ctrl_c => {},
+                    _ = term.recv() => {},
+                }
+            }
+            Err(_) => {
+                let _ = ctrl_c.await;
+            }
+        }
+    }
+    #[cfg(not(unix))]
+    {
+        let _ = ctrl_c.await;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn namespaces_are_normalised_and_checked() {
+        assert_eq!(namespace("").unwrap(), "/");
+        assert_eq!(namespace("robot1").unwrap(), "/robot1");
+        assert_eq!(namespace("/robot1/").unwrap(), "/robot1");
+        assert!(namespace("robot 1").is_err());
+    }
+
+    #[test]
+    fn sim_clock_waits_for_clock_and_never_runs_back() {
+        let c = RosClock::simulated();
+        assert_eq!(c.now(), None);
+        c.set_sim(2.0);
+        c.set_sim(1.0);
+        assert_eq!(c.now(), Some(2.0));
+    }
+}
