@@ -178,11 +178,13 @@ pub fn critical_points(
     {
         warnings.push(format!(
             "spurious local minimum at ({:.4}, {:.4}), V = {:.6}: the robot can stop there; \
-             raise navigation.kappa (now {}) or move the disk radii/centres",
+             raise navigation.kappa (now {}), or navigation.lambda_s (now {:e}) when the world \
+             has several or quartic obstacles, or move the disk radii/centres",
             p.x,
             p.y,
             p.v,
-            nf.params().kappa
+            nf.params().kappa,
+            nf.params().lambda_s
         ));
     }
     for p in points.iter().filter(|p| p.kind == CriticalKind::Degenerate) {

@@ -69,11 +69,16 @@ impl Superellipse {
                 }
             })
         };
+        if !offsets.iter().all(|q| q.coords.iter().all(|c| c.is_finite())) {
+            return None;
+        }
         let (mut lo, mut hi) = (d.abs(), d.abs());
+        let mut doublings = 0;
         while !ok(hi) {
             lo = hi;
             hi *= 2.0;
-            if d < 0.0 && hi >= self.semi_axes.min() {
+            doublings += 1;
+            if doublings > 64 || (d < 0.0 && hi >= self.semi_axes.min()) {
                 return None;
             }
         }

@@ -165,7 +165,7 @@ impl fmt::Display for WorldError {
                 reason,
                 line: Some(l),
                 column: Some(c),
-            } => write!(f, "line {l}, column {c}: {reason}"),
+            } if !reason.contains(" at line ") => write!(f, "line {l}, column {c}: {reason}"),
             WorldError::Parse { reason, .. } => write!(f, "{reason}"),
             WorldError::Invalid {
                 field,
@@ -217,8 +217,12 @@ impl World {
         }
         positive("navigation.lambda_s", nav.lambda_s)?;
         positive("navigation.k_w", nav.k_w)?;
-        non_negative("robot_radius", file.robot_radius)?;
-        non_negative("inflation_margin", file.inflation_margin)?;
+        for (field, v) in [("robot_radius", file.robot_radius), ("inflation_margin", file.inflation_margin)] {
+            non_negative(field, v)?;
+            if v > SIZE_RANGE.1 {
+                return Err(WorldError::invalid(field, v, format!("must be at most {} m", SIZE_RANGE.1)));
+            }
+        }
         let inflation = file.robot_radius + file.inflation_margin;
 
         let mut obstacles = Vec::with_capacity(file.obstacles.len() + 1);
@@ -333,6 +337,24 @@ fn positive(field: &str, v: f64) -> Result<(), WorldError> {
     }
 }
 
+/// Largest superellipse exponent accepted (beyond it |x/a|^n over- or underflows).
+pub const MAX_EXPONENT: f64 = 100.0;
+/// Sizes (semi-axes, radii) accepted, m.
+pub const SIZE_RANGE: (f64, f64) = (1e-3, 1e4);
+
+/// A length in [`SIZE_RANGE`].
+fn size(field: &str, v: f64) -> Result<(), WorldError> {
+    if v.is_finite() && (SIZE_RANGE.0..=SIZE_RANGE.1).contains(&v) {
+        Ok(())
+    } else {
+        Err(WorldError::invalid(
+            field,
+            v,
+            format!("must be a length from {} to {} m", SIZE_RANGE.0, SIZE_RANGE.1),
+        ))
+    }
+}
+
 fn non_negative(field: &str, v: f64) -> Result<(), WorldError> {
     if v.is_finite() && v >= 0.0 {
         Ok(())
@@ -375,7 +397,7 @@ fn build_obstacle(
             let r = s.radius.ok_or_else(|| {
                 WorldError::invalid(f("radius"), "missing", "required for shape circle")
             })?;
-            positive(&f("radius"), r)?;
+            size(&f("radius"), r)?;
             ([r, r], 2.0)
         }
         ShapeKind::Ellipse | ShapeKind::Superellipse => {
@@ -393,7 +415,7 @@ fn build_obstacle(
                 )
             })?;
             for (k, a) in ax.iter().enumerate() {
-                positive(&f(&format!("semi_axes[{k}]")), *a)?;
+                size(&f(&format!("semi_axes[{k}]")), *a)?;
             }
             let n = if s.shape == ShapeKind::Ellipse {
                 forbid("exponent", s.exponent.is_some(), "ellipse")?;
@@ -402,11 +424,11 @@ fn build_obstacle(
                 let n = s.exponent.ok_or_else(|| {
                     WorldError::invalid(f("exponent"), "missing", "required for shape superellipse")
                 })?;
-                if !n.is_finite() || n < 2.0 {
+                if !n.is_finite() || !(2.0..=MAX_EXPONENT).contains(&n) {
                     return Err(WorldError::invalid(
                         f("exponent"),
                         n,
-                        "must be finite and >= 2",
+                        format!("must be a number from 2 to {MAX_EXPONENT}"),
                     ));
                 }
                 n
@@ -439,11 +461,15 @@ fn build_obstacle(
         Side::Boundary => -inflation,
     };
     let shape = footprint.inflated(grow).ok_or_else(|| {
-        WorldError::invalid(
-            f("semi_axes"),
-            semi_axes,
-            format!("nothing is left after shrinking by the inflation {inflation} m"),
-        )
+        let (field, value) = match s.shape {
+            ShapeKind::Circle => (f("radius"), format!("{}", semi_axes[0])),
+            _ => (f("semi_axes"), format!("{semi_axes:?}")),
+        };
+        WorldError::Invalid {
+            field,
+            value,
+            reason: format!("nothing is left after shrinking by the inflation {inflation} m"),
+        }
     })?;
     let disk_radius = match s.disk_radius {
         Some(r) => {
@@ -493,6 +519,14 @@ fn check_layout(obs: &[StarObstacle]) -> Result<(), WorldError> {
             format!("obstacles[{}]", i - 1)
         }
     };
+    // "obstacles[1] (pillar)", or just "obstacles[1]" when it has no name of its own.
+    let label = |i: usize| {
+        if obs[i].name == field(i) {
+            field(i)
+        } else {
+            format!("{} ({})", field(i), obs[i].name)
+        }
+    };
     for i in 1..obs.len() {
         let c = obs[i].shape.center;
         for k in 0..OVERLAP_SAMPLES {
@@ -511,7 +545,7 @@ fn check_layout(obs: &[StarObstacle]) -> Result<(), WorldError> {
                     return Err(WorldError::invalid(
                         field(i),
                         obs[i].name.clone(),
-                        format!("overlaps {} ({}) after inflation", field(j), obs[j].name),
+                        format!("overlaps {} after inflation", label(j)),
                     ));
                 }
             }
