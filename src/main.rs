@@ -51,6 +51,56 @@ enum Cmd {
         #[arg(long, default_value_t = 1)]
         seed: u64,
     },
+    /// The ROS 2 navigator node: odometry and goal_pose in, cmd_vel out.
+    Navigator {
+        #[command(flatten)]
+        node: NodeArgs,
+    },
+    /// The ROS 2 simulated robot: cmd_vel in, odom and /tf out.
+    SimRobot {
+        #[command(flatten)]
+        node: NodeArgs,
+    },
+    /// Publish one goal pose on goal_pose and return once a subscriber has taken it.
+    Goal {
+        #[arg(allow_hyphen_values = true)]
+        x: f64,
+        #[arg(allow_hyphen_values = true)]
+        y: f64,
+        #[arg(allow_hyphen_values = true)]
+        theta: f64,
+        #[arg(long, default_value = "odom")]
+        frame: String,
+        #[arg(long, default_value = "")]
+        namespace: String,
+        /// Seconds to wait for a subscriber.
+        #[arg(long, default_value_t = 10.0)]
+        timeout: f64,
+    },
+    /// Follow a navigation over DDS until success, collision, refusal or timeout; JSON summary
+    /// last. Exit status 0 only if the navigator succeeded without collision.
+    Watch {
+        #[arg(long, default_value = "")]
+        namespace: String,
+        #[arg(long, default_value = "navigator")]
+        navigator: String,
+        #[arg(long, default_value = "sim_robot")]
+        sim_robot: String,
+        /// Goal x,y,theta, for the distance shown.
+        #[arg(long, value_parser = parse_pose, allow_hyphen_values = true)]
+        goal: Option<State>,
+        /// Wall-clock limit, s.
+        #[arg(long, default_value_t = 300.0)]
+        timeout: f64,
+        /// Seconds between progress lines on stderr (0: none).
+        #[arg(long, default_value_t = 1.0)]
+        progress: f64,
+        /// Plot the driven path on this world (with --plot).
+        #[arg(long)]
+        world: Option<PathBuf>,
+        #[arg(long)]
+        plot: Option<PathBuf>,
+    },
     /// The command (u1, u2) for one pose at the start of a goal, as JSON.
     Control {
         #[command(flatten)]
@@ -89,6 +139,22 @@ struct CommonArgs {
     /// Heading tolerance of "reached", rad.
     #[arg(long, default_value_t = 0.01)]
     yaw_tolerance: f64,
+}
+
+#[derive(Args)]
+struct NodeArgs {
+    /// ROS 2 parameter file (`node_name: ros__parameters:`; `/**` matches any node).
+    #[arg(long)]
+    params_file: Option<PathBuf>,
+    /// World file (overrides the parameter world_file).
+    #[arg(long)]
+    world: Option<PathBuf>,
+    /// Namespace of the node and its topics, e.g. robot1.
+    #[arg(long, default_value = "")]
+    namespace: String,
+    /// Node name (default: navigator / sim_robot).
+    #[arg(long)]
+    node_name: Option<String>,
 }
 
 #[derive(Args)]
@@ -251,6 +317,75 @@ fn run(cli: Cli) -> Result<(), Failure> {
             bar.finish_and_clear();
             print_json(&summary);
         }
+        Cmd::Navigator { node } => {
+            let args = navfield::ros::navigator_node::NavigatorArgs {
+                params_file: node.params_file,
+                world: node.world,
+                namespace: node.namespace,
+                node_name: node.node_name.unwrap_or_else(|| "navigator".into()),
+            };
+            ros_runtime()?.block_on(navfield::ros::navigator_node::run(args)).map_err(bad)?;
+        }
+        Cmd::SimRobot { node } => {
+            let args = navfield::ros::sim_robot_node::SimRobotArgs {
+                params_file: node.params_file,
+                world: node.world,
+                namespace: node.namespace,
+                node_name: node.node_name.unwrap_or_else(|| "sim_robot".into()),
+            };
+            ros_runtime()?.block_on(navfield::ros::sim_robot_node::run(args)).map_err(bad)?;
+        }
+        Cmd::Goal {
+            x,
+            y,
+            theta,
+            frame,
+            namespace,
+            timeout,
+        } => {
+            let args = navfield::ros::goal::GoalArgs {
+                x,
+                y,
+                theta,
+                frame,
+                namespace,
+                timeout,
+            };
+            ros_runtime()?.block_on(navfield::ros::goal::run(args)).map_err(|e| Failure(1, e))?;
+        }
+        Cmd::Watch {
+            namespace,
+            navigator,
+            sim_robot,
+            goal,
+            timeout,
+            progress,
+            world,
+            plot,
+        } => {
+            let args = navfield::ros::watch::WatchArgs {
+                namespace,
+                navigator,
+                sim_robot,
+                goal: goal.map(|g| [g.x, g.y, g.z]),
+                timeout,
+                progress,
+            };
+            let r = ros_runtime()?.block_on(navfield::ros::watch::run(args)).map_err(|e| Failure(1, e))?;
+            if let (Some(w), Some(p)) = (world, plot) {
+                let w = load_world(&w)?;
+                let g = goal.or(w.goal).ok_or_else(|| bad("--plot needs --goal or a goal in the world file"))?;
+                let nf = NavigationFunction::new(&w, Point2::new(g.x, g.y)).map_err(|e| bad(e.to_string()))?;
+                let crit = critical_points(&w, &nf, g.z);
+                let start = r.path.first().map(|s| State::new(s.x, s.y, s.theta));
+                plot::world_plot(&p, &w, &nf, &crit.points, &[&r.path], start.as_ref(), &g)
+                    .map_err(|e| Failure(1, e.to_string()))?;
+            }
+            print_json(&r);
+            if !(r.succeeded && !r.collided) {
+                return Err(Failure(1, format!("navigation did not succeed: {}", r.final_state)));
+            }
+        }
         Cmd::Control { common, pose } => {
             let sc = scenario(&common)?;
             sc.world
@@ -261,6 +396,14 @@ fn run(cli: Cli) -> Result<(), Failure> {
         }
     }
     Ok(())
+}
+
+fn ros_runtime() -> Result<tokio::runtime::Runtime, Failure> {
+    tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .map_err(|e| Failure(1, format!("cannot start the async runtime: {e}")))
 }
 
 fn plot_run(p: &Path, sc: &Scenario, samples: &[Sample], start: &State) -> Result<(), Failure> {
@@ -287,7 +430,6 @@ fn write_csv(path: &Path, samples: &[Sample]) -> std::io::Result<()> {
 }
 
 fn main() -> ExitCode {
-    env_logger::Builder::from_env(env_logger::Env::default().default_filter_or("warn")).init();
     let cli = match Cli::try_parse() {
         Ok(c) => c,
         Err(e) => {
@@ -296,6 +438,9 @@ fn main() -> ExitCode {
             return ExitCode::from(code);
         }
     };
+    let ros = matches!(cli.cmd, Cmd::Navigator { .. } | Cmd::SimRobot { .. } | Cmd::Goal { .. } | Cmd::Watch { .. });
+    let filter = if ros { navfield::ros::DEFAULT_LOG_FILTER } else { "warn" };
+    env_logger::Builder::from_env(env_logger::Env::default().default_filter_or(filter)).init();
     match run(cli) {
         Ok(()) => ExitCode::SUCCESS,
         Err(Failure(code, msg)) => {

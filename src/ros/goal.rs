@@ -1,1 +1,54 @@
-//! placeholder
+//! `navfield goal`: publish one goal pose and return once a subscriber has it.
+
+use super::msg::geometry_msgs::{Pose, PoseStamped};
+use super::msg::std_msgs::Header;
+use super::{relative_name, reliable, RosClock};
+use ros2_client::{NodeName, NodeOptions};
+use std::time::Duration;
+
+/// Arguments of `navfield goal`.
+#[derive(Debug, Clone)]
+pub struct GoalArgs {
+    pub x: f64,
+    pub y: f64,
+    pub theta: f64,
+    pub frame: String,
+    pub namespace: String,
+    /// How long to wait for a subscriber, s.
+    pub timeout: f64,
+}
+
+/// Publishes the goal on `<ns>/goal_pose`, as `ros2 topic pub --once` does.
+pub async fn run(a: GoalArgs) -> Result<(), String> {
+    for (name, v) in [("x", a.x), ("y", a.y), ("theta", a.theta)] {
+        if !v.is_finite() {
+            return Err(format!("{name} = {v}: not a finite number"));
+        }
+    }
+    let ns = super::namespace(&a.namespace)?;
+    let context = super::context()?;
+    let name = format!("goal_{}", std::process::id());
+    let mut node = context
+        .new_node(
+            NodeName::new(&ns, &name).map_err(|e| format!("{e:?}"))?,
+            NodeOptions::new().enable_rosout(false).start_parameter_services(false),
+        )
+        .map_err(|e| format!("cannot create node: {e:?}"))?;
+    let topic = relative_name(&ns, "goal_pose")?;
+    let publisher = super::publisher::<PoseStamped>(&mut node, &topic, reliable(5))?;
+    let spinner = node.spinner().map_err(|e| format!("spinner: {e:?}"))?;
+    tokio::spawn(spinner.spin());
+    let full = if ns == "/" { "/goal_pose".to_string() } else { format!("{ns}/goal_pose") };
+    tokio::time::timeout(Duration::from_secs_f64(a.timeout), publisher.wait_for_subscription(&node))
+        .await
+        .map_err(|_| format!("no subscriber on {full} after {} s (is the navigator running on this ROS_DOMAIN_ID?)", a.timeout))?;
+    let msg = PoseStamped {
+        header: Header::new(RosClock::wall().stamp(), a.frame.clone()),
+        pose: Pose::planar(a.x, a.y, a.theta),
+    };
+    publisher.async_publish(msg).await.map_err(|e| format!("publish on {full}: {e:?}"))?;
+    // Reliable delivery needs the writer alive until the reader has acknowledged.
+    tokio::time::sleep(Duration::from_millis(500)).await;
+    println!("goal ({}, {}, {}) in '{}' sent on {full}", a.x, a.y, a.theta, a.frame);
+    Ok(())
+}

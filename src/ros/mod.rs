@@ -5,6 +5,7 @@ pub mod msg;
 pub mod navigator_node;
 pub mod params;
 pub mod sim_robot_node;
+pub mod watch;
 
 use msg::builtin_interfaces::{Time, TimeExt};
 use ros2_client::log::LogLevel;
@@ -76,14 +77,21 @@ pub fn namespace(ns: &str) -> Result<String, String> {
 }
 
 /// `~/topic` for a node: `/<ns>/<node>/topic`.
-pub fn private_name(node: &Node, base: &str) -> Name {
-    let ns = node.namespace().trim_end_matches('/');
-    Name::new(&format!("{ns}/{}", node.base_name()), base).expect("node names are valid name parts")
+pub fn private_name(node: &Node, topic: &str) -> Name {
+    private_topic(node.namespace(), RosoutRaw::base_name(node), topic)
 }
 
-/// A topic name relative to the node's namespace.
-pub fn relative_name(base: &str) -> Result<Name, String> {
-    Name::parse(base).map_err(|e| format!("topic name '{base}': {e:?}"))
+/// `~/topic` of the node `node` in namespace `ns`: `/<ns>/<node>/topic`.
+pub fn private_topic(ns: &str, node: &str, topic: &str) -> Name {
+    let ns = ns.trim_end_matches('/');
+    Name::new(&format!("{ns}/{node}"), topic).expect("node names are valid name parts")
+}
+
+/// A topic name relative to the namespace `ns` (from [`namespace`]), made absolute: ros2-client
+/// would map a relative name in the root namespace to `rt//name`, which no other node uses.
+pub fn relative_name(ns: &str, base: &str) -> Result<Name, String> {
+    let ns = if ns.is_empty() { "/" } else { ns };
+    Name::new(ns, base).map_err(|e| format!("topic name '{ns}/{base}': {e:?}"))
 }
 
 /// Reliable, volatile, keep-last `depth`: what RViz and `ros2 topic pub` use.
@@ -194,7 +202,8 @@ pub fn report(node: &Node, level: log::Level, msg: &str) {
 }
 
 /// The default log filter: our own messages at info; rustdds's localhost-mode noise hidden.
-pub const DEFAULT_LOG_FILTER: &str = "info,rustdds=error,ros2_client=warn";
+pub const DEFAULT_LOG_FILTER: &str =
+    "info,rustdds=error,rustdds::network::udp_listener=off,ros2_client=warn,ros2_client::distributions=error";
 
 /// Resolves on Ctrl-C or SIGTERM.
 pub async fn shutdown_signal() {

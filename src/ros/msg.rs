@@ -412,7 +412,11 @@ pub mod geometry_msgs {
         pub header: Header,
         pub pose: PoseWithCovariance,
     }
-    ros_message!(PoseWithCovarianceStamped, "geometry_msgs", "PoseWithCovarianceStamped");
+    ros_message!(
+        PoseWithCovarianceStamped,
+        "geometry_msgs",
+        "PoseWithCovarianceStamped"
+    );
 
     /// [geometry_msgs/msg/Twist](https://github.com/ros2/common_interfaces/blob/kilted/geometry_msgs/msg/Twist.msg)
     #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
@@ -803,7 +807,11 @@ mod tests {
                     z: q.z * s,
                     w: q.w * s,
                 };
-                assert!(wrap(qs.yaw() - a).abs() < 1e-12, "scaled {s}: yaw({a}) = {}", qs.yaw());
+                assert!(
+                    wrap(qs.yaw() - a).abs() < 1e-12,
+                    "scaled {s}: yaw({a}) = {}",
+                    qs.yaw()
+                );
             }
             // -q is the same rotation
             let qn = Quaternion {
@@ -870,7 +878,10 @@ mod tests {
         );
         assert_eq!(Duration::from_secs_f64(2.5).to_nanos(), 2_500_000_000);
         assert!((Duration::from_secs_f64(-1.5).as_secs_f64() + 1.5).abs() < 1e-12);
-        assert_eq!(Duration::from(std::time::Duration::from_millis(1500)).to_nanos(), 1_500_000_000);
+        assert_eq!(
+            Duration::from(std::time::Duration::from_millis(1500)).to_nanos(),
+            1_500_000_000
+        );
         assert_eq!(Duration::from_nanos(i64::MAX).sec, i32::MAX);
         assert_eq!(Duration::from_nanos(i64::MIN).sec, i32::MIN);
         let r: ros2_client::builtin_interfaces::Duration = Duration::from_secs_f64(-0.25).into();
@@ -878,13 +889,19 @@ mod tests {
         assert_eq!(Duration::from(r), Duration::from_secs_f64(-0.25));
         // ros2_client's Time goes on the wire as { int32 sec, uint32 nanosec }
         assert_eq!(cdr(&Time::new(12, 345)), [12, 0, 0, 0, 0x59, 1, 0, 0]);
-        assert_eq!(cdr(&Time::from_nanos(-1)), [0xff, 0xff, 0xff, 0xff, 0xff, 0xc9, 0x9a, 0x3b]);
+        assert_eq!(
+            cdr(&Time::from_nanos(-1)),
+            [0xff, 0xff, 0xff, 0xff, 0xff, 0xc9, 0x9a, 0x3b]
+        );
     }
 
     #[test]
     fn type_names() {
         assert_eq!(Odometry::TYPE, "nav_msgs/msg/Odometry");
-        assert_eq!(Twist::type_name().dds_msg_type(), "geometry_msgs::msg::dds_::Twist_");
+        assert_eq!(
+            Twist::type_name().dds_msg_type(),
+            "geometry_msgs::msg::dds_::Twist_"
+        );
         assert_eq!(TFMessage::TYPE, "tf2_msgs/msg/TFMessage");
         assert_eq!(Clock::TYPE, "rosgraph_msgs/msg/Clock");
         assert_eq!(Marker::NAME, "Marker");
@@ -953,7 +970,9 @@ mod tests {
         assert_eq!(cdr(&odom2).len(), want2.0);
 
         let back: Odometry =
-            deserialize_from_cdr_with_rep_id(&bytes, RepresentationIdentifier::CDR_LE).unwrap().0;
+            deserialize_from_cdr_with_rep_id(&bytes, RepresentationIdentifier::CDR_LE)
+                .unwrap()
+                .0;
         assert_eq!(back, odom);
     }
 
@@ -964,7 +983,10 @@ mod tests {
         // empty request parts: one uint8 on the wire
         assert_eq!(cdr(&EmptyRequest::default()), [0]);
         assert_eq!(cdr(&TriggerRequest::default()), [0]);
-        assert_eq!(cdr(&TriggerResponse::ok("ok")), [1, 0, 0, 0, 3, 0, 0, 0, b'o', b'k', 0]);
+        assert_eq!(
+            cdr(&TriggerResponse::ok("ok")),
+            [1, 0, 0, 0, 3, 0, 0, 0, b'o', b'k', 0]
+        );
         assert_eq!(cdr(&Clock::default()), [0; 8]);
         assert_eq!(cdr(&TFMessage::default()), [0; 4]);
         assert_eq!(cdr(&MarkerArray::default()), [0; 4]);
@@ -993,7 +1015,10 @@ mod tests {
         let (back, left_over) = from_rclpy::<T>(hex);
         assert_eq!(&back, value);
         let rust_len = cdr(value).len();
-        assert!(left_over < 4, "{left_over} bytes of rclpy's payload left unread");
+        assert!(
+            left_over < 4,
+            "{left_over} bytes of rclpy's payload left unread"
+        );
         assert_eq!(rust_len + left_over, hex.len() / 2 - 4);
     }
 
@@ -1065,7 +1090,9 @@ mod tests {
         };
         let bytes = cdr(&array);
         let back: MarkerArray =
-            deserialize_from_cdr_with_rep_id(&bytes, RepresentationIdentifier::CDR_LE).unwrap().0;
+            deserialize_from_cdr_with_rep_id(&bytes, RepresentationIdentifier::CDR_LE)
+                .unwrap()
+                .0;
         assert_eq!(back, array);
     }
 
@@ -1121,7 +1148,9 @@ mod tests {
         // child frame id (4 + 10) -> 38, pad to 40, 7 f64 -> 96
         assert_eq!(bytes.len(), 96);
         let back: TFMessage =
-            deserialize_from_cdr_with_rep_id(&bytes, RepresentationIdentifier::CDR_LE).unwrap().0;
+            deserialize_from_cdr_with_rep_id(&bytes, RepresentationIdentifier::CDR_LE)
+                .unwrap()
+                .0;
         assert_eq!(back, tf);
     }
 }

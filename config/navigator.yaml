@@ -1,0 +1,27 @@
+# Parameters of `navfield navigator --params-file config/navigator.yaml`.
+# ROS 2 parameter-file format: `/**` applies to any node name, `navigator` to the default one.
+# Every value below is the default; each is also a ROS 2 parameter (`ros2 param get/set`).
+/**:
+  ros__parameters:
+    use_sim_time: false        # take ROS time from /clock (rosgraph_msgs/Clock)
+navigator:
+  ros__parameters:
+    world_file: ""             # world YAML; --world overrides (read-only)
+    world_frame: odom          # frame of odometry, goals and markers (read-only)
+    control_rate: 50.0         # Hz (read-only)
+    stamped_cmd_vel: false     # publish TwistStamped instead of Twist (read-only)
+    xy_goal_tolerance: 0.01    # m
+    yaw_goal_tolerance: 0.01   # rad
+    odom_timeout: 0.5          # s: older odometry stops the robot
+    alpha: 10.0                # α, eq 42
+    beta: 50.0                 # β, eq 10
+    eps_g: 1.0e-6              # ε_g, eq 43
+    saturation: bounded        # none (eq 42) | bounded (eq 51) | normalized (eq 59)
+    k_l: 1.0                   # k_L, eq 51: speed bound
+    k1: 0.5                    # k1, eq 59
+    k2: 0.1                    # k2, eq 59
+    saddle_escape: true        # Sect. 3.3
+    tau: 0.01                  # τ, eq 52, m
+    turn_time: 3.0             # T, eqs 56-57, s
+    plan_rate: 2.0             # Hz of ~/plan
+    plan_horizon: 30.0         # s ahead in ~/plan

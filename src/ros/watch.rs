@@ -1,0 +1,150 @@
+//! `navfield watch`: follow a navigation over DDS, print progress, record the driven path.
+
+use super::msg::builtin_interfaces::TimeExt;
+use super::msg::nav_msgs::Odometry;
+use super::msg::std_msgs::{Bool, Float64, String as RosString};
+use super::{best_effort, latched, private_topic, relative_name, reliable};
+use crate::simulate::Sample;
+use futures::StreamExt;
+use ros2_client::{NodeName, NodeOptions};
+use serde::Serialize;
+use std::time::{Duration, Instant};
+
+/// Arguments of `navfield watch`.
+#[derive(Debug, Clone)]
+pub struct WatchArgs {
+    pub namespace: String,
+    /// Name of the navigator node (for `~/state`, `~/potential`).
+    pub navigator: String,
+    /// Name of the simulated robot (for `~/collision`).
+    pub sim_robot: String,
+    /// Goal position, for the distance shown.
+    pub goal: Option<[f64; 3]>,
+    /// Wall-clock limit, s.
+    pub timeout: f64,
+    /// Print a progress line this often (s of wall time); 0 for none.
+    pub progress: f64,
+}
+
+/// How a watched navigation ended.
+#[derive(Debug, Clone, Serialize)]
+pub struct WatchResult {
+    pub succeeded: bool,
+    pub collided: bool,
+    pub final_state: String,
+    pub states: Vec<String>,
+    /// Odometry time from the first motion to success, s.
+    pub time_to_goal_s: Option<f64>,
+    pub final_pose: Option<[f64; 3]>,
+    pub odom_messages: usize,
+    pub wall_s: f64,
+    /// The driven path (odometry), for plots.
+    #[serde(skip)]
+    pub path: Vec<Sample>,
+}
+
+/// Watches until the navigator reports success, a collision or refusal happens, or the timeout.
+pub async fn run(a: WatchArgs) -> Result<WatchResult, String> {
+    let ns = super::namespace(&a.namespace)?;
+    let context = super::context()?;
+    let mut node = context
+        .new_node(
+            NodeName::new(&ns, &format!("watch_{}", std::process::id())).map_err(|e| format!("{e:?}"))?,
+            NodeOptions::new().enable_rosout(false).start_parameter_services(false),
+        )
+        .map_err(|e| format!("cannot create node: {e:?}"))?;
+    let odom = super::subscription::<Odometry>(&mut node, &relative_name(&ns, "odom")?, best_effort(50))?;
+    let state = super::subscription::<RosString>(&mut node, &private_topic(&ns, &a.navigator, "state"), latched())?;
+    let potential = super::subscription::<Float64>(&mut node, &private_topic(&ns, &a.navigator, "potential"), reliable(10))?;
+    let collision = super::subscription::<Bool>(&mut node, &private_topic(&ns, &a.sim_robot, "collision"), latched())?;
+    let spinner = node.spinner().map_err(|e| format!("spinner: {e:?}"))?;
+    tokio::spawn(spinner.spin());
+
+    let start = Instant::now();
+    let mut r = WatchResult {
+        succeeded: false,
+        collided: false,
+        final_state: String::new(),
+        states: Vec::new(),
+        time_to_goal_s: None,
+        final_pose: None,
+        odom_messages: 0,
+        wall_s: 0.0,
+        path: Vec::new(),
+    };
+    let mut v_now = f64::NAN;
+    let mut t_first_motion: Option<f64> = None;
+    let mut last_print = Instant::now();
+    let mut odom_s = Box::pin(odom.async_stream());
+    let mut state_s = Box::pin(state.async_stream());
+    let mut pot_s = Box::pin(potential.async_stream());
+    let mut coll_s = Box::pin(collision.async_stream());
+    let deadline = tokio::time::sleep(Duration::from_secs_f64(a.timeout));
+    tokio::pin!(deadline);
+    let shutdown = super::shutdown_signal();
+    tokio::pin!(shutdown);
+    let mut navigating = false;
+    loop {
+        tokio::select! {
+            _ = &mut deadline => {
+                r.final_state = format!("timeout after {} s (last state: {})", a.timeout, r.states.last().cloned().unwrap_or_default());
+                break;
+            }
+            _ = &mut shutdown => { r.final_state = "interrupted".into(); break; }
+            Some(Ok((o, _))) = odom_s.next() => {
+                let p = &o.pose.pose;
+                let t = o.header.stamp.as_secs_f64();
+                let (x, y, th) = (p.position.x, p.position.y, p.orientation.yaw());
+                let moving = o.twist.twist.linear.x.abs() + o.twist.twist.angular.z.abs() > 0.0;
+                if moving && t_first_motion.is_none() && navigating {
+                    t_first_motion = Some(t);
+                }
+                r.odom_messages += 1;
+                r.final_pose = Some([x, y, th]);
+                if navigating || r.path.is_empty() {
+                    r.path.push(Sample { t, x, y, theta: th, u1: o.twist.twist.linear.x, u2: o.twist.twist.angular.z, v_tilde: v_now, theta_d: 0.0, step: 1 });
+                }
+                if a.progress > 0.0 && last_print.elapsed().as_secs_f64() >= a.progress {
+                    last_print = Instant::now();
+                    let d = a.goal.map(|g| ((x - g[0]).powi(2) + (y - g[1]).powi(2)).sqrt());
+                    eprintln!(
+                        "t={:7.2}s  state={:<16} pose=({:6.3}, {:6.3}, {:6.3})  distance={}  V={:.3e}",
+                        t, r.states.last().map(String::as_str).unwrap_or("?"), x, y, th,
+                        d.map_or("?".into(), |d| format!("{d:.3} m")), v_now
+                    );
+                }
+            }
+            Some(Ok((s, _))) = state_s.next() => {
+                if r.states.last() != Some(&s.data) {
+                    eprintln!("state: {}", s.data);
+                    r.states.push(s.data.clone());
+                }
+                navigating |= matches!(s.data.as_str(), "navigating" | "escaping_saddle");
+                if s.data == "succeeded" && navigating {
+                    r.succeeded = true;
+                    r.time_to_goal_s = match (t_first_motion, r.path.last()) {
+                        (Some(t0), Some(last)) => Some(last.t - t0),
+                        _ => None,
+                    };
+                    r.final_state = s.data;
+                    break;
+                }
+                if s.data.starts_with("refused") && navigating {
+                    r.final_state = s.data;
+                    break;
+                }
+            }
+            Some(Ok((p, _))) = pot_s.next() => v_now = p.data,
+            Some(Ok((c, _))) = coll_s.next() => {
+                if c.data {
+                    r.collided = true;
+                    r.final_state = "collision".into();
+                    eprintln!("collision reported by the simulated robot");
+                    break;
+                }
+            }
+        }
+    }
+    r.wall_s = start.elapsed().as_secs_f64();
+    Ok(r)
+}
