@@ -41,6 +41,8 @@ pub enum NavState {
     EscapingSaddle,
     Succeeded,
     Canceled,
+    /// A goal was taken; its critical points are being computed. The robot stands still.
+    Planning,
     /// Waiting for (good) odometry while a goal is active.
     StaleOdom,
     Refused(String),
@@ -54,9 +56,26 @@ impl fmt::Display for NavState {
             NavState::EscapingSaddle => write!(f, "escaping_saddle"),
             NavState::Succeeded => write!(f, "succeeded"),
             NavState::Canceled => write!(f, "canceled"),
+            NavState::Planning => write!(f, "planning"),
             NavState::StaleOdom => write!(f, "stale_odom"),
             NavState::Refused(r) => write!(f, "refused: {r}"),
         }
+    }
+}
+
+/// A checked goal waiting for its navigation function and critical points.
+#[derive(Debug, Clone)]
+pub struct GoalRequest {
+    world: World,
+    goal: State,
+    control: ControlParams,
+    escape: EscapeParams,
+}
+
+impl GoalRequest {
+    /// Builds V and finds its critical points for the goal (tens of milliseconds).
+    pub fn plan(self) -> Result<Scenario, String> {
+        Scenario::new(self.world, self.goal, self.control, self.escape).map_err(|e| e.to_string())
     }
 }
 
@@ -177,33 +196,55 @@ impl Navigator {
         y: f64,
         yaw: f64,
     ) -> Result<&CriticalReport, String> {
+        let request = self.begin_goal(frame, world_frame, x, y, yaw)?;
+        let planned = request.plan();
+        self.finish_goal(planned)
+    }
+
+    /// First half of [`on_goal`](Self::on_goal): drops the old goal, checks the new one's
+    /// frame and numbers, and returns the (slow) planning work to do, maybe on another thread.
+    pub fn begin_goal(
+        &mut self,
+        frame: &str,
+        world_frame: &str,
+        x: f64,
+        y: f64,
+        yaw: f64,
+    ) -> Result<GoalRequest, String> {
         self.goal = None;
-        let refuse = |s: &mut Self, r: String| {
-            s.state = NavState::Refused(r.clone());
-            Err(r)
-        };
-        if frame != world_frame {
-            return refuse(
-                self,
-                format!("goal frame '{frame}' is not the world frame '{world_frame}'"),
-            );
-        }
-        for (name, v) in [("x", x), ("y", y), ("yaw", yaw)] {
-            if !v.is_finite() {
-                return refuse(self, format!("goal {name} = {v} is not finite"));
+        let check = || {
+            if frame != world_frame {
+                return Err(format!("goal frame '{frame}' is not the world frame '{world_frame}'"));
             }
-        }
-        let goal = State::new(x, y, yaw);
-        let sc = match Scenario::new(
-            self.world.clone(),
-            goal,
-            self.params.control,
-            self.params.escape,
-        ) {
-            Ok(sc) => sc,
-            Err(e) => return refuse(self, e.to_string()),
+            for (name, v) in [("x", x), ("y", y), ("yaw", yaw)] {
+                if !v.is_finite() {
+                    return Err(format!("goal {name} = {v} is not finite"));
+                }
+            }
+            Ok(())
         };
-        let sc = Arc::new(sc);
+        if let Err(r) = check() {
+            self.state = NavState::Refused(r.clone());
+            return Err(r);
+        }
+        self.state = NavState::Planning;
+        Ok(GoalRequest {
+            world: self.world.clone(),
+            goal: State::new(x, y, yaw),
+            control: self.params.control,
+            escape: self.params.escape,
+        })
+    }
+
+    /// Second half of [`on_goal`](Self::on_goal): takes the planned goal, or refuses it.
+    pub fn finish_goal(&mut self, planned: Result<Scenario, String>) -> Result<&CriticalReport, String> {
+        let sc = match planned {
+            Ok(sc) => Arc::new(sc),
+            Err(r) => {
+                self.state = NavState::Refused(r.clone());
+                return Err(r);
+            }
+        };
         self.goal = Some(ActiveGoal {
             sup: sc.supervisor(0.0),
             sc,
@@ -213,9 +254,9 @@ impl Navigator {
         Ok(&self.goal.as_ref().expect("just set").sc.critical)
     }
 
-    /// Drops the goal and stops.
+    /// Drops the goal (or the one being planned) and stops.
     pub fn cancel(&mut self) {
-        if self.goal.take().is_some() {
+        if self.goal.take().is_some() || self.state == NavState::Planning {
             self.state = NavState::Canceled;
         }
     }

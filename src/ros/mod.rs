@@ -201,9 +201,12 @@ pub fn report(node: &Node, level: log::Level, msg: &str) {
     );
 }
 
-/// The default log filter: our own messages at info; rustdds's localhost-mode noise hidden.
-pub const DEFAULT_LOG_FILTER: &str =
-    "info,rustdds=error,rustdds::network::udp_listener=off,ros2_client=warn,ros2_client::distributions=error";
+/// The default log filter: our own messages at info. Hidden: rustdds's localhost-mode noise,
+/// its complaint about ros2-client's own `/clock` reader (typed builtin_interfaces/Time, beside
+/// ours typed rosgraph_msgs/Clock), and teardown messages at exit.
+pub const DEFAULT_LOG_FILTER: &str = "info,rustdds=error,rustdds::network::udp_listener=off,\
+rustdds::discovery::discovery_db=off,rustdds::dds::pubsub=off,ros2_client=warn,\
+ros2_client::distributions=error,ros2_client::node=off";
 
 /// Resolves on Ctrl-C or SIGTERM.
 pub async fn shutdown_signal() {

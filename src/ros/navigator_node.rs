@@ -278,6 +278,7 @@ pub async fn run(args: NavigatorArgs) -> Result<(), String> {
     let mut next_tick: Option<f64> = None;
     let mut next_plan = f64::NEG_INFINITY;
     let mut active = false;
+    let mut pending: Option<([f64; 3], tokio::task::JoinHandle<Result<crate::simulate::Scenario, String>>)> = None;
     let mut odom_stream = Box::pin(odom_sub.async_stream());
     let mut goal_stream = Box::pin(goal_sub.async_stream());
     let mut clock_stream = clock_sub.as_ref().map(|s| s.async_stream().boxed());
@@ -316,33 +317,47 @@ pub async fn run(args: NavigatorArgs) -> Result<(), String> {
             },
             Some(m) = goal_stream.next() => match m {
                 Ok((g, _)) => {
-                    // Stop first: the critical points of the new goal take a moment.
                     out.command(&clock, &world_frame, 0.0, 0.0);
                     let frame = if g.header.frame_id.is_empty() { world_frame.clone() } else { g.header.frame_id.clone() };
                     let p = &g.pose;
-                    match nav.on_goal(&frame, &world_frame, p.position.x, p.position.y, p.orientation.yaw()) {
-                        Ok(report_c) => {
-                            let saddles = report_c.saddles().count();
-                            let warnings = report_c.warnings.clone();
-                            report(&node, Level::Info, &format!(
-                                "goal ({:.3}, {:.3}, {:.3}) in '{frame}': {saddles} saddle(s)",
-                                p.position.x, p.position.y, p.orientation.yaw()));
-                            for w in warnings {
-                                report(&node, Level::Warn, &w);
-                            }
-                            active = true;
-                            next_plan = f64::NEG_INFINITY;
-                        }
+                    let goal = [p.position.x, p.position.y, p.orientation.yaw()];
+                    // A newer goal supersedes one still being planned.
+                    pending = None;
+                    match nav.begin_goal(&frame, &world_frame, goal[0], goal[1], goal[2]) {
+                        // The critical points take tens of milliseconds: off the loop.
+                        Ok(req) => pending = Some((goal, tokio::task::spawn_blocking(move || req.plan()))),
                         Err(reason) => report(&node, Level::Warn, &format!("goal refused: {reason}")),
                     }
+                    active = false;
                     publish_markers(&out, &nav, &clock, &world_frame);
                     publish_state(&out, &node, &nav.state().to_string(), &mut last_state);
                 }
                 Err(e) => log::warn!("goal_pose: {e:?}"),
             },
+            planned = async { match pending.as_mut() { Some((_, h)) => h.await, None => std::future::pending().await } }, if pending.is_some() => {
+                let (goal, _) = pending.take().expect("guarded by the branch condition");
+                let planned = planned.map_err(|e| format!("planning failed: {e}")).and_then(|r| r);
+                match nav.finish_goal(planned) {
+                    Ok(crit) => {
+                        let saddles = crit.saddles().count();
+                        let warnings = crit.warnings.clone();
+                        report(&node, Level::Info, &format!(
+                            "goal ({:.3}, {:.3}, {:.3}): {saddles} saddle(s)", goal[0], goal[1], goal[2]));
+                        for w in warnings {
+                            report(&node, Level::Warn, &w);
+                        }
+                        active = true;
+                        next_plan = f64::NEG_INFINITY;
+                    }
+                    Err(reason) => report(&node, Level::Warn, &format!("goal refused: {reason}")),
+                }
+                publish_markers(&out, &nav, &clock, &world_frame);
+                publish_state(&out, &node, &nav.state().to_string(), &mut last_state);
+            }
             Some(r) = cancel_stream.next() => match r {
                 Ok((id, _)) => {
-                    let had = nav.scenario().is_some();
+                    let had = nav.scenario().is_some() || pending.is_some();
+                    pending = None;
                     nav.cancel();
                     out.command(&clock, &world_frame, 0.0, 0.0);
                     publish_state(&out, &node, &nav.state().to_string(), &mut last_state);
