@@ -51,10 +51,14 @@ pids+=($!)
 
 IFS=, read -r gx gy gth <<<"$GOAL"
 echo "demo: world $WORLD, goal ($gx, $gy, $gth), ${SPEED}x real time, ROS_DOMAIN_ID=$ROS_DOMAIN_ID"
+# The watcher starts first, so that it records the path from the start pose.
+"$bin" watch --goal="$GOAL" --world "$WORLD" --plot "$OUT/demo.png" --timeout "$TIMEOUT" --progress 1 \
+  >"$OUT/result.json" &
+watcher=$!
+sleep 1
 "$bin" goal -- "$gx" "$gy" "$gth"
 status=0
-"$bin" watch --goal="$GOAL" --world "$WORLD" --plot "$OUT/demo.png" --timeout "$TIMEOUT" --progress 1 \
-  >"$OUT/result.json" || status=$?
+wait "$watcher" || status=$?
 cat "$OUT/result.json"
 if [ "$status" -eq 0 ]; then
   echo "demo: arrived without collision; the driven path is in $OUT/demo.png, logs in $OUT/"

@@ -84,6 +84,10 @@ pub fn show(v: &ParameterValue) -> String {
         ParameterValue::Integer(i) => i.to_string(),
         ParameterValue::Double(d) => d.to_string(),
         ParameterValue::String(s) => format!("'{s}'"),
+        ParameterValue::DoubleArray(a) => format!("{a:?}"),
+        ParameterValue::IntegerArray(a) => format!("{a:?}"),
+        ParameterValue::BooleanArray(a) => format!("{a:?}"),
+        ParameterValue::StringArray(a) => format!("{a:?}"),
         other => format!("{other:?}"),
     }
 }

@@ -221,6 +221,22 @@ fn nanos(s: f64) -> i64 {
     (s * 1e9).round() as i64
 }
 
+/// A parameter value for a log line (arrays as `[1, 2, 0.5]`).
+fn show_value(v: &ParameterValue) -> String {
+    match v {
+        ParameterValue::DoubleArray(a) => {
+            format!(
+                "[{}]",
+                a.iter()
+                    .map(|x| x.to_string())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            )
+        }
+        other => params::show(other),
+    }
+}
+
 fn show_pose(z: &State) -> String {
     format!("(x {:.3} m, y {:.3} m, yaw {:.3} rad)", z.x, z.y, z.z)
 }
@@ -350,7 +366,7 @@ fn touching_at(proto: &SimRobot, pose: State) -> Option<String> {
 /// Checks a pose the robot is to be put at.
 fn check_placement(proto: &SimRobot, what: &str, z: &State) -> Result<(), String> {
     if !(z.x.is_finite() && z.y.is_finite() && z.z.is_finite()) {
-        return Err(format!("{what} {z:?} is not finite"));
+        return Err(format!("{what} {} is not finite", show_pose(z)));
     }
     match touching_at(proto, *z) {
         Some(o) => Err(format!("{what} {} touches obstacle '{o}'", show_pose(z))),
@@ -377,7 +393,10 @@ impl Throttle {
     /// `Some(number suppressed since the last one)` when a warning may go out.
     fn ready(&mut self) -> Option<u64> {
         let now = Instant::now();
-        if self.last.is_none_or(|l| now.duration_since(l) >= self.every) {
+        if self
+            .last
+            .is_none_or(|l| now.duration_since(l) >= self.every)
+        {
             self.last = Some(now);
             Some(std::mem::take(&mut self.suppressed))
         } else {
@@ -473,7 +492,13 @@ impl Pubs {
 }
 
 /// Publishes what the physics produced.
-fn publish_events(node: &Node, pubs: &Pubs, out: &mut Output, tb: &Timebase, events: &mut Vec<Event>) {
+fn publish_events(
+    node: &Node,
+    pubs: &Pubs,
+    out: &mut Output,
+    tb: &Timebase,
+    events: &mut Vec<Event>,
+) {
     for e in events.drain(..) {
         match e {
             Event::Odom { t, pose, velocity } => pubs.odom(out, tb.stamp(t), &pose, &velocity),
@@ -528,7 +553,10 @@ pub async fn run(args: SimRobotArgs) -> Result<(), String> {
     };
     if let Some(w) = &args.world {
         values.retain(|(n, _)| n != "world_file");
-        values.push(("world_file".into(), ParameterValue::String(w.display().to_string())));
+        values.push((
+            "world_file".into(),
+            ParameterValue::String(w.display().to_string()),
+        ));
     }
     let value = |name: &str| params::value_of(&specs, &values, name);
 
@@ -547,7 +575,10 @@ pub async fn run(args: SimRobotArgs) -> Result<(), String> {
     let world = if world_file.is_empty() {
         None
     } else {
-        Some(World::from_file(std::path::Path::new(&world_file)).map_err(|e| world_error(&world_file, e))?)
+        Some(
+            World::from_file(std::path::Path::new(&world_file))
+                .map_err(|e| world_error(&world_file, e))?,
+        )
     };
 
     let robot_params = RobotParams {
@@ -579,7 +610,9 @@ pub async fn run(args: SimRobotArgs) -> Result<(), String> {
                 return Ok(());
             };
             if spec.read_only && started.load(Ordering::SeqCst) {
-                return Err(format!("parameter {name} is read-only: restart the node to change it"));
+                return Err(format!(
+                    "parameter {name} is read-only: restart the node to change it"
+                ));
             }
             let v = params::validate(spec, v)?;
             if name == "initial_pose" {
@@ -630,20 +663,40 @@ pub async fn run(args: SimRobotArgs) -> Result<(), String> {
     let twist_sub = if stamped {
         None
     } else {
-        Some(subscription::<Twist>(&mut node, &relative_name(&ns, "cmd_vel")?, best_effort(1))?)
+        Some(subscription::<Twist>(
+            &mut node,
+            &relative_name(&ns, "cmd_vel")?,
+            best_effort(1),
+        )?)
     };
     let stamped_sub = if stamped {
-        Some(subscription::<TwistStamped>(&mut node, &relative_name(&ns, "cmd_vel")?, best_effort(1))?)
+        Some(subscription::<TwistStamped>(
+            &mut node,
+            &relative_name(&ns, "cmd_vel")?,
+            best_effort(1),
+        )?)
     } else {
         None
     };
-    let pose_sub = subscription::<PoseWithCovarianceStamped>(&mut node, &relative_name(&ns, "initialpose")?, reliable(5))?;
+    let pose_sub = subscription::<PoseWithCovarianceStamped>(
+        &mut node,
+        &relative_name(&ns, "initialpose")?,
+        reliable(5),
+    )?;
     let pubs = Pubs {
         odom: publisher::<Odometry>(&mut node, &relative_name(&ns, "odom")?, reliable(10))?,
         tf: publisher::<TFMessage>(&mut node, &relative_name("/", "tf")?, reliable(100))?,
-        collision: publisher::<Bool>(&mut node, &private_topic(&ns, &args.node_name, "collision"), latched())?,
+        collision: publisher::<Bool>(
+            &mut node,
+            &private_topic(&ns, &args.node_name, "collision"),
+            latched(),
+        )?,
         clock: if publish_clock {
-            Some(publisher::<Clock>(&mut node, &relative_name("/", "clock")?, reliable(10))?)
+            Some(publisher::<Clock>(
+                &mut node,
+                &relative_name("/", "clock")?,
+                reliable(10),
+            )?)
         } else {
             None
         },
@@ -659,11 +712,16 @@ pub async fn run(args: SimRobotArgs) -> Result<(), String> {
         )
         .map_err(|e| format!("service {reset_name}: {e:?}"))?;
 
-    let spinner = node.spinner().map_err(|e| format!("cannot start the node's spinner: {e:?}"))?;
+    let spinner = node
+        .spinner()
+        .map_err(|e| format!("cannot start the node's spinner: {e:?}"))?;
     let spin_task = tokio::spawn(spinner.spin());
 
     let mut cmd_stream = match (&twist_sub, &stamped_sub) {
-        (Some(s), _) => s.async_stream().map(|r| r.map(|(m, _)| m).map_err(|e| format!("{e:?}"))).boxed(),
+        (Some(s), _) => s
+            .async_stream()
+            .map(|r| r.map(|(m, _)| m).map_err(|e| format!("{e:?}")))
+            .boxed(),
         (_, Some(s)) => s
             .async_stream()
             .map(|r| r.map(|(m, _)| m.twist).map_err(|e| format!("{e:?}")))
@@ -686,7 +744,11 @@ pub async fn run(args: SimRobotArgs) -> Result<(), String> {
     } else {
         let clock = RosClock::wall();
         let origin = wall_ns(&clock);
-        (Timebase::Wall { clock, origin }, (1.0 / physics_rate).max(1e-3), true)
+        (
+            Timebase::Wall { clock, origin },
+            (1.0 / physics_rate).max(1e-3),
+            true,
+        )
     };
     let mut tick = tokio::time::interval(Duration::from_secs_f64(tick_period));
     // Wall time: each tick integrates the time that really elapsed, so a missed tick loses
@@ -734,7 +796,11 @@ pub async fn run(args: SimRobotArgs) -> Result<(), String> {
         ),
     );
     if !publish_clock && speed_factor != 1.0 {
-        report(&node, Level::Warn, "speed_factor applies only with publish_clock; running in wall time");
+        report(
+            &node,
+            Level::Warn,
+            "speed_factor applies only with publish_clock; running in wall time",
+        );
     }
     if use_sim_time.as_ref().is_some_and(|v| v.bool()) {
         report(
@@ -775,7 +841,7 @@ pub async fn run(args: SimRobotArgs) -> Result<(), String> {
                         "initial_pose" => initial_pose = v.clone(),
                         _ => continue,
                     }
-                    report(&node, Level::Info, &format!("parameter {name} = {}", params::show(&v)));
+                    report(&node, Level::Info, &format!("parameter {name} = {}", show_value(&v)));
                 }
                 let to = match &timebase {
                     Timebase::Wall { .. } => now(&phys, &timebase),
@@ -856,12 +922,16 @@ pub async fn run(args: SimRobotArgs) -> Result<(), String> {
     report(
         &node,
         Level::Info,
-        &format!("shutting down at {} after {:.3} s of ROS time", show_pose(&phys.robot.pose()), secs(phys.t)),
+        &format!(
+            "shutting down at {} after {:.3} s of ROS time",
+            show_pose(&phys.robot.pose()),
+            secs(phys.t)
+        ),
     );
-    log::info!("DEBUG spinner finished before stop: {}", spin_task.is_finished());
-    node.stop_spinner();
-    let r = tokio::time::timeout(Duration::from_secs(1), spin_task).await;
-    log::info!("DEBUG spinner result {r:?}");
+    // Dropping the node stops its spinner. (`Node::stop_spinner` would too, but then the
+    // node's `Drop` logs an error when it signals the finished spinner once more.)
+    drop(node);
+    let _ = tokio::time::timeout(Duration::from_secs(1), spin_task).await;
     Ok(())
 }
 
@@ -889,7 +959,9 @@ mod tests {
         let ip = s.iter().find(|s| s.name == "initial_pose").unwrap();
         assert!(params::validate(ip, &ParameterValue::IntegerArray(vec![1, 2, 3])).is_ok());
         assert!(params::validate(ip, &ParameterValue::DoubleArray(vec![1.0, 2.0])).is_err());
-        assert!(params::validate(ip, &ParameterValue::DoubleArray(vec![1.0, f64::NAN, 0.0])).is_err());
+        assert!(
+            params::validate(ip, &ParameterValue::DoubleArray(vec![1.0, f64::NAN, 0.0])).is_err()
+        );
         let f = s.iter().find(|s| s.name == "odom_frame").unwrap();
         assert!(params::validate(f, &ParameterValue::String("/odom".into())).is_err());
         assert!(params::validate(f, &ParameterValue::String("".into())).is_err());
@@ -900,7 +972,10 @@ mod tests {
         let text = include_str!("../../config/sim_robot.yaml");
         let v = params::parse_file(text, "/sim_robot", &specs()).unwrap();
         for s in specs() {
-            let (_, got) = v.iter().find(|(n, _)| n == s.name).unwrap_or_else(|| panic!("{} missing", s.name));
+            let (_, got) = v
+                .iter()
+                .find(|(n, _)| n == s.name)
+                .unwrap_or_else(|| panic!("{} missing", s.name));
             assert_eq!(*got, s.default, "{}", s.name);
         }
     }
@@ -916,7 +991,11 @@ mod tests {
             p.advance(nanos(t), &mut ev);
         }
         let want = arc(&State::zeros(), &Vector2::new(0.5, 0.4), 0.5337 - 0.0123);
-        assert!((p.robot.pose() - want).norm() < 1e-12, "{:?} vs {want:?}", p.robot.pose());
+        assert!(
+            (p.robot.pose() - want).norm() < 1e-12,
+            "{:?} vs {want:?}",
+            p.robot.pose()
+        );
         let stamps: Vec<i64> = ev
             .iter()
             .map(|e| match e {
@@ -929,7 +1008,11 @@ mod tests {
         for e in &ev {
             if let Event::Odom { t, pose, velocity } = e {
                 let s = (secs(*t) - 0.0123).max(0.0);
-                let u = if secs(*t) >= 0.0123 { Vector2::new(0.5, 0.4) } else { Vector2::zeros() };
+                let u = if secs(*t) >= 0.0123 {
+                    Vector2::new(0.5, 0.4)
+                } else {
+                    Vector2::zeros()
+                };
                 assert!((pose - arc(&State::zeros(), &u, s)).norm() < 1e-12);
                 if *t > nanos(0.0123) {
                     assert_eq!(*velocity, u);
@@ -955,7 +1038,16 @@ mod tests {
         let mut ev = Vec::new();
         p.advance(0, &mut ev);
         p.advance(nanos(1.0), &mut ev);
-        let stamps: Vec<i64> = ev.iter().filter_map(|e| if let Event::Odom { t, .. } = e { Some(*t) } else { None }).collect();
+        let stamps: Vec<i64> = ev
+            .iter()
+            .filter_map(|e| {
+                if let Event::Odom { t, .. } = e {
+                    Some(*t)
+                } else {
+                    None
+                }
+            })
+            .collect();
         assert_eq!(stamps, vec![0, NS]);
     }
 
@@ -982,14 +1074,32 @@ mod tests {
     #[test]
     fn driving_into_the_pillar_reports_contact_once() {
         let w = World::from_yaml(include_str!("../../config/worlds/case1.yaml")).unwrap();
-        let mut p = Physics::new(SimRobot::new(RobotParams::default(), w.start.unwrap(), Some(&w)), 200.0, 50.0, false);
+        let mut p = Physics::new(
+            SimRobot::new(RobotParams::default(), w.start.unwrap(), Some(&w)),
+            200.0,
+            50.0,
+            false,
+        );
         let mut ev = Vec::new();
         p.robot.params.cmd_vel_timeout = 10.0;
         p.command(1.0, 0.0).unwrap();
         p.advance(nanos(3.0), &mut ev);
-        let contacts: Vec<&Contact> = ev.iter().filter_map(|e| if let Event::Contact { contact, .. } = e { Some(contact) } else { None }).collect();
+        let contacts: Vec<&Contact> = ev
+            .iter()
+            .filter_map(|e| {
+                if let Event::Contact { contact, .. } = e {
+                    Some(contact)
+                } else {
+                    None
+                }
+            })
+            .collect();
         assert_eq!(contacts.len(), 1);
         assert_eq!(contacts[0].obstacle, "O1");
-        assert!((p.robot.pose().x + 2.5).abs() < 0.01, "{:?}", p.robot.pose());
+        assert!(
+            (p.robot.pose().x + 2.5).abs() < 0.01,
+            "{:?}",
+            p.robot.pose()
+        );
     }
 }

@@ -1,0 +1,19 @@
+# Parameters of the simulated robot: `navfield sim-robot --params-file config/sim_robot.yaml`.
+# ROS 2 parameter-file format: `/**` applies to any node name; a section named after the
+# node (`sim_robot:` or `/robot1/sim_robot:`) overrides it. Every value below is the default.
+# (read-only) = read once at start-up; `ros2 param set` refuses it.
+/**:
+  ros__parameters:
+    world_file: ""            # (read-only) world YAML, e.g. config/worlds/case1.yaml; "" = free space, no obstacles
+    physics_rate: 200.0       # (read-only) Hz of ROS time: physics substeps, and the tick rate in wall time
+    odom_rate: 50.0           # (read-only) Hz of ROS time: odom (and /tf) messages; at most physics_rate
+    max_linear_speed: 2.0     # m/s: |linear.x| of cmd_vel is clamped to this
+    max_angular_speed: 4.0    # rad/s: |angular.z| of cmd_vel is clamped to this
+    cmd_vel_timeout: 1.0      # s of ROS time: the robot stops when no cmd_vel arrived for this long
+    stamped_cmd_vel: false    # (read-only) cmd_vel as geometry_msgs/TwistStamped (Nav2 from Kilted) instead of Twist
+    initial_pose: []          # [x, y, yaw] (m, m, rad) in odom_frame, also the target of ~/reset; [] = the world's start, else [0, 0, 0]
+    odom_frame: odom          # header.frame_id of odom; parent frame of the TF
+    base_frame: base_link     # child_frame_id of odom; child frame of the TF
+    publish_tf: true          # publish odom_frame -> base_frame on /tf
+    publish_clock: false      # (read-only) own a simulated time from 0 and publish /clock (others then need use_sim_time)
+    speed_factor: 1.0         # (read-only) with publish_clock: simulated seconds per wall-clock second, > 0
