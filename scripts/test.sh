@@ -1,0 +1,28 @@
+#!/usr/bin/env bash
+# The whole test suite, from a fresh clone: sets up what it needs, then runs the Rust tests
+# (library, offline simulations, both nodes over DDS) and the rclpy suite (a real ROS 2 peer).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+# DDS discovery stays on this machine (loopback only), for every test that starts a participant.
+export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
+
+if ! command -v cargo >/dev/null 2>&1; then
+  echo "test.sh: cargo not found; install a Rust toolchain (rustup) first" >&2
+  exit 1
+fi
+
+start=$(date +%s)
+scripts/setup_ros_python.sh
+cargo build --release --locked
+cargo test --release --locked
+
+# The rclpy suite. No test collected (pytest's exit 5) is a failure, not a pass.
+status=0
+.venv-ros/bin/python -m pytest -q tests/ros || status=$?
+if [ "$status" -eq 5 ]; then
+  echo "test.sh: the rclpy suite collected no tests" >&2
+  exit 1
+fi
+[ "$status" -eq 0 ] || exit "$status"
+echo "test.sh: all tests passed in $(( $(date +%s) - start )) s"
