@@ -90,12 +90,21 @@ pub fn critical_points(
     let step = Vector2::new((hi.x - lo.x) / GRID as f64, (hi.y - lo.y) / GRID as f64);
     let mut gnorm = vec![f64::NAN; (GRID + 1) * (GRID + 1)];
     let idx = |i: usize, j: usize| i * (GRID + 1) + j;
+    let (mut free, mut invalid) = (0usize, 0usize);
+    let mut first_invalid: Option<Point2<f64>> = None;
     for i in 0..=GRID {
         for j in 0..=GRID {
             let p = Point2::new(lo.x + i as f64 * step.x, lo.y + j as f64 * step.y);
             if world.is_free(&p) {
                 let (_, g) = nf.vn_gradient(&p);
                 gnorm[idx(i, j)] = g.norm();
+                free += 1;
+                // The star-to-sphere map must land in the model world and not fold (eq 37).
+                let (min_o, det) = nf.model_validity(&p);
+                if !(min_o > 0.0 && det > 0.0) {
+                    invalid += 1;
+                    first_invalid.get_or_insert(p);
+                }
             }
         }
     }
@@ -161,6 +170,16 @@ pub fn critical_points(
     });
 
     let mut warnings = Vec::new();
+    if let Some(p) = first_invalid {
+        warnings.push(format!(
+            "the star-to-sphere map is invalid at {invalid} of {free} free grid points (e.g. ({:.3}, {:.3})): \
+             r̂ leaves the model world or the map folds there, so V is not a navigation function; \
+             raise navigation.lambda_s (now {:e})",
+            p.x,
+            p.y,
+            nf.params().lambda_s
+        ));
+    }
     let count = |k: CriticalKind| points.iter().filter(|p| p.kind == k).count() as i64;
     let minima = count(CriticalKind::Goal) + count(CriticalKind::LocalMinimum);
     let euler = minima - count(CriticalKind::Saddle) + count(CriticalKind::Maximum);
