@@ -90,8 +90,10 @@ pub fn critical_points(
     let step = Vector2::new((hi.x - lo.x) / GRID as f64, (hi.y - lo.y) / GRID as f64);
     let mut gnorm = vec![f64::NAN; (GRID + 1) * (GRID + 1)];
     let idx = |i: usize, j: usize| i * (GRID + 1) + j;
-    let (mut free, mut invalid) = (0usize, 0usize);
-    let mut first_invalid: Option<Point2<f64>> = None;
+    let mut free = 0usize;
+    // Grid points where r̂ leaves the model world, and where the map folds: count, first one.
+    let mut outside: (usize, Option<Point2<f64>>) = (0, None);
+    let mut folded: (usize, Option<Point2<f64>>) = (0, None);
     for i in 0..=GRID {
         for j in 0..=GRID {
             let p = Point2::new(lo.x + i as f64 * step.x, lo.y + j as f64 * step.y);
@@ -101,9 +103,12 @@ pub fn critical_points(
                 free += 1;
                 // The star-to-sphere map must land in the model world and not fold (eq 37).
                 let (min_o, det) = nf.model_validity(&p);
-                if !(min_o > 0.0 && det > 0.0) {
-                    invalid += 1;
-                    first_invalid.get_or_insert(p);
+                if !(min_o > 0.0) {
+                    outside.0 += 1;
+                    outside.1.get_or_insert(p);
+                } else if !(det > 0.0) {
+                    folded.0 += 1;
+                    folded.1.get_or_insert(p);
                 }
             }
         }
@@ -170,11 +175,20 @@ pub fn critical_points(
     });
 
     let mut warnings = Vec::new();
-    if let Some(p) = first_invalid {
+    if let (n, Some(p)) = outside {
         warnings.push(format!(
-            "the star-to-sphere map is invalid at {invalid} of {free} free grid points (e.g. ({:.3}, {:.3})): \
-             r̂ leaves the model world or the map folds there, so V is not a navigation function; \
-             raise navigation.lambda_s (now {:e})",
+            "r̂ (eq 37) leaves the model world at {n} of {free} free grid points (e.g. ({:.3}, {:.3})): \
+             V is not defined there; raise navigation.lambda_s (now {:e})",
+            p.x,
+            p.y,
+            nf.params().lambda_s
+        ));
+    }
+    if let (n, Some(p)) = folded {
+        warnings.push(format!(
+            "the star-to-sphere map folds (det ∂r̂/∂r <= 0) at {n} of {free} free grid points \
+             (e.g. ({:.3}, {:.3})): V_n may have critical points there that are not the model \
+             world's; raise navigation.lambda_s (now {:e})",
             p.x,
             p.y,
             nf.params().lambda_s
