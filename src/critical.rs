@@ -103,10 +103,10 @@ pub fn critical_points(
                 free += 1;
                 // The star-to-sphere map must land in the model world and not fold (eq 37).
                 let (min_o, det) = nf.model_validity(&p);
-                if !(min_o > 0.0) {
+                if min_o.is_nan() || min_o <= 0.0 {
                     outside.0 += 1;
                     outside.1.get_or_insert(p);
-                } else if !(det > 0.0) {
+                } else if det.is_nan() || det <= 0.0 {
                     folded.0 += 1;
                     folded.1.get_or_insert(p);
                 }
@@ -123,7 +123,7 @@ pub fn critical_points(
             let is_min = (-1i32..=1).all(|di| {
                 (-1i32..=1).all(|dj| {
                     let n = gnorm[idx((i as i32 + di) as usize, (j as i32 + dj) as usize)];
-                    !(n < c)
+                    n >= c || n.is_nan()
                 })
             });
             if is_min {

@@ -382,7 +382,7 @@ fn run(cli: Cli) -> Result<(), Failure> {
                     .map_err(|e| Failure(1, e.to_string()))?;
             }
             print_json(&r);
-            if !(r.succeeded && !r.collided) {
+            if !r.succeeded || r.collided {
                 return Err(Failure(1, format!("navigation did not succeed: {}", r.final_state)));
             }
         }

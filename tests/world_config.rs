@@ -323,7 +323,7 @@ fn inflation_of_eccentric_shapes_exceeds_the_robot_radius() {
     assert!((w.inflation - 0.3).abs() < 1e-12);
     let circle = &w.inner()[0];
     let grow_c = circle.shape.semi_axes.x - w.footprints[1].semi_axes.x;
-    assert!(grow_c >= 0.3 && grow_c < 0.301, "circle grows by {grow_c}");
+    assert!((0.3..0.301).contains(&grow_c), "circle grows by {grow_c}");
     let ellipse = &w.inner()[1];
     let grow_e = ellipse.shape.semi_axes.x - w.footprints[2].semi_axes.x;
     assert!(

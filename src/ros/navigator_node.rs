@@ -124,6 +124,9 @@ impl Values {
     }
 }
 
+/// A goal being planned off the control loop, with its pose.
+type PendingGoal = ([f64; 3], tokio::task::JoinHandle<Result<crate::simulate::Scenario, String>>);
+
 /// Publishers of the navigator.
 struct Outputs {
     cmd: Option<Publisher<Twist>>,
@@ -278,7 +281,7 @@ pub async fn run(args: NavigatorArgs) -> Result<(), String> {
     let mut next_tick: Option<f64> = None;
     let mut next_plan = f64::NEG_INFINITY;
     let mut active = false;
-    let mut pending: Option<([f64; 3], tokio::task::JoinHandle<Result<crate::simulate::Scenario, String>>)> = None;
+    let mut pending: Option<PendingGoal> = None;
     let mut odom_stream = Box::pin(odom_sub.async_stream());
     let mut goal_stream = Box::pin(goal_sub.async_stream());
     let mut clock_stream = clock_sub.as_ref().map(|s| s.async_stream().boxed());
