@@ -124,6 +124,9 @@ impl Values {
     }
 }
 
+/// Control cycles for which a stop is repeated after a goal ends.
+const STOP_REPEATS: u32 = 5;
+
 /// A goal being planned off the control loop, with its pose.
 type PendingGoal = ([f64; 3], tokio::task::JoinHandle<Result<crate::simulate::Scenario, String>>);
 
@@ -281,6 +284,7 @@ pub async fn run(args: NavigatorArgs) -> Result<(), String> {
     let mut next_tick: Option<f64> = None;
     let mut next_plan = f64::NEG_INFINITY;
     let mut active = false;
+    let mut stop_repeats = 0u32;
     let mut pending: Option<PendingGoal> = None;
     let mut odom_stream = Box::pin(odom_sub.async_stream());
     let mut goal_stream = Box::pin(goal_sub.async_stream());
@@ -391,6 +395,7 @@ pub async fn run(args: NavigatorArgs) -> Result<(), String> {
         }
         if active {
             out.command(&clock, &world_frame, tick.u.x, tick.u.y);
+            stop_repeats = STOP_REPEATS;
             if let Some(v) = tick.potential {
                 let _ = out.potential.publish(Float64 { data: v });
             }
@@ -398,6 +403,10 @@ pub async fn run(args: NavigatorArgs) -> Result<(), String> {
                 next_plan = now + 1.0 / values.get("plan_rate").f64();
                 publish_plan(&out, &nav, &clock, &world_frame, now, control_rate, values.get("plan_horizon").f64());
             }
+        } else if stop_repeats > 0 {
+            // A stop is sent for a few cycles, so a best-effort subscriber cannot miss it.
+            out.command(&clock, &world_frame, 0.0, 0.0);
+            stop_repeats -= 1;
         }
         if tick.state == NavState::Succeeded && active {
             report(&node, Level::Info, "goal reached");

@@ -1,0 +1,1160 @@
+//! The ROS 2 nodes end to end: the built `navfield` binary as processes (`sim-robot`,
+//! `navigator`, `goal`, `watch`), talking DDS on loopback only.
+//!
+//! Every test gets a `ROS_DOMAIN_ID` of its own in 100..=139 (leased through lock files in the
+//! temp directory, so concurrent test runs do not share a domain either) and runs every process
+//! with `ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`. A guard stops every process it started
+//! (SIGINT, then SIGKILL after a grace period) when the test ends, also when it fails; on a
+//! failure the logs of all processes are printed.
+//!
+//! Most tests run the nodes on the sim robot's own simulated time (`publish_clock`, at
+//! [`SPEED`]x real time); the stale-odometry and two-robot tests run in wall time. Topics the
+//! CLI does not show (`cmd_vel`, `odom`, the navigator's `~/state`) are read by a small
+//! in-process probe node built on the library and ros2-client.
+
+use futures::StreamExt;
+use navfield::ros::msg::builtin_interfaces::TimeExt;
+use navfield::ros::msg::geometry_msgs::Twist;
+use navfield::ros::msg::nav_msgs::Odometry;
+use navfield::ros::msg::std_msgs::String as RosString;
+use navfield::ros::{best_effort, latched, private_topic, relative_name, subscription};
+use ros2_client::{Context, Node, NodeName, NodeOptions};
+use serde_json::Value;
+use std::f64::consts::PI;
+use std::fs;
+use std::io::Write;
+use std::net::Ipv4Addr;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, ExitStatus, Stdio};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+const BIN: &str = env!("CARGO_BIN_EXE_navfield");
+/// Simulated seconds per wall-clock second in the sim-time tests.
+const SPEED: f64 = 4.0;
+/// The navigator's default `odom_timeout`, s.
+const ODOM_TIMEOUT: f64 = 0.5;
+/// The sim robot's default `cmd_vel_timeout`, s.
+const CMD_VEL_TIMEOUT: f64 = 1.0;
+/// The navigator's default goal tolerances.
+const XY_TOL: f64 = 0.01;
+const YAW_TOL: f64 = 0.01;
+/// How long discovery and start-up may take on a loaded 2-core machine.
+const STARTUP: Duration = Duration::from_secs(40);
+
+fn world(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("config/worlds")
+        .join(name)
+}
+
+/// Angle difference wrapped to (-π, π].
+fn angle_diff(a: f64, b: f64) -> f64 {
+    let d = (a - b).rem_euclid(2.0 * PI);
+    if d > PI {
+        d - 2.0 * PI
+    } else {
+        d
+    }
+}
+
+/// Polls `f` every 10 ms until it gives a value; panics after `timeout`.
+fn wait_for<T>(what: &str, timeout: Duration, mut f: impl FnMut() -> Option<T>) -> T {
+    let t0 = Instant::now();
+    loop {
+        if let Some(v) = f() {
+            return v;
+        }
+        if t0.elapsed() > timeout {
+            panic!(
+                "timed out after {:.1} s waiting for {what}",
+                timeout.as_secs_f64()
+            );
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Domain ids
+
+/// A `ROS_DOMAIN_ID` in 100..=139 held by this test until dropped. A lock file per id in the
+/// temp directory, holding the pid of the test process, keeps parallel tests (and parallel
+/// test runs) apart; a file left by a process that is gone is taken over.
+struct DomainLease {
+    id: u16,
+    file: PathBuf,
+}
+
+impl DomainLease {
+    fn claim() -> DomainLease {
+        let dir = std::env::temp_dir().join("navfield-ros-domains");
+        fs::create_dir_all(&dir).expect("temp dir for domain leases");
+        let me = std::process::id();
+        // Start at a pid-dependent id so that two runs rarely even race for the same file.
+        let offset = (me % 40) as u16;
+        for attempt in 0..3 {
+            for k in 0..40u16 {
+                let id = 100 + (offset + k) % 40;
+                let file = dir.join(format!("domain-{id}.lock"));
+                match fs::OpenOptions::new()
+                    .write(true)
+                    .create_new(true)
+                    .open(&file)
+                {
+                    Ok(mut f) => {
+                        let _ = write!(f, "{me}");
+                        return DomainLease { id, file };
+                    }
+                    Err(_) => {
+                        let holder = fs::read_to_string(&file)
+                            .ok()
+                            .and_then(|s| s.trim().parse::<u32>().ok());
+                        let alive =
+                            holder.is_some_and(|p| Path::new(&format!("/proc/{p}")).exists());
+                        // An empty file may be a claim being written right now: leave it.
+                        if holder.is_some() && !alive {
+                            let _ = fs::remove_file(&file);
+                        }
+                    }
+                }
+            }
+            std::thread::sleep(Duration::from_millis(200 * (attempt + 1)));
+        }
+        panic!("no free ROS_DOMAIN_ID in 100..=139 (see {})", dir.display());
+    }
+}
+
+impl Drop for DomainLease {
+    fn drop(&mut self) {
+        let _ = fs::remove_file(&self.file);
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Processes
+
+struct Proc {
+    label: String,
+    child: Child,
+    out: PathBuf,
+    err: PathBuf,
+    status: Option<ExitStatus>,
+}
+
+impl Proc {
+    fn running(&mut self) -> bool {
+        if self.status.is_none() {
+            if let Ok(Some(s)) = self.child.try_wait() {
+                self.status = Some(s);
+            }
+        }
+        self.status.is_none()
+    }
+
+    /// Sends `sig` (a name such as INT or KILL) if the process has not been reaped (so its
+    /// pid cannot have been reused).
+    fn signal(&mut self, sig: &str) {
+        if self.running() {
+            let _ = Command::new("kill")
+                .arg(format!("-{sig}"))
+                .arg(self.child.id().to_string())
+                .stdout(Stdio::null())
+                .stderr(Stdio::null())
+                .status();
+        }
+    }
+
+    /// SIGINT, then SIGKILL if it is still running after `grace`.
+    fn stop(&mut self, grace: Duration) {
+        self.signal("INT");
+        let t0 = Instant::now();
+        while self.running() && t0.elapsed() < grace {
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        if self.running() {
+            let _ = self.child.kill();
+            if let Ok(s) = self.child.wait() {
+                self.status = Some(s);
+            }
+        }
+    }
+
+    fn stdout(&self) -> String {
+        fs::read_to_string(&self.out).unwrap_or_default()
+    }
+
+    fn stderr(&self) -> String {
+        fs::read_to_string(&self.err).unwrap_or_default()
+    }
+}
+
+impl Drop for Proc {
+    fn drop(&mut self) {
+        self.stop(Duration::from_secs(3));
+    }
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+struct Pid(usize);
+
+/// The processes of one test, on one domain, with their logs in a directory of their own.
+struct Ros {
+    name: &'static str,
+    dir: PathBuf,
+    procs: Vec<Proc>,
+    lease: DomainLease,
+}
+
+impl Ros {
+    fn new(name: &'static str) -> Ros {
+        let lease = DomainLease::claim();
+        let nanos = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map(|d| d.subsec_nanos())
+            .unwrap_or(0);
+        let dir = std::env::temp_dir().join(format!(
+            "navfield-ros-{name}-{}-{}-{nanos}",
+            std::process::id(),
+            lease.id
+        ));
+        fs::create_dir_all(&dir).expect("temp dir for the test");
+        eprintln!(
+            "[{name}] ROS_DOMAIN_ID={} logs in {}",
+            lease.id,
+            dir.display()
+        );
+        Ros {
+            name,
+            dir,
+            procs: Vec::new(),
+            lease,
+        }
+    }
+
+    fn domain(&self) -> u16 {
+        self.lease.id
+    }
+
+    fn write(&self, file: &str, text: &str) -> PathBuf {
+        let p = self.dir.join(file);
+        fs::write(&p, text).expect("write a temp file");
+        p
+    }
+
+    fn spawn(&mut self, label: &str, args: &[String]) -> Pid {
+        let n = self.procs.len();
+        let out = self.dir.join(format!("{n:02}-{label}.out"));
+        let err = self.dir.join(format!("{n:02}-{label}.err"));
+        let child = Command::new(BIN)
+            .args(args)
+            .env("ROS_DOMAIN_ID", self.domain().to_string())
+            .env("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+            .env_remove("RUST_LOG")
+            .current_dir(env!("CARGO_MANIFEST_DIR"))
+            .stdin(Stdio::null())
+            .stdout(fs::File::create(&out).expect("log file"))
+            .stderr(fs::File::create(&err).expect("log file"))
+            .spawn()
+            .unwrap_or_else(|e| panic!("cannot start {BIN} {args:?}: {e}"));
+        self.procs.push(Proc {
+            label: label.to_string(),
+            child,
+            out,
+            err,
+            status: None,
+        });
+        Pid(n)
+    }
+
+    fn proc(&mut self, p: Pid) -> &mut Proc {
+        &mut self.procs[p.0]
+    }
+
+    /// `navfield sim-robot`; `sim_time` makes it own the clock at [`SPEED`]x.
+    fn sim_robot(
+        &mut self,
+        ns: &str,
+        world_file: &str,
+        initial_pose: [f64; 3],
+        sim_time: bool,
+    ) -> Pid {
+        let mut yaml = String::from("/**:\n  ros__parameters:\n");
+        yaml += &format!(
+            "    initial_pose: [{:?}, {:?}, {:?}]\n",
+            initial_pose[0], initial_pose[1], initial_pose[2]
+        );
+        if sim_time {
+            yaml += &format!("    publish_clock: true\n    speed_factor: {SPEED:?}\n");
+        }
+        let label = format!("sim_robot{}", ns_suffix(ns));
+        let params = self.write(&format!("{label}.yaml"), &yaml);
+        let mut args = vec![
+            "sim-robot".to_string(),
+            "--world".into(),
+            world(world_file).display().to_string(),
+            "--params-file".into(),
+            params.display().to_string(),
+        ];
+        push_ns(&mut args, ns);
+        self.spawn(&label, &args)
+    }
+
+    /// `navfield navigator`, on `/clock` time if `sim_time`.
+    fn navigator(&mut self, ns: &str, world_file: &str, sim_time: bool) -> Pid {
+        let yaml = format!("/**:\n  ros__parameters:\n    use_sim_time: {sim_time}\n");
+        let label = format!("navigator{}", ns_suffix(ns));
+        let params = self.write(&format!("{label}.yaml"), &yaml);
+        let mut args = vec![
+            "navigator".to_string(),
+            "--world".into(),
+            world(world_file).display().to_string(),
+            "--params-file".into(),
+            params.display().to_string(),
+        ];
+        push_ns(&mut args, ns);
+        self.spawn(&label, &args)
+    }
+
+    /// `navfield goal`: waits until it has delivered the goal, asserts that it did.
+    fn goal(&mut self, ns: &str, g: [f64; 3], frame: Option<&str>) {
+        let mut args = vec!["goal".to_string(), "--timeout".into(), "30".into()];
+        push_ns(&mut args, ns);
+        if let Some(f) = frame {
+            args.push("--frame".into());
+            args.push(f.into());
+        }
+        args.push("--".into());
+        args.extend(g.iter().map(|v| format!("{v:?}")));
+        let label = format!("goal{}", ns_suffix(ns));
+        let p = self.spawn(&label, &args);
+        let status = self.wait_exit(p, Duration::from_secs(60));
+        let pr = self.proc(p);
+        assert!(
+            status.success(),
+            "navfield goal {g:?} failed ({status}): {}{}",
+            pr.stdout(),
+            pr.stderr()
+        );
+    }
+
+    /// `navfield watch` in the background; returns once it has seen the navigator's state and
+    /// the robot's odometry, so that it records the run from its start.
+    fn watch(&mut self, ns: &str, g: [f64; 3], timeout_s: f64) -> Pid {
+        let mut args = vec![
+            "watch".to_string(),
+            format!("--goal={:?},{:?},{:?}", g[0], g[1], g[2]),
+            "--timeout".into(),
+            format!("{timeout_s:?}"),
+            "--progress".into(),
+            "0.25".into(),
+        ];
+        push_ns(&mut args, ns);
+        let label = format!("watch{}", ns_suffix(ns));
+        let p = self.spawn(&label, &args);
+        let what = format!("{label} to see the navigator's state and odometry");
+        wait_for(&what, STARTUP, || {
+            let pr = self.proc(p);
+            let err = pr.stderr();
+            let ready = err.lines().any(|l| l.starts_with("state: "))
+                && err.lines().any(|l| l.starts_with("t="));
+            if !pr.running() {
+                panic!("{label} exited early ({:?}): {err}", pr.status);
+            }
+            ready.then_some(())
+        });
+        p
+    }
+
+    /// Waits for `watch` to end; its exit status and the JSON summary (its last stdout line).
+    fn watch_result(&mut self, p: Pid, timeout: Duration) -> (ExitStatus, Value) {
+        let status = self.wait_exit(p, timeout);
+        let pr = self.proc(p);
+        let out = pr.stdout();
+        let last = out
+            .lines()
+            .rev()
+            .find(|l| !l.trim().is_empty())
+            .unwrap_or_else(|| {
+                panic!(
+                    "{} printed nothing ({status}); stderr:\n{}",
+                    pr.label,
+                    pr.stderr()
+                )
+            });
+        let v: Value = serde_json::from_str(last)
+            .unwrap_or_else(|e| panic!("{}: '{last}' is not JSON: {e}", pr.label));
+        (status, v)
+    }
+
+    fn wait_exit(&mut self, p: Pid, timeout: Duration) -> ExitStatus {
+        let label = self.proc(p).label.clone();
+        wait_for(&format!("{label} to exit"), timeout, || {
+            let pr = self.proc(p);
+            if pr.running() {
+                None
+            } else {
+                pr.status
+            }
+        })
+    }
+
+    fn assert_running(&mut self, p: Pid) {
+        let pr = self.proc(p);
+        assert!(
+            pr.running(),
+            "{} exited: {:?}\n{}",
+            pr.label,
+            pr.status,
+            pr.stderr()
+        );
+    }
+
+    /// SIGINT, as Ctrl-C: the exit status (SIGKILL after 10 s, which fails the caller's check).
+    fn interrupt(&mut self, p: Pid) -> ExitStatus {
+        let pr = self.proc(p);
+        assert!(pr.running(), "{} is not running: {:?}", pr.label, pr.status);
+        pr.stop(Duration::from_secs(10));
+        pr.status.expect("stopped")
+    }
+
+    /// SIGKILL: a crash, no goodbye messages.
+    fn crash(&mut self, p: Pid) {
+        let pr = self.proc(p);
+        assert!(pr.running(), "{} is not running: {:?}", pr.label, pr.status);
+        pr.signal("KILL");
+        let _ = pr.child.wait().map(|s| pr.status = Some(s));
+    }
+
+    fn probe(&self, ns: &str) -> Probe {
+        Probe::new(self.domain(), ns)
+    }
+}
+
+impl Drop for Ros {
+    fn drop(&mut self) {
+        for p in &mut self.procs {
+            p.signal("INT");
+        }
+        let t0 = Instant::now();
+        while self.procs.iter_mut().any(|p| p.running()) && t0.elapsed() < Duration::from_secs(5) {
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        for p in &mut self.procs {
+            p.stop(Duration::ZERO);
+        }
+        if std::thread::panicking() {
+            eprintln!("[{}] logs (kept in {}):", self.name, self.dir.display());
+            for p in &self.procs {
+                eprintln!(
+                    "----- {} ({:?}) stdout -----\n{}",
+                    p.label,
+                    p.status,
+                    tail(&p.stdout(), 20)
+                );
+                eprintln!("----- {} stderr -----\n{}", p.label, tail(&p.stderr(), 40));
+            }
+        } else {
+            let _ = fs::remove_dir_all(&self.dir);
+        }
+    }
+}
+
+fn tail(s: &str, n: usize) -> String {
+    let lines: Vec<&str> = s.lines().collect();
+    lines[lines.len().saturating_sub(n)..].join("\n")
+}
+
+fn ns_suffix(ns: &str) -> String {
+    if ns.is_empty() {
+        String::new()
+    } else {
+        format!("_{}", ns.trim_matches('/'))
+    }
+}
+
+fn push_ns(args: &mut Vec<String>, ns: &str) {
+    if !ns.is_empty() {
+        args.push("--namespace".into());
+        args.push(ns.into());
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// The probe: an in-process ROS node that records cmd_vel, odom and the navigator's ~/state.
+
+#[derive(Clone, Copy, Debug)]
+struct OdomSample {
+    stamp: f64,
+    x: f64,
+    y: f64,
+    yaw: f64,
+    v: f64,
+    w: f64,
+}
+
+impl OdomSample {
+    fn moving(&self) -> bool {
+        self.v != 0.0 || self.w != 0.0
+    }
+
+    fn distance_to(&self, x: f64, y: f64) -> f64 {
+        (self.x - x).hypot(self.y - y)
+    }
+}
+
+type Log<T> = Arc<Mutex<Vec<(Instant, T)>>>;
+
+fn push<T>(log: &Log<T>, v: T) {
+    log.lock()
+        .unwrap_or_else(|p| p.into_inner())
+        .push((Instant::now(), v));
+}
+
+fn snapshot<T: Clone>(log: &Log<T>) -> Vec<(Instant, T)> {
+    log.lock().unwrap_or_else(|p| p.into_inner()).clone()
+}
+
+struct Probe {
+    state: Log<String>,
+    cmd: Log<(f64, f64)>,
+    odom: Log<OdomSample>,
+    rt: Option<tokio::runtime::Runtime>,
+    node: Option<Node>,
+    _context: Context,
+}
+
+impl Probe {
+    fn new(domain: u16, ns: &str) -> Probe {
+        let dp = rustdds::DomainParticipantBuilder::new(domain)
+            .with_only_networks([Ipv4Addr::LOCALHOST])
+            .build()
+            .expect("DDS participant for the probe");
+        let context = Context::from_domain_participant(dp).expect("ROS context for the probe");
+        let ns = navfield::ros::namespace(ns).expect("valid namespace");
+        let name = NodeName::new(&ns, &format!("probe_{}_{domain}", std::process::id()))
+            .expect("valid node name");
+        let mut node = context
+            .new_node(
+                name,
+                NodeOptions::new()
+                    .enable_rosout(false)
+                    .start_parameter_services(false),
+            )
+            .expect("probe node");
+        let state_sub = subscription::<RosString>(
+            &mut node,
+            &private_topic(&ns, "navigator", "state"),
+            latched(),
+        )
+        .expect("~/state subscription");
+        let cmd_sub = subscription::<Twist>(
+            &mut node,
+            &relative_name(&ns, "cmd_vel").unwrap(),
+            best_effort(200),
+        )
+        .expect("cmd_vel subscription");
+        let odom_sub = subscription::<Odometry>(
+            &mut node,
+            &relative_name(&ns, "odom").unwrap(),
+            best_effort(200),
+        )
+        .expect("odom subscription");
+        let rt = tokio::runtime::Builder::new_multi_thread()
+            .worker_threads(1)
+            .enable_all()
+            .build()
+            .expect("tokio runtime for the probe");
+        let spinner = node.spinner().expect("probe spinner");
+        rt.spawn(spinner.spin());
+        let (state, cmd, odom): (Log<String>, Log<(f64, f64)>, Log<OdomSample>) =
+            Default::default();
+        {
+            let log = state.clone();
+            rt.spawn(async move {
+                let mut s = Box::pin(state_sub.async_stream());
+                while let Some(m) = s.next().await {
+                    if let Ok((m, _)) = m {
+                        push(&log, m.data);
+                    }
+                }
+            });
+        }
+        {
+            let log = cmd.clone();
+            rt.spawn(async move {
+                let mut s = Box::pin(cmd_sub.async_stream());
+                while let Some(m) = s.next().await {
+                    if let Ok((m, _)) = m {
+                        push(&log, (m.linear.x, m.angular.z));
+                    }
+                }
+            });
+        }
+        {
+            let log = odom.clone();
+            rt.spawn(async move {
+                let mut s = Box::pin(odom_sub.async_stream());
+                while let Some(m) = s.next().await {
+                    if let Ok((o, _)) = m {
+                        let p = &o.pose.pose;
+                        push(
+                            &log,
+                            OdomSample {
+                                stamp: o.header.stamp.as_secs_f64(),
+                                x: p.position.x,
+                                y: p.position.y,
+                                yaw: p.orientation.yaw(),
+                                v: o.twist.twist.linear.x,
+                                w: o.twist.twist.angular.z,
+                            },
+                        );
+                    }
+                }
+            });
+        }
+        Probe {
+            state,
+            cmd,
+            odom,
+            rt: Some(rt),
+            node: Some(node),
+            _context: context,
+        }
+    }
+
+    /// Waits until the navigator's latched state and the robot's odometry arrive.
+    fn wait_ready(&self) {
+        wait_for(
+            "the probe to see the navigator's state and odometry",
+            STARTUP,
+            || {
+                (!snapshot(&self.state).is_empty() && !snapshot(&self.odom).is_empty())
+                    .then_some(())
+            },
+        );
+    }
+
+    fn states(&self) -> Vec<String> {
+        snapshot(&self.state).into_iter().map(|(_, s)| s).collect()
+    }
+
+    /// The first state received at or after `since` for which `pred` holds.
+    fn wait_state(
+        &self,
+        what: &str,
+        since: Instant,
+        timeout: Duration,
+        pred: impl Fn(&str) -> bool,
+    ) -> (Instant, String) {
+        wait_for(
+            &format!("state {what} (states so far: {:?})", self.states()),
+            timeout,
+            || {
+                snapshot(&self.state)
+                    .into_iter()
+                    .find(|(t, s)| *t >= since && pred(s))
+            },
+        )
+    }
+
+    fn last_odom(&self) -> Option<(Instant, OdomSample)> {
+        snapshot(&self.odom).last().copied()
+    }
+
+    /// The first odometry received at or after `since` for which `pred` holds.
+    fn wait_odom(
+        &self,
+        what: &str,
+        since: Instant,
+        timeout: Duration,
+        pred: impl Fn(&OdomSample) -> bool,
+    ) -> (Instant, OdomSample) {
+        wait_for(
+            &format!("odometry {what} (last: {:?})", self.last_odom()),
+            timeout,
+            || {
+                snapshot(&self.odom)
+                    .into_iter()
+                    .find(|(t, o)| *t >= since && pred(o))
+            },
+        )
+    }
+
+    fn cmds_since(&self, since: Instant) -> Vec<(f64, f64)> {
+        snapshot(&self.cmd)
+            .into_iter()
+            .filter(|(t, _)| *t >= since)
+            .map(|(_, c)| c)
+            .collect()
+    }
+
+    /// Waits until the robot is being driven: a non-zero cmd_vel and moving odometry.
+    fn wait_driving(&self, since: Instant, timeout: Duration) -> OdomSample {
+        wait_for("a non-zero cmd_vel", timeout, || {
+            self.cmds_since(since)
+                .iter()
+                .any(|c| c.0 != 0.0 || c.1 != 0.0)
+                .then_some(())
+        });
+        self.wait_odom("moving", since, timeout, |o| o.moving()).1
+    }
+}
+
+impl Drop for Probe {
+    fn drop(&mut self) {
+        if let Some(rt) = self.rt.take() {
+            rt.shutdown_timeout(Duration::from_secs(1));
+        }
+        drop(self.node.take());
+    }
+}
+
+/// `navfield simulate` offline (a guarded process too): its JSON summary.
+fn simulate_offline(ros: &mut Ros, world_file: &str, start: [f64; 3], goal: [f64; 3]) -> Value {
+    let args = [
+        "simulate".to_string(),
+        "--world".into(),
+        world(world_file).display().to_string(),
+        "--rate".into(),
+        "50".into(),
+        format!("--start={:?},{:?},{:?}", start[0], start[1], start[2]),
+        format!("--goal={:?},{:?},{:?}", goal[0], goal[1], goal[2]),
+    ];
+    let p = ros.spawn("simulate", &args);
+    let status = ros.wait_exit(p, Duration::from_secs(60));
+    let pr = ros.proc(p);
+    assert!(
+        status.success(),
+        "navfield simulate: {status}: {}",
+        pr.stderr()
+    );
+    let text = pr.stdout();
+    let last = text
+        .lines()
+        .rev()
+        .find(|l| !l.trim().is_empty())
+        .expect("a summary line");
+    serde_json::from_str(last).expect("JSON summary")
+}
+
+/// Asserts a watch summary: succeeded without collision, final pose at `goal`.
+fn assert_arrived(what: &str, status: ExitStatus, r: &Value, goal: [f64; 3]) -> [f64; 3] {
+    assert_eq!(
+        r["succeeded"],
+        Value::Bool(true),
+        "{what}: not succeeded: {r}"
+    );
+    assert_eq!(r["collided"], Value::Bool(false), "{what}: collision: {r}");
+    assert_eq!(r["final_state"], "succeeded", "{what}: {r}");
+    assert!(status.success(), "{what}: watch exited with {status}: {r}");
+    let p: Vec<f64> = r["final_pose"]
+        .as_array()
+        .unwrap_or_else(|| panic!("{what}: no final_pose: {r}"))
+        .iter()
+        .map(|v| v.as_f64().expect("number"))
+        .collect();
+    let (dp, dth) = (
+        (p[0] - goal[0]).hypot(p[1] - goal[1]),
+        angle_diff(p[2], goal[2]).abs(),
+    );
+    assert!(
+        dp <= XY_TOL && dth <= YAW_TOL,
+        "{what}: final pose {p:?} is {dp:.4} m / {dth:.4} rad from the goal {goal:?}"
+    );
+    [p[0], p[1], p[2]]
+}
+
+/// The robot stands still at `goal` (within the tolerances) a while after arriving.
+fn assert_settled_at(what: &str, probe: &Probe, goal: [f64; 3]) {
+    std::thread::sleep(Duration::from_millis(500));
+    let (_, a) = probe.last_odom().expect("odometry");
+    std::thread::sleep(Duration::from_millis(500));
+    let (_, b) = probe.last_odom().expect("odometry");
+    assert!(b.stamp > a.stamp, "{what}: odometry stopped coming ({a:?})");
+    assert!(
+        !b.moving() && b.x == a.x && b.y == a.y && b.yaw == a.yaw,
+        "{what}: still moving after success: {a:?} then {b:?}"
+    );
+    let (dp, dth) = (
+        b.distance_to(goal[0], goal[1]),
+        angle_diff(b.yaw, goal[2]).abs(),
+    );
+    assert!(
+        dp <= XY_TOL && dth <= YAW_TOL,
+        "{what}: settled {dp:.4} m / {dth:.4} rad from the goal {goal:?}: {b:?}"
+    );
+}
+
+// ---------------------------------------------------------------------------------------------
+// The tests
+
+/// Case 2 of the paper from its start (3.5, 3.5, 0) to (0, 0, 0) over DDS on sim time, against
+/// `navfield simulate` offline at the same 50 Hz.
+#[test]
+fn case2_over_dds_arrives_like_the_offline_simulation() {
+    let start = [3.5, 3.5, 0.0];
+    let goal = [0.0, 0.0, 0.0];
+    let mut ros = Ros::new("case2");
+    let sim = ros.sim_robot("", "case2.yaml", start, true);
+    let nav = ros.navigator("", "case2.yaml", true);
+    let probe = ros.probe("");
+    let w = ros.watch("", goal, 150.0);
+    probe.wait_ready();
+    ros.goal("", goal, None);
+    let (status, r) = ros.watch_result(w, Duration::from_secs(200));
+    eprintln!("[case2] watch: {r}");
+    let fin = assert_arrived("case 2", status, &r, goal);
+    assert_settled_at("case 2", &probe, goal);
+
+    let offline = simulate_offline(&mut ros, "case2.yaml", start, goal);
+    assert_eq!(offline["reached"], Value::Bool(true), "offline: {offline}");
+    let t_dds = r["time_to_goal_s"]
+        .as_f64()
+        .expect("time_to_goal_s over DDS");
+    let t_off = offline["time_to_goal_s"]
+        .as_f64()
+        .expect("time_to_goal_s offline");
+    let rel = (t_dds - t_off).abs() / t_off;
+    eprintln!(
+        "[case2] time to goal: DDS {t_dds:.2} s (sim time, {SPEED}x, {:.1} s wall), offline {t_off:.2} s; difference {:.1} %; final pose {fin:?}",
+        r["wall_s"].as_f64().unwrap_or(f64::NAN),
+        100.0 * rel
+    );
+    assert!(
+        rel <= 0.15,
+        "time to goal over DDS {t_dds} s vs offline {t_off} s: {:.1} % apart",
+        100.0 * rel
+    );
+
+    // Ctrl-C ends both nodes cleanly.
+    for p in [nav, sim] {
+        let status = ros.interrupt(p);
+        let pr = ros.proc(p);
+        assert!(
+            status.success(),
+            "{} on SIGINT: {status}\n{}",
+            pr.label,
+            pr.stderr()
+        );
+        assert!(
+            pr.stderr().contains("shutting down"),
+            "{}: no shutdown message\n{}",
+            pr.label,
+            pr.stderr()
+        );
+    }
+}
+
+/// Case 1 from a start off the saddle's stable manifold: around the pillar to the goal.
+#[test]
+fn case1_off_the_stable_manifold_arrives_without_collision() {
+    let start = [-3.85, 0.3, 0.0];
+    let goal = [0.0, 0.0, 0.0];
+    let mut ros = Ros::new("case1");
+    ros.sim_robot("", "case1.yaml", start, true);
+    ros.navigator("", "case1.yaml", true);
+    let w = ros.watch("", goal, 150.0);
+    ros.goal("", goal, None);
+    let (status, r) = ros.watch_result(w, Duration::from_secs(200));
+    eprintln!("[case1] watch: {r}");
+    assert_arrived("case 1", status, &r, goal);
+    let offline = simulate_offline(&mut ros, "case1.yaml", start, goal);
+    eprintln!(
+        "[case1] time to goal: DDS {:?} s, offline {:?} s",
+        r["time_to_goal_s"].as_f64(),
+        offline["time_to_goal_s"].as_f64()
+    );
+}
+
+/// Wall time: the sim robot dies mid-run; the navigator reports `stale_odom` within
+/// odom_timeout (plus a margin) and from then on commands only zero.
+#[test]
+fn stale_odometry_stops_the_robot() {
+    let mut ros = Ros::new("stale");
+    let sim = ros.sim_robot("", "case1.yaml", [3.5, 3.5, 0.0], false);
+    let nav = ros.navigator("", "case1.yaml", false);
+    let probe = ros.probe("");
+    probe.wait_ready();
+    let sent = Instant::now();
+    ros.goal("", [2.0, -2.0, 0.0], None);
+    probe.wait_state("navigating", sent, STARTUP, |s| s == "navigating");
+    probe.wait_driving(sent, STARTUP);
+    std::thread::sleep(Duration::from_millis(300));
+
+    let killed = Instant::now();
+    ros.crash(sim);
+    let margin = 2.0;
+    let (t_stale, _) = probe.wait_state(
+        "stale_odom",
+        killed,
+        Duration::from_secs_f64(ODOM_TIMEOUT + margin + 10.0),
+        |s| s == "stale_odom",
+    );
+    let latency = (t_stale - killed).as_secs_f64();
+    eprintln!("[stale] stale_odom {latency:.3} s after the sim robot was killed (odom_timeout {ODOM_TIMEOUT} s)");
+    assert!(
+        latency <= ODOM_TIMEOUT + margin,
+        "stale_odom came {latency:.3} s after the odometry stopped (odom_timeout {ODOM_TIMEOUT} s)"
+    );
+    assert!(
+        latency >= ODOM_TIMEOUT * 0.8,
+        "stale_odom came too early: {latency:.3} s"
+    );
+
+    // Commands in flight when the state changed may still arrive; after that, only zeros.
+    std::thread::sleep(Duration::from_millis(1500));
+    ros.assert_running(nav);
+    let after = probe.cmds_since(t_stale + Duration::from_millis(100));
+    eprintln!(
+        "[stale] {} cmd_vel messages in the 1.4 s after stale_odom",
+        after.len()
+    );
+    assert!(
+        after.len() >= 10,
+        "the navigator should keep commanding zero while stale: {after:?}"
+    );
+    assert!(
+        after.iter().all(|c| *c == (0.0, 0.0)),
+        "non-zero cmd_vel while stale: {after:?}"
+    );
+    assert_eq!(
+        probe.states().last().map(String::as_str),
+        Some("stale_odom")
+    );
+}
+
+/// A goal inside obstacle O1 and a goal in frame `map` are refused and stop the robot; a good
+/// goal after them is taken.
+#[test]
+fn refused_goals_stop_the_robot_and_a_good_goal_is_taken_after() {
+    let mut ros = Ros::new("refused");
+    ros.sim_robot("", "case1.yaml", [3.5, 3.5, 0.0], true);
+    let nav = ros.navigator("", "case1.yaml", true);
+    let probe = ros.probe("");
+    probe.wait_ready();
+
+    // Moving first, so that "stops" means something.
+    let t0 = Instant::now();
+    ros.goal("", [2.0, -2.0, 0.0], None);
+    probe.wait_state("navigating", t0, STARTUP, |s| s == "navigating");
+    probe.wait_driving(t0, STARTUP);
+
+    // Inside O1.
+    let t1 = Instant::now();
+    ros.goal("", [-1.5, 0.0, 0.0], None);
+    let (t_ref, reason) = probe.wait_state("refused:", t1, STARTUP, |s| s.starts_with("refused:"));
+    eprintln!("[refused] goal in O1: '{reason}'");
+    assert!(
+        reason.contains("O1"),
+        "the reason should name the obstacle: '{reason}'"
+    );
+    // Well past cmd_vel_timeout of sim time; the stop command should act at once anyway.
+    std::thread::sleep(Duration::from_secs_f64(2.0 * CMD_VEL_TIMEOUT / SPEED + 0.5));
+    let (_, stop) = probe.wait_odom("at rest after the refusal", t_ref, STARTUP, |o| !o.moving());
+    let later = probe.cmds_since(t_ref + Duration::from_millis(50));
+    assert!(
+        later.iter().all(|c| *c == (0.0, 0.0)),
+        "non-zero cmd_vel after the refusal: {later:?}"
+    );
+    let last_cmd = snapshot(&probe.cmd).last().map(|(_, c)| *c);
+    assert_eq!(
+        last_cmd,
+        Some((0.0, 0.0)),
+        "the last command must be a stop"
+    );
+    let (_, now) = probe.last_odom().unwrap();
+    assert!(!now.moving(), "still moving after the refusal: {now:?}");
+    assert!(
+        now.distance_to(stop.x, stop.y) < 1e-9,
+        "the robot moved after it stopped: {stop:?} -> {now:?}"
+    );
+
+    // Another frame.
+    let t2 = Instant::now();
+    ros.goal("", [0.0, 0.0, 0.0], Some("map"));
+    let (t_map, reason) = probe.wait_state("refused: (frame)", t2, STARTUP, |s| {
+        s.starts_with("refused:") && s.contains("map")
+    });
+    eprintln!("[refused] goal in 'map': '{reason}'");
+    std::thread::sleep(Duration::from_millis(500));
+    let later = probe.cmds_since(t_map);
+    assert!(
+        later.iter().all(|c| *c == (0.0, 0.0)),
+        "non-zero cmd_vel after the refusal: {later:?}"
+    );
+    let (_, still) = probe.last_odom().unwrap();
+    assert!(
+        !still.moving() && still.distance_to(stop.x, stop.y) < 1e-9,
+        "moved after the refusal: {still:?}"
+    );
+
+    // A good goal is taken again.
+    let t3 = Instant::now();
+    ros.goal("", [0.0, 0.0, 0.0], None);
+    probe.wait_state("navigating", t3, STARTUP, |s| s == "navigating");
+    let moving = probe.wait_driving(t3, STARTUP);
+    eprintln!(
+        "[refused] states: {:?}; moving again: {moving:?}",
+        probe.states()
+    );
+    ros.assert_running(nav);
+}
+
+/// A second goal mid-run replaces the first; the robot arrives at the second.
+#[test]
+fn a_second_goal_preempts_the_first() {
+    let start = [3.5, 3.5, 0.0];
+    let first = [2.0, -2.0, 0.0];
+    let second = [0.0, 0.0, 0.0];
+    let mut ros = Ros::new("preempt");
+    ros.sim_robot("", "case1.yaml", start, true);
+    ros.navigator("", "case1.yaml", true);
+    let probe = ros.probe("");
+    let w = ros.watch("", second, 150.0);
+    probe.wait_ready();
+    let t0 = Instant::now();
+    ros.goal("", first, None);
+    probe.wait_state("navigating", t0, STARTUP, |s| s == "navigating");
+    let (_, mid) = probe.wait_odom("0.5 m from the start", t0, Duration::from_secs(60), |o| {
+        o.distance_to(start[0], start[1]) >= 0.5
+    });
+    eprintln!("[preempt] second goal sent at {mid:?}");
+    ros.goal("", second, None);
+    let (status, r) = ros.watch_result(w, Duration::from_secs(200));
+    eprintln!("[preempt] watch: {r}");
+    let fin = assert_arrived("preemption", status, &r, second);
+    assert!(
+        (fin[0] - first[0]).hypot(fin[1] - first[1]) > 1.0,
+        "ended near the first goal: {fin:?}"
+    );
+    let states = probe.states();
+    let planning = states.iter().filter(|s| *s == "planning").count();
+    assert_eq!(planning, 2, "two goals planned: {states:?}");
+    assert_eq!(
+        states.iter().filter(|s| *s == "succeeded").count(),
+        1,
+        "{states:?}"
+    );
+    assert_settled_at("preemption", &probe, second);
+}
+
+/// The navigator dies mid-run (SIGKILL: no stop command); the sim robot stops by itself once
+/// no cmd_vel arrived for cmd_vel_timeout.
+#[test]
+fn the_sim_robot_stops_when_cmd_vel_stops() {
+    let mut ros = Ros::new("cmd_timeout");
+    let sim = ros.sim_robot("", "case1.yaml", [3.5, 3.5, 0.0], true);
+    let nav = ros.navigator("", "case1.yaml", true);
+    let probe = ros.probe("");
+    probe.wait_ready();
+    let t0 = Instant::now();
+    ros.goal("", [2.0, -2.0, 0.0], None);
+    probe.wait_state("navigating", t0, STARTUP, |s| s == "navigating");
+    probe.wait_driving(t0, STARTUP);
+    probe.wait_odom("0.3 m from the start", t0, Duration::from_secs(60), |o| {
+        o.distance_to(3.5, 3.5) >= 0.3
+    });
+
+    let killed = Instant::now();
+    ros.crash(nav);
+    let (_, at_kill) = probe.last_odom().unwrap();
+    assert!(
+        at_kill.moving(),
+        "should be moving when the navigator dies: {at_kill:?}"
+    );
+    let (_, stop) = probe.wait_odom("at rest", killed, Duration::from_secs(30), |o| !o.moving());
+    // When the last command arrived, in sim time: the newest odometry received before it
+    // (an estimate that can only be early).
+    let odom = snapshot(&probe.odom);
+    let last_cmd_at = snapshot(&probe.cmd)
+        .last()
+        .map(|(t, _)| *t)
+        .expect("cmd_vel seen");
+    let t_cmd = odom
+        .iter()
+        .rev()
+        .find(|(t, _)| *t <= last_cmd_at)
+        .map(|(_, o)| o.stamp)
+        .expect("odometry");
+    let (since_kill, since_cmd) = (stop.stamp - at_kill.stamp, stop.stamp - t_cmd);
+    eprintln!(
+        "[cmd_timeout] at rest {since_kill:.3} s (sim) after the last odometry before the kill, {since_cmd:.3} s after the last cmd_vel (cmd_vel_timeout {CMD_VEL_TIMEOUT} s)"
+    );
+    let margin = 0.5;
+    assert!(
+        since_kill <= CMD_VEL_TIMEOUT + margin,
+        "stopped {since_kill:.3} s after the navigator died (cmd_vel_timeout {CMD_VEL_TIMEOUT} s)"
+    );
+    assert!(
+        since_cmd >= 0.5 * CMD_VEL_TIMEOUT,
+        "stopped only {since_cmd:.3} s after the last command: the command should be held until the timeout"
+    );
+    std::thread::sleep(Duration::from_millis(500));
+    let (_, later) = probe.last_odom().unwrap();
+    assert!(
+        later.stamp > stop.stamp + 1.0,
+        "sim time should keep running: {stop:?} -> {later:?}"
+    );
+    assert!(
+        !later.moving() && later.distance_to(stop.x, stop.y) == 0.0 && later.yaw == stop.yaw,
+        "moved after stopping: {stop:?} -> {later:?}"
+    );
+    ros.assert_running(sim);
+}
+
+/// Two robots in namespaces robot1 and robot2 on one domain, each with its own navigator
+/// (wall time: two sim robots cannot both own the global /clock), reach their own goals.
+#[test]
+fn two_namespaced_robots_reach_their_own_goals_together() {
+    let worlds = "case1.yaml";
+    let robots = [
+        ("robot1", [1.0, 1.0, 0.0], [2.5, 1.0, 0.0]),
+        ("robot2", [1.0, -1.0, 0.0], [2.5, -1.5, 0.0]),
+    ];
+    let mut ros = Ros::new("two_robots");
+    for (ns, start, _) in &robots {
+        ros.sim_robot(ns, worlds, *start, false);
+        ros.navigator(ns, worlds, false);
+    }
+    let watches: Vec<Pid> = robots
+        .iter()
+        .map(|(ns, _, goal)| ros.watch(ns, *goal, 120.0))
+        .collect();
+    let t0 = Instant::now();
+    for (ns, _, goal) in &robots {
+        ros.goal(ns, *goal, None);
+    }
+    let both_sent = t0.elapsed().as_secs_f64();
+    for ((ns, start, goal), w) in robots.iter().zip(&watches) {
+        let (status, r) = ros.watch_result(*w, Duration::from_secs(180));
+        eprintln!("[two_robots] {ns}: {r}");
+        let fin = assert_arrived(ns, status, &r, *goal);
+        let wall = r["wall_s"].as_f64().unwrap_or(f64::NAN);
+        // Each arrival after both goals were out: they navigated at the same time.
+        assert!(
+            wall > both_sent,
+            "{ns} finished before both goals were sent: {wall} s vs {both_sent} s"
+        );
+        let moved = (fin[0] - start[0]).hypot(fin[1] - start[1]);
+        assert!(moved > 1.0, "{ns} did not travel: {fin:?}");
+        let others: Vec<_> = robots.iter().filter(|(o, _, _)| o != ns).collect();
+        for (o, _, g) in others {
+            assert!(
+                (fin[0] - g[0]).hypot(fin[1] - g[1]) > 0.4,
+                "{ns} ended at {o}'s goal: {fin:?}"
+            );
+        }
+        let states: Vec<&str> = r["states"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .filter_map(Value::as_str)
+            .collect();
+        assert_eq!(
+            states.iter().filter(|s| **s == "planning").count(),
+            1,
+            "{ns} took one goal: {states:?}"
+        );
+    }
+}
