@@ -134,7 +134,7 @@ pub fn critical_points(
             }
         }
     }
-    // Layers around obstacle surfaces (WORLD_VALIDITY: saddles within ~1 mm of a surface).
+    // Layers around obstacle surfaces: saddles can lie within about 1 mm of one.
     for o in world.obstacles.iter() {
         for k in 0..360 {
             let b = o.shape.boundary_point(2.0 * PI * k as f64 / 360.0);

@@ -167,7 +167,7 @@ fn a_goal_heading_far_from_the_start_is_taken_the_short_way() {
 
 #[test]
 fn spurious_minima_are_reported_and_vanish_with_a_larger_kappa() {
-    // SAMPLED_CONTROL facts: goal (1, -2) in Case 2 has two spurious minima with κ = 2, none with κ = 3.
+    // Goal (1, -2) in Case 2 has two spurious minima with κ = 2 and none with κ = 3.
     let mut w = world("case2.yaml");
     let goal = Point2::new(1.0, -2.0);
     let nf = NavigationFunction::new(&w, goal).unwrap();
@@ -201,7 +201,7 @@ fn sampled_at_50hz_case2_arrives() {
 
 #[test]
 fn a_too_small_lambda_s_is_reported_as_an_invalid_star_to_sphere_map() {
-    // WORLD_VALIDITY facts: four obstacles need λ_s = 1e8; with the paper's 1e6 r̂ leaves the model world.
+    // Four obstacles need λ_s = 1e8; with the paper's 1e6, r̂ leaves the model world.
     let mut w = world("room.yaml");
     let g = w.goal.unwrap();
     let check = |w: &World| {
