@@ -285,6 +285,7 @@ pub async fn run(args: NavigatorArgs) -> Result<(), String> {
     let mut next_plan = f64::NEG_INFINITY;
     let mut active = false;
     let mut stop_repeats = 0u32;
+    let mut last_odom_warning: Option<std::time::Instant> = None;
     let mut pending: Option<PendingGoal> = None;
     let mut odom_stream = Box::pin(odom_sub.async_stream());
     let mut goal_stream = Box::pin(goal_sub.async_stream());
@@ -316,7 +317,11 @@ pub async fn run(args: NavigatorArgs) -> Result<(), String> {
                     let p = &o.pose.pose;
                     if let Some(now) = clock.now() {
                         if let Err(e) = nav.on_odom(now, p.position.x, p.position.y, p.orientation.yaw()) {
-                            report(&node, Level::Warn, &e);
+                            // One warning every few seconds, not one per message.
+                            if last_odom_warning.is_none_or(|t: std::time::Instant| t.elapsed() > Duration::from_secs(2)) {
+                                report(&node, Level::Warn, &e);
+                                last_odom_warning = Some(std::time::Instant::now());
+                            }
                         }
                     }
                 }

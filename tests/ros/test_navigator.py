@@ -1,0 +1,688 @@
+"""The navigator over DDS, seen from rclpy (Fast DDS): goals, commands, parameters, feedback,
+bad input and faults. See README.md, "ROS 2 interface"."""
+
+from __future__ import annotations
+
+import math
+import random
+import signal
+import subprocess
+import time
+
+import pytest
+import yaml
+from geometry_msgs.msg import Twist
+from nav_msgs.msg import Odometry, Path as NavPath
+from rcl_interfaces.msg import ParameterType
+from rclpy.parameter import Parameter
+from rclpy.parameter_client import AsyncParameterClient
+from std_msgs.msg import Float64
+from std_srvs.srv import Trigger
+from visualization_msgs.msg import Marker, MarkerArray
+
+from conftest import (
+    CASE1,
+    CASE2,
+    REPO,
+    Robot,
+    navfield_control,
+    odometry,
+    pose_of_odom,
+    qos_latched,
+    qos_reliable,
+    wrap,
+    yaw_of,
+)
+
+GOAL0 = (0.0, 0.0, 0.0)
+# The Case 2 saddles as `navfield world` finds them (README, "The paper, reproduced").
+CASE2_SADDLES = [(-4.2223, 0.2674), (4.6012, 1.0191)]
+
+
+def near_goal(pose, goal, xy=0.02, yaw=0.02) -> bool:
+    return math.hypot(pose[0] - goal[0], pose[1] - goal[1]) < xy and abs(wrap(pose[2] - goal[2])) < yaw
+
+
+def is_zero(t: Twist) -> bool:
+    return (t.linear.x, t.linear.y, t.linear.z, t.angular.x, t.angular.y, t.angular.z) == (0.0,) * 6
+
+
+def speed(t: Twist) -> float:
+    return math.hypot(t.linear.x, t.angular.z)
+
+
+def sim_time_params(**extra) -> dict:
+    return {"publish_clock": True, "speed_factor": 4.0, **extra}
+
+
+class FakeRobot:
+    """The peer as the robot: publishes odometry for a pose it is told, at 50 Hz (wall time)."""
+
+    def __init__(self, peer, ns: str = ""):
+        self.peer = peer
+        self.pose: tuple[float, float, float] | None = None
+        self.pub = peer.publisher(Odometry, "/odom" if not ns else f"/{ns}/odom", qos_reliable(10))
+        peer.every(0.02, self._tick)
+
+    def _tick(self):
+        if self.pose is not None:
+            self.pub.publish(odometry(*self.pose))
+
+    def hold(self, pose, settle: float = 0.0):
+        self.pose = tuple(float(v) for v in pose)
+        if settle > 0:
+            self.peer.spin_for(settle)
+
+
+def cancel(peer, ns: str = "") -> Trigger.Response:
+    r = peer.call(Trigger, "/navigator/cancel" if not ns else f"/{ns}/navigator/cancel", Trigger.Request())
+    assert r.success, f"~/cancel answered success=false: {r.message!r}"
+    return r
+
+
+# ------------------------------------------------------------------------------------------
+# 1. A goal by `scripts/ros2 topic pub --once`, both nodes running: the robot arrives.
+
+def _goal_from_example(text: str) -> tuple[float, float, float, str]:
+    doc = yaml.safe_load(text) or {}
+    pose = doc.get("pose", {}) or {}
+    pos = pose.get("position", {}) or {}
+    o = pose.get("orientation", {}) or {}
+
+    class Q:
+        x = float(o.get("x", 0.0))
+        y = float(o.get("y", 0.0))
+        z = float(o.get("z", 0.0))
+        w = float(o.get("w", 1.0))
+
+    frame = ((doc.get("header", {}) or {}).get("frame_id", "")) or ""
+    return float(pos.get("x", 0.0)), float(pos.get("y", 0.0)), yaw_of(Q), frame
+
+
+@pytest.mark.time_limit(120)
+@pytest.mark.parametrize("case", ["case1_from_-3.85_0.3", "case2_from_file_start"])
+def test_goal_by_ros2_topic_pub_reaches_the_goal(case, nodes, peer, ros_env):
+    shim = REPO / "scripts" / "ros2"
+    example = REPO / "msg_examples" / "goal_pose.yaml"
+    missing = [str(p.relative_to(REPO)) for p in (shim, example) if not p.is_file()]
+    if missing:
+        pytest.fail(f"{' and '.join(missing)} missing: this test sends the goal with "
+                    "`scripts/ros2 topic pub --once /goal_pose geometry_msgs/msg/PoseStamped "
+                    "\"$(cat msg_examples/goal_pose.yaml)\"` as the README says", pytrace=False)
+    text = example.read_text()
+    gx, gy, gyaw, gframe = _goal_from_example(text)
+    assert gframe in ("", "odom"), f"msg_examples/goal_pose.yaml has frame_id {gframe!r}; the navigator's world_frame is 'odom'"
+
+    if case.startswith("case1"):
+        world, start = CASE1, (-3.85, 0.3, 0.0)
+        nodes.sim_robot(world, **sim_time_params(initial_pose=list(start)))
+    else:
+        world, start = CASE2, (3.5, 3.5, 0.0)  # config/worlds/case2.yaml's start
+        nodes.sim_robot(world, **sim_time_params())
+    nodes.navigator(world, use_sim_time=True)
+    peer.discover(nodes.running_nodes())
+    robot = Robot(peer)
+    robot.wait_ready()
+    peer.wait_for(lambda: math.dist(robot.pose()[:2], start[:2]) < 1e-9, 10,
+                  lambda: f"the sim robot is at {robot.pose()}, not at its start {start}")
+    assert robot.state_now() == "idle"
+
+    cmd = [str(shim), "topic", "pub", "--once", "/goal_pose", "geometry_msgs/msg/PoseStamped", text]
+    proc = subprocess.Popen(cmd, cwd=REPO, env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        # Keep spinning (the peer records the run) while the shim publishes.
+        peer.spin_until(lambda: proc.poll() is not None, 45)
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGINT)
+            try:
+                proc.wait(5)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait(5)
+            pytest.fail("scripts/ros2 topic pub --once did not return within 45 s", pytrace=False)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait(5)
+    out = proc.stdout.read() if proc.stdout else ""
+    assert proc.returncode == 0, f"scripts/ros2 topic pub --once exited {proc.returncode}:\n{out}"
+
+    robot.wait_state(lambda s: s != "idle", 15)
+    robot.wait_state("succeeded", 90)
+    peer.spin_for(0.3)
+    final = robot.pose()
+    assert near_goal(final, (gx, gy, gyaw)), f"state succeeded but the robot is at {final}, goal ({gx}, {gy}, {gyaw})"
+    assert robot.state_now() == "succeeded", robot.states()
+    assert not any(s.startswith("refused") for s in robot.states()), robot.states()
+    assert "navigating" in robot.states(), robot.states()
+    assert robot.collisions() and not any(robot.collisions()), f"collision: {robot.collisions()}"
+    # It really drove: from the start to the goal over DDS.
+    xs = [pose_of_odom(m) for m in robot.odom.msgs]
+    assert math.dist(xs[0][:2], start[:2]) < 1e-9
+    path = sum(math.dist(a[:2], b[:2]) for a, b in zip(xs, xs[1:]))
+    assert path > 0.9 * math.dist(start[:2], (gx, gy)), f"path length {path}"
+
+
+# ------------------------------------------------------------------------------------------
+# 2. The peer as the robot: cmd_vel equals `navfield control` for the same pose.
+
+def _case2_poses() -> list[tuple[float, float, float]]:
+    fixed = [
+        (-4.2, 0.27, 0.1), (4.6, 1.0, 0.2),            # near the two saddles
+        (-4.2223, 0.2674, 0.1), (4.6012, 1.0191, -0.3),  # in R_i (within tau of a saddle)
+        (-0.45, 0.0, 0.3), (1.45, 0.5, -0.4),          # 5 cm from the pillars
+        (-0.499, 0.0, 2.0), (1.499, 0.5, 1.0),         # a millimetre from them
+        (-1.5, 1.02, -1.2), (2.5, 3.02, 0.7),          # just above the pillars
+        (4.4, 3.5, 2.0), (-4.9, 0.0, -2.5),            # near the boundary
+        (3.5, 3.5, 0.0), (1.0, 0.5, 0.3), (0.3, -0.2, 3.0),
+        (0.05, 0.0, 0.0), (0.0, 0.0, 1.0),             # near and at the goal position, heading off
+        (-3.0, -3.0, -3.1), (2.0, -3.5, math.pi),
+    ]
+    rng = random.Random(20261212)
+    rand = []
+    while len(rand) < 13:
+        x, y = rng.uniform(-4.8, 4.8), rng.uniform(-4.8, 4.8)
+        th = rng.uniform(-math.pi, math.pi)
+        if (x / 5) ** 4 + (y / 5) ** 4 > 0.9:
+            continue
+        if (x + 1.5) ** 4 + y ** 4 < 1.3 or (x - 2.5) ** 4 + ((y - 0.5) / 2.5) ** 4 < 1.3:
+            continue
+        rand.append((round(x, 4), round(y, 4), round(th, 4)))
+    return fixed + rand
+
+
+@pytest.mark.time_limit(150)
+def test_cmd_vel_equals_navfield_control_for_the_same_pose(nodes, peer):
+    poses = _case2_poses()
+    expected = {p: navfield_control(CASE2, GOAL0, p) for p in poses}
+    nodes.navigator(CASE2)
+    peer.discover(nodes.running_nodes())
+    robot = Robot(peer, odom=False, cmd=True, sim=False)
+    pot = peer.record(Float64, "/navigator/potential", qos_reliable(2000))
+    fake = FakeRobot(peer)
+    robot.wait_ready()
+    peer.wait_for_subscribers(fake.pub, what="(the navigator's odom subscription)")
+
+    # Warm up the whole chain once.
+    fake.hold(poses[0], settle=0.3)
+    robot.send_goal(*GOAL0)
+    robot.wait_state("navigating", 20)
+    peer.wait_for(lambda: any(not is_zero(t) for t in robot.cmd.msgs), 10, "no cmd_vel while navigating")
+
+    bad = []
+    worst = 0.0
+    for p in poses:
+        cancel(peer)
+        fake.hold(p, settle=0.25)  # the navigator's latest odometry is now p
+        n_cmd, n_pot, n_state = len(robot.cmd), len(pot), len(robot.state)
+        robot.send_goal(*GOAL0)    # a new goal: the supervisor and goal heading start again at p
+        peer.wait_for(lambda: any(not is_zero(t) for t in robot.cmd.since(n_cmd)), 15,
+                      lambda: f"no command after the goal for pose {p}; states {robot.states()[n_state:]}")
+        peer.wait_for(lambda: len(pot) > n_pot, 5, f"no ~/potential after the goal for pose {p}")
+        first = next(t for t in robot.cmd.since(n_cmd) if not is_zero(t))
+        e = expected[p]
+        v = pot.since(n_pot)[0].data
+        err = max(abs(first.linear.x - e["u1"]), abs(first.angular.z - e["u2"]))
+        worst = max(worst, err)
+        others = (first.linear.y, first.linear.z, first.angular.x, first.angular.y)
+        if err > 1e-9 or any(others) or abs(v - e["v"]) > 1e-9 * max(1.0, abs(e["v"])):
+            bad.append(f"pose {p}: cmd_vel ({first.linear.x!r}, {first.angular.z!r}) others {others}, "
+                       f"potential {v!r}; navfield control ({e['u1']!r}, {e['u2']!r}), v {e['v']!r}")
+        states_now = [m.data for m in robot.state.since(n_state)]
+        assert "planning" in states_now or "navigating" in states_now, f"pose {p}: states {states_now}"
+    print(f"{len(poses)} poses, worst |cmd_vel - navfield control| = {worst:.3g}")
+    assert not bad, f"{len(bad)} of {len(poses)} poses differ:\n" + "\n".join(bad)
+
+
+# ------------------------------------------------------------------------------------------
+# 3. Parameters through rclpy's parameter client.
+
+def _controller_file(tmp_path, **control) -> "Path":
+    p = tmp_path / "controller.yaml"
+    p.write_text(yaml.safe_dump({"control": control}))
+    return p
+
+
+def _value(pv):
+    """An rcl_interfaces/ParameterValue as a Python value."""
+    return {
+        ParameterType.PARAMETER_BOOL: lambda: pv.bool_value,
+        ParameterType.PARAMETER_INTEGER: lambda: pv.integer_value,
+        ParameterType.PARAMETER_DOUBLE: lambda: pv.double_value,
+        ParameterType.PARAMETER_STRING: lambda: pv.string_value,
+    }.get(pv.type, lambda: ("type", pv.type))()
+
+
+@pytest.mark.time_limit(90)
+def test_parameters_list_get_set_refuse(nodes, peer, tmp_path):
+    pose = (3.5, 3.5, 0.0)
+    want_1 = navfield_control(CASE2, GOAL0, pose)
+    want_05 = navfield_control(CASE2, GOAL0, pose, _controller_file(tmp_path, k_l=0.5))
+    nodes.navigator(CASE2)
+    peer.discover(nodes.running_nodes())
+    robot = Robot(peer, odom=False, cmd=True, sim=False)
+    fake = FakeRobot(peer)
+    robot.wait_ready()
+    client = AsyncParameterClient(peer.node, "/navigator")
+    peer.wait_for(client.services_are_ready, 20, "the navigator's parameter services are not there")
+
+    names = peer.wait_future(client.list_parameters(), 10, "list_parameters").result.names
+    for n in ("alpha", "beta", "k_l", "control_rate", "saturation", "odom_timeout", "use_sim_time",
+              "xy_goal_tolerance", "yaw_goal_tolerance", "world_frame", "plan_rate"):
+        assert n in names, f"{n} not in the navigator's parameters {sorted(names)}"
+
+    def get(*ns):
+        r = peer.wait_future(client.get_parameters(list(ns)), 10, f"get_parameters {ns}")
+        return [_value(v) for v in r.values]
+
+    assert get("k_l", "alpha", "control_rate", "saturation") == [1.0, 10.0, 50.0, "bounded"]
+
+    def set_(name, value):
+        r = peer.wait_future(client.set_parameters([Parameter(name, value=value)]), 10, f"set_parameters {name}")
+        assert len(r.results) == 1
+        return r.results[0]
+
+    fake.hold(pose, settle=0.3)
+    robot.send_goal(*GOAL0)
+    robot.wait_state("navigating", 20)
+
+    def latest_matches(want, n0):
+        def pred():
+            ts = robot.cmd.since(n0)
+            return bool(ts) and abs(ts[-1].linear.x - want["u1"]) < 1e-9 and abs(ts[-1].angular.z - want["u2"]) < 1e-9
+        return pred
+
+    peer.wait_for(latest_matches(want_1, 0), 10, lambda: f"cmd_vel {robot.cmd.last} is not {want_1}")
+    before = speed(robot.cmd.last)
+    assert 0.5 < before < 1.0, f"|u| = {before} at {pose} with k_l = 1"
+
+    r = set_("k_l", 0.5)
+    assert r.successful, f"k_l = 0.5 refused: {r.reason!r}"
+    assert get("k_l") == [0.5]
+    n0 = len(robot.cmd)
+    peer.wait_for(latest_matches(want_05, n0), 10,
+                  lambda: f"after k_l = 0.5 cmd_vel is {robot.cmd.last}, navfield control says {want_05}")
+    after = speed(robot.cmd.last)
+    assert after < 0.5 and after < before - 0.1, f"|u| {before} -> {after}"
+
+    # An invalid value: refused with a reason, the old value kept, the command unchanged.
+    r = set_("alpha", -1.0)
+    assert not r.successful and r.reason.strip(), f"alpha = -1.0: successful={r.successful}, reason {r.reason!r}"
+    assert get("alpha") == [10.0]
+    n0 = len(robot.cmd)
+    peer.spin_for(0.3)
+    assert len(robot.cmd) > n0 and all(latest_matches(want_05, i)() for i in range(n0, len(robot.cmd)))
+
+    # A wrong type and an unknown word are refused too.
+    r = set_("saturation", "fast")
+    assert not r.successful and r.reason.strip(), r
+    assert get("saturation") == ["bounded"]
+    r = set_("k_l", "big")
+    assert not r.successful and r.reason.strip(), r
+    assert get("k_l") == [0.5]
+
+    # A read-only parameter refuses a change.
+    r = set_("control_rate", 10.0)
+    assert not r.successful and "read-only" in r.reason, f"control_rate: successful={r.successful}, reason {r.reason!r}"
+    assert get("control_rate") == [50.0]
+
+    r = set_("k_l", 1.0)
+    assert r.successful, r.reason
+    n0 = len(robot.cmd)
+    peer.wait_for(latest_matches(want_1, n0), 10, lambda: f"after k_l = 1.0 again: {robot.cmd.last}")
+    assert robot.state_now() == "navigating", robot.states()
+
+
+@pytest.mark.xfail(strict=True, reason="navigator: parameter-service replies above ~1.7 kB never reach an rclpy "
+                   "client (DescribeParameters of more than 16 names, GetParameters of 40); see the suite's report")
+@pytest.mark.time_limit(60)
+def test_describe_all_navigator_parameters(nodes, peer):
+    """What `rqt_reconfigure` and `ros2 param describe` ask for: every parameter's descriptor at once."""
+    nodes.navigator(CASE2)
+    peer.discover(nodes.running_nodes())
+    client = AsyncParameterClient(peer.node, "/navigator")
+    peer.wait_for(client.services_are_ready, 20, "the navigator's parameter services are not there")
+    names = peer.wait_future(client.list_parameters(), 10, "list_parameters").result.names
+    assert len(names) == 20, names
+    # 16 at a time work ...
+    for i in range(0, len(names), 10):
+        part = peer.wait_future(client.describe_parameters(names[i:i + 10]), 10, "describe_parameters (10)")
+        assert [d.name for d in part.descriptors] == names[i:i + 10]
+    # ... all 20 at once must too.
+    r = peer.wait_future(client.describe_parameters(names), 5, "describe_parameters for all 20 parameters")
+    assert [d.name for d in r.descriptors] == names
+
+
+# ------------------------------------------------------------------------------------------
+# 4. Feedback topics: markers, plan, potential.
+
+def _superellipse(cx, cy, a, b, n=4):
+    return lambda x, y: abs((x - cx) / a) ** n + abs((y - cy) / b) ** n
+
+
+@pytest.mark.time_limit(120)
+def test_markers_plan_and_potential(nodes, peer):
+    nodes.sim_robot(CASE2, **sim_time_params())
+    nodes.navigator(CASE2, use_sim_time=True, plan_horizon=45.0)
+    peer.discover(nodes.running_nodes())
+    robot = Robot(peer)
+    markers = peer.record(MarkerArray, "/navigator/markers", qos_latched())
+    plans = peer.record(NavPath, "/navigator/plan", qos_reliable(200))
+    pot = peer.record(Float64, "/navigator/potential", qos_reliable(5000))
+    robot.wait_ready()
+    peer.wait_for(lambda: markers.last is not None, 10, "no ~/markers (transient local) for a late joiner")
+
+    def by_ns(msg, ns):
+        return [m for m in msg.markers if m.ns == ns and m.action == Marker.ADD]
+
+    before = markers.last
+    assert before.markers[0].action == Marker.DELETEALL, "the array should start with DELETEALL"
+    outlines = by_ns(before, "obstacles")
+    assert len(outlines) == 3, f"{len(outlines)} obstacle outlines: {[m.text for m in outlines]}"
+    shapes = [_superellipse(0, 0, 5, 5), _superellipse(-1.5, 0, 1, 1), _superellipse(2.5, 0.5, 1, 2.5)]
+    for m, f in zip(sorted(outlines, key=lambda m: m.id), shapes):
+        assert m.type == Marker.LINE_STRIP and m.header.frame_id == "odom"
+        assert len(m.points) > 20
+        err = max(abs(f(p.x, p.y) - 1.0) for p in m.points)
+        assert err < 1e-9, f"outline {m.id} ({m.text}) is off its superellipse by {err}"
+    assert not by_ns(before, "critical_points")
+
+    robot.send_goal(*GOAL0)
+    peer.wait_for(lambda: by_ns(markers.last, "critical_points"), 20, "no critical_points markers after the goal")
+    crit = by_ns(markers.last, "critical_points")
+    got = sorted((m.pose.position.x, m.pose.position.y) for m in crit)
+    assert len(got) == 2, f"critical points {got}"
+    for (x, y), (sx, sy) in zip(got, sorted(CASE2_SADDLES)):
+        assert math.hypot(x - sx, y - sy) < 2e-4, f"saddle marker at ({x}, {y}), expected ({sx}, {sy})"
+    goal_m = by_ns(markers.last, "goal")
+    assert len(goal_m) == 1 and math.hypot(goal_m[0].pose.position.x, goal_m[0].pose.position.y) < 1e-12
+    assert len(by_ns(markers.last, "obstacles")) == 3
+
+    robot.wait_state("succeeded", 90)
+    odom_xy = [pose_of_odom(m) for m in robot.odom.msgs]
+
+    assert len(plans) >= 5, f"only {len(plans)} plans"
+    for i, pl in enumerate(plans.msgs):
+        assert pl.header.frame_id == "odom" and len(pl.poses) >= 2, f"plan {i}: {len(pl.poses)} poses"
+        p0 = pl.poses[0].pose
+        d = min(math.hypot(p0.position.x - x, p0.position.y - y) for x, y, _ in odom_xy)
+        assert d < 1e-9, f"plan {i} starts at ({p0.position.x}, {p0.position.y}), {d} m from any odometry pose"
+        end = pl.poses[-1].pose
+        e = math.hypot(end.position.x, end.position.y)
+        assert e < 0.02, f"plan {i} (of {len(plans)}, {len(pl.poses)} poses) ends {e} m from the goal"
+    first = plans.msgs[0].poses[0].pose.position
+    assert math.hypot(first.x - 3.5, first.y - 3.5) < 0.05, f"the first plan starts at ({first.x}, {first.y})"
+
+    vs = [m.data for m in pot.msgs]
+    assert len(vs) > 100, f"{len(vs)} potential samples"
+    assert vs[-1] < 0.05 * vs[0], f"potential {vs[0]} -> {vs[-1]}"
+    ups = sum(1 for a, b in zip(vs, vs[1:]) if b > a + 1e-12)
+    print(f"{len(plans)} plans; potential {vs[0]:.4g} -> {vs[-1]:.4g} in {len(vs)} samples, {ups} rises")
+    assert ups <= 0.1 * len(vs), f"the potential rose in {ups} of {len(vs) - 1} steps"
+    assert not any(robot.collisions())
+
+
+# ------------------------------------------------------------------------------------------
+# 5. Bad input over the wire.
+
+@pytest.mark.time_limit(120)
+def test_bad_input_is_refused_and_the_node_takes_the_next_goal(nodes, peer):
+    nav = nodes.navigator(CASE2)
+    peer.discover(nodes.running_nodes())
+    robot = Robot(peer, odom=False, cmd=True, sim=False)
+    fake = FakeRobot(peer)
+    robot.wait_ready()
+    pose = (3.5, 3.5, 0.0)
+    fake.hold(pose, settle=0.3)
+
+    def good_goal(frame="odom"):
+        n = len(robot.state)
+        robot.send_goal(*GOAL0, frame=frame)
+        robot.wait_state("navigating", 20, since=n)
+        nc = len(robot.cmd)
+        peer.wait_for(lambda: any(not is_zero(t) for t in robot.cmd.since(nc)), 10, "no command while navigating")
+
+    def assert_stopped(what, window=0.5):
+        n = len(robot.cmd)
+        peer.spin_for(window)
+        late = [t for t in robot.cmd.since(n) if not is_zero(t)]
+        assert not late, f"{what}: {len(late)} nonzero cmd_vel, e.g. {late[0]}"
+        assert is_zero(robot.cmd.last), f"{what}: the last cmd_vel is {robot.cmd.last}"
+        assert nav.alive(), f"{what}: the navigator exited ({nav.popen.returncode})"
+
+    good_goal()
+
+    # NaN odometry: ignored; once good odometry stops, stale_odom and zero cmd_vel.
+    n = len(robot.state)
+    t_nan = time.monotonic()
+    fake.hold((float("nan"), 3.5, 0.0))
+    robot.wait_state("stale_odom", 5, since=n)
+    dt = time.monotonic() - t_nan
+    print(f"stale_odom {dt:.3f} s after NaN odometry began")
+    assert 0.4 < dt < 1.5, f"stale_odom {dt:.2f} s after the odometry became NaN (odom_timeout 0.5 s)"
+    assert_stopped("NaN odometry")
+    fake.hold((3.5, float("inf"), float("nan")))
+    assert_stopped("inf/NaN odometry", 0.3)
+    assert robot.state_now() == "stale_odom"
+    n = len(robot.state)
+    fake.hold(pose)
+    robot.wait_state("navigating", 5, since=n)
+
+    refusals = [
+        ("frame map", lambda: robot.send_goal(*GOAL0, frame="map"), ["'map'", "world frame"]),
+        ("inside O1", lambda: robot.send_goal(-1.5, 0.0, 0.0), ["obstacle", "O1"]),
+        ("outside", lambda: robot.send_goal(7.0, 0.0, 0.0), ["outside"]),
+        ("NaN", lambda: robot.send_goal(float("nan"), 0.0, 0.0), ["not finite"]),
+    ]
+    for what, send, words in refusals:
+        n = len(robot.state)
+        send()
+        s = robot.wait_state(lambda s: s.startswith("refused"), 20, since=n)
+        for w in words:
+            assert w in s, f"goal {what}: state {s!r} does not say {w!r}"
+        assert_stopped(f"goal {what}")
+        assert robot.state_now() == s, robot.states()
+        # The next good goal is taken (an empty frame_id counts as the world frame).
+        good_goal(frame="" if what == "NaN" else "odom")
+    assert nav.alive()
+
+
+# ------------------------------------------------------------------------------------------
+# 6. Faults.
+
+WALL_TOL = {"xy_goal_tolerance": 0.02, "yaw_goal_tolerance": 0.02}
+
+
+@pytest.mark.time_limit(120)
+def test_odometry_loss_stops_the_robot_and_a_restarted_sim_resumes(nodes, peer):
+    start = (1.0, 0.5, 0.3)
+    sim = nodes.sim_robot(CASE2, name="sim_robot", initial_pose=list(start))
+    nodes.navigator(CASE2, **WALL_TOL)
+    peer.discover(nodes.running_nodes())
+    robot = Robot(peer, cmd=True)
+    robot.wait_ready()
+    robot.send_goal(*GOAL0)
+    robot.wait_state("navigating", 20)
+    peer.spin_for(1.5)
+    assert robot.state_now() == "navigating", robot.states()
+    assert speed(robot.cmd.last) > 0.05, f"cmd_vel {robot.cmd.last}"
+
+    sim.kill()  # odometry stops without a last word
+    n_cmd = len(robot.cmd)
+    t_last_odom = robot.odom.items[-1][0]
+    peer.wait_for(lambda: any(is_zero(t) for t in robot.cmd.since(n_cmd)), 3, "no zero cmd_vel after odometry stopped")
+    i = next(i for i, (_, t) in enumerate(robot.cmd.items[n_cmd:], n_cmd) if is_zero(t))
+    dt = robot.cmd.items[i][0] - t_last_odom
+    print(f"zero cmd_vel {dt:.3f} s after the last odometry")
+    assert 0.4 < dt < 0.5 + 0.02 + 0.25, f"zero cmd_vel {dt:.3f} s after the last odometry (odom_timeout 0.5 s, period 0.02 s)"
+    robot.wait_state("stale_odom", 2)
+    n_cmd = len(robot.cmd)
+    peer.spin_for(0.5)
+    assert len(robot.cmd) > n_cmd and all(is_zero(t) for t in robot.cmd.since(n_cmd)), "cmd_vel not held at zero"
+
+    # The robot is where it stopped; a new sim there brings odometry back.
+    here = robot.pose()
+    # A new sim there. The peer must see it to follow the run; its own participant cannot be
+    # made anew mid-test (see Peer.discover), so a sim the peer does not see is started again.
+    for attempt in range(3):
+        again = nodes.sim_robot(CASE2, name=f"sim_robot_again{attempt}", initial_pose=list(here))
+        if peer.spin_until(lambda: not peer.missing_endpoints([again]), 8):
+            break
+        print(f"the peer does not see the restarted sim: {peer.missing_endpoints([again])}; once more")
+        again.stop()
+    else:
+        pytest.fail("the peer never saw the restarted sim (see Peer.discover)", pytrace=False)
+    robot.wait_state("navigating", 30, since=len(robot.state) - 1)
+    robot.wait_state("succeeded", 60)
+    peer.spin_for(0.2)
+    assert near_goal(robot.pose(), GOAL0), f"succeeded at {robot.pose()}"
+    assert not any(robot.collisions())
+
+
+@pytest.mark.time_limit(90)
+def test_sim_stops_the_robot_when_the_navigator_dies(nodes, peer):
+    nodes.sim_robot(CASE2, initial_pose=[1.0, 1.5, 0.0])
+    nav = nodes.navigator(CASE2, **WALL_TOL)
+    peer.discover(nodes.running_nodes())
+    robot = Robot(peer, cmd=True)
+    robot.wait_ready()
+    robot.send_goal(*GOAL0)
+    robot.wait_state("navigating", 20)
+    peer.spin_for(1.5)
+    moving = robot.odom.last.twist.twist
+    assert abs(moving.linear.x) + abs(moving.angular.z) > 0.05, f"not moving: {moving}"
+
+    nav.kill()  # no zero command at shutdown: the sim's cmd_vel_timeout (1 s) must stop it
+    t_last_cmd = robot.cmd.items[-1][0]
+    n = len(robot.odom)
+
+    def stopped():
+        return any(m.twist.twist.linear.x == 0.0 and m.twist.twist.angular.z == 0.0 for m in robot.odom.since(n))
+
+    peer.wait_for(stopped, 3, lambda: f"odometry twist still {robot.odom.last.twist.twist} after the navigator died")
+    i = next(i for i, (_, m) in enumerate(robot.odom.items[n:], n)
+             if m.twist.twist.linear.x == 0.0 and m.twist.twist.angular.z == 0.0)
+    dt = robot.odom.items[i][0] - t_last_cmd
+    print(f"robot stopped {dt:.3f} s after the last cmd_vel")
+    assert 0.9 < dt < 1.5, f"the robot stopped {dt:.3f} s after the last cmd_vel (cmd_vel_timeout 1.0 s)"
+    stop_pose = pose_of_odom(robot.odom.items[i][1])
+    peer.spin_for(0.5)
+    assert pose_of_odom(robot.odom.last) == stop_pose, "the robot moved after it stopped"
+    assert not any(robot.collisions())
+
+
+@pytest.mark.time_limit(60)
+def test_navigator_shutdown_sends_a_zero_command(nodes, peer):
+    nodes.sim_robot(CASE2, initial_pose=[1.0, 1.5, 0.0])
+    nav = nodes.navigator(CASE2)
+    peer.discover(nodes.running_nodes())
+    robot = Robot(peer, cmd=True)
+    robot.wait_ready()
+    robot.send_goal(*GOAL0)
+    robot.wait_state("navigating", 20)
+    peer.spin_for(1.0)
+    n_cmd, n_odom = len(robot.cmd), len(robot.odom)
+    nav.signal(signal.SIGINT)
+    t = time.monotonic()
+    peer.wait_for(lambda: any(is_zero(c) for c in robot.cmd.since(n_cmd)), 5, "no zero cmd_vel at shutdown")
+    peer.wait_for(lambda: any(m.twist.twist.linear.x == 0.0 and m.twist.twist.angular.z == 0.0
+                              for m in robot.odom.since(n_odom)), 5, "the robot did not stop")
+    assert time.monotonic() - t < 0.9, "stopped by the timeout, not by the navigator's last command"
+    assert nav.popen.wait(10) == 0, f"navigator exit status {nav.popen.returncode}"
+
+
+@pytest.mark.time_limit(150)
+def test_a_new_goal_preempts_the_old_one(nodes, peer):
+    nodes.sim_robot(CASE2, **sim_time_params())
+    nodes.navigator(CASE2, use_sim_time=True)
+    peer.discover(nodes.running_nodes())
+    robot = Robot(peer)
+    robot.wait_ready()
+    first, second = (-3.0, -3.0, 1.0), GOAL0
+    robot.send_goal(*first)
+    robot.wait_state("navigating", 20)
+    peer.spin_for(2.0)
+    mid = robot.pose()
+    assert math.dist(mid[:2], (3.5, 3.5)) > 0.1, f"the robot did not move toward the first goal: {mid}"
+    n = len(robot.state)
+    robot.send_goal(*second)
+    robot.wait_state("planning", 10, since=n)
+    robot.wait_state("succeeded", 120, since=n)
+    assert "succeeded" not in robot.states()[:n], robot.states()
+    peer.spin_for(0.2)
+    assert near_goal(robot.pose(), second), f"succeeded at {robot.pose()}, second goal {second}"
+    assert not any(robot.collisions())
+
+
+# ------------------------------------------------------------------------------------------
+# The interface as the README documents it, seen on the wire by rclpy's graph.
+
+@pytest.mark.time_limit(60)
+def test_wire_interface_matches_the_readme(nodes, peer):
+    from rcl_interfaces.msg import Log
+    from rclpy.qos import DurabilityPolicy as Dur, ReliabilityPolicy as Rel
+
+    nodes.sim_robot(CASE2, **sim_time_params())
+    nodes.navigator(CASE2, use_sim_time=True)
+    peer.discover(nodes.running_nodes())
+    robot = Robot(peer)
+    rosout = peer.record(Log, "/rosout", qos_reliable(1000))
+    robot.wait_ready()
+
+    R, BE, TL, V = Rel.RELIABLE, Rel.BEST_EFFORT, Dur.TRANSIENT_LOCAL, Dur.VOLATILE
+    # (topic, node, pub/sub, type, reliability, durability or None)
+    want = [
+        ("/odom", "navigator", "sub", "nav_msgs/msg/Odometry", BE, None),
+        ("/goal_pose", "navigator", "sub", "geometry_msgs/msg/PoseStamped", R, V),
+        ("/clock", "navigator", "sub", "rosgraph_msgs/msg/Clock", None, None),
+        ("/cmd_vel", "navigator", "pub", "geometry_msgs/msg/Twist", R, None),
+        ("/navigator/state", "navigator", "pub", "std_msgs/msg/String", R, TL),
+        ("/navigator/potential", "navigator", "pub", "std_msgs/msg/Float64", R, None),
+        ("/navigator/markers", "navigator", "pub", "visualization_msgs/msg/MarkerArray", R, TL),
+        ("/navigator/plan", "navigator", "pub", "nav_msgs/msg/Path", R, None),
+        ("/cmd_vel", "sim_robot", "sub", "geometry_msgs/msg/Twist", BE, None),
+        ("/initialpose", "sim_robot", "sub", "geometry_msgs/msg/PoseWithCovarianceStamped", R, None),
+        ("/odom", "sim_robot", "pub", "nav_msgs/msg/Odometry", R, None),
+        ("/tf", "sim_robot", "pub", "tf2_msgs/msg/TFMessage", R, None),
+        ("/sim_robot/collision", "sim_robot", "pub", "std_msgs/msg/Bool", R, TL),
+        ("/clock", "sim_robot", "pub", "rosgraph_msgs/msg/Clock", R, None),
+        ("/rosout", "navigator", "pub", "rcl_interfaces/msg/Log", None, None),
+        ("/rosout", "sim_robot", "pub", "rcl_interfaces/msg/Log", None, None),
+    ]
+
+    def problems():
+        out = []
+        for t, node, kind, typ, rel, dur in want:
+            f = peer.node.get_publishers_info_by_topic if kind == "pub" else peer.node.get_subscriptions_info_by_topic
+            ends = [e for e in f(t) if e.node_name == node and e.topic_type == typ]
+            if not ends:
+                seen = [(e.node_name, e.topic_type) for e in f(t)]
+                out.append(f"{node} has no {kind} {t} [{typ}] (seen: {seen})")
+                continue
+            q = ends[0].qos_profile
+            if rel is not None and q.reliability != rel:
+                out.append(f"{node} {kind} {t}: reliability {q.reliability.name}, README says {rel.name}")
+            if dur is not None and q.durability != dur:
+                out.append(f"{node} {kind} {t}: durability {q.durability.name}, README says {dur.name}")
+        return out
+
+    peer.spin_until(lambda: not problems(), 15)
+    assert not problems(), "\n".join(problems())
+
+    services = dict(peer.node.get_service_names_and_types())
+    want_srv = {"/navigator/cancel": "std_srvs/srv/Trigger", "/sim_robot/reset": "std_srvs/srv/Empty"}
+    for n in ("navigator", "sim_robot"):
+        for s in ("list_parameters", "get_parameters", "set_parameters", "describe_parameters",
+                  "get_parameter_types", "set_parameters_atomically"):
+            want_srv[f"/{n}/{s}"] = f"rcl_interfaces/srv/{''.join(w.capitalize() for w in s.split('_'))}"
+    peer.spin_until(lambda: all(k in dict(peer.node.get_service_names_and_types()) for k in want_srv), 10)
+    services = dict(peer.node.get_service_names_and_types())
+    for name, typ in want_srv.items():
+        assert typ in services.get(name, []), f"service {name}: {services.get(name)}, want {typ}"
+
+    # Logs reach /rosout: a refused goal is logged as a warning by the navigator.
+    n = len(rosout)
+    robot.send_goal(7.0, 0.0, 0.0)
+    peer.wait_for(lambda: any(m.name == "navigator" and m.level == Log.WARN and "refused" in m.msg
+                              for m in rosout.since(n)), 10,
+                  lambda: f"no warning on /rosout; got {[(m.name, m.level, m.msg) for m in rosout.since(n)]}")

@@ -1,0 +1,276 @@
+"""The simulated robot alone, driven by rclpy: exact arcs, speed limits, the command timeout,
+initialpose, ~/reset, contact with obstacles, and TwistStamped commands."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+from geometry_msgs.msg import PoseWithCovarianceStamped, Twist, TwistStamped
+from rclpy.parameter import Parameter
+from rclpy.parameter_client import AsyncParameterClient
+from std_msgs.msg import Bool
+from std_srvs.srv import Empty
+
+from conftest import (
+    CASE1,
+    Robot,
+    pose_of_odom,
+    qos_latched,
+    qos_reliable,
+    set_yaw,
+    stamp_ns,
+    twist,
+    wrap,
+)
+
+ODOM_PERIOD_NS = 20_000_000  # odom_rate 50 Hz
+
+
+def arc(z0, v, w, t):
+    """The unicycle under a constant (v, w) for t seconds, from z0."""
+    x, y, th = z0
+    if abs(w) < 1e-12:
+        return (x + v * t * math.cos(th), y + v * t * math.sin(th), th)
+    return (x + v / w * (math.sin(th + w * t) - math.sin(th)),
+            y - v / w * (math.cos(th + w * t) - math.cos(th)),
+            th + w * t)
+
+
+def samples(robot):
+    """(stamp ns, pose, (v, w)) of every odometry message so far."""
+    out = []
+    for m in robot.odom.msgs:
+        t = m.twist.twist
+        out.append((stamp_ns(m.header.stamp), pose_of_odom(m), (t.linear.x, t.angular.z)))
+    return out
+
+
+def check_arc(segment, before, v, w, tol=1e-6):
+    """Every sample of `segment` (moving at (v, w)) lies on the closed-form arc from `before`
+    (the last sample before the motion), with the start of motion found from the first sample.
+    Returns (t0 ns as float, worst error)."""
+    (t_b, z0, _), (t1, z1, _) = before, segment[0]
+    if abs(w) > 1e-12:
+        dt1 = wrap(z1[2] - z0[2]) / w
+    else:
+        dt1 = math.hypot(z1[0] - z0[0], z1[1] - z0[1]) / abs(v)
+    t0 = t1 - dt1 * 1e9
+    assert t_b - 1 <= t0 <= t1 + 1, f"motion starts at {t0} ns, outside ({t_b}, {t1}]"
+    worst = 0.0
+    for t, z, _ in segment:
+        e = arc(z0, v, w, (t - t0) * 1e-9)
+        err = max(abs(z[0] - e[0]), abs(z[1] - e[1]), abs(wrap(z[2] - e[2])))
+        worst = max(worst, err)
+        assert err < tol, f"at {(t - t0) * 1e-9:.4f} s of motion: odom {z}, arc {e}, error {err:.3g}"
+    return t0, worst
+
+
+def drive(peer, pub, msg_fn, seconds, rate=20.0):
+    """Publishes msg_fn() at `rate` Hz for `seconds` (spinning meanwhile)."""
+    t = peer.every(1.0 / rate, lambda: pub.publish(msg_fn()))
+    pub.publish(msg_fn())
+    peer.spin_for(seconds)
+    t.cancel()
+
+
+def wait_stopped(peer, robot, timeout=3.0):
+    def stopped():
+        m = robot.odom.last
+        return m is not None and m.twist.twist.linear.x == 0.0 and m.twist.twist.angular.z == 0.0
+    peer.wait_for(stopped, timeout, lambda: f"the robot does not stop: {robot.odom.last.twist.twist}")
+
+
+def initialpose(x, y, yaw, frame="odom"):
+    m = PoseWithCovarianceStamped()
+    m.header.frame_id = frame
+    m.pose.pose.position.x = float(x)
+    m.pose.pose.position.y = float(y)
+    set_yaw(m.pose.pose.orientation, yaw)
+    return m
+
+
+def segments(ss, u):
+    """Indices of maximal runs of samples moving at exactly u."""
+    runs, cur = [], []
+    for i, s in enumerate(ss):
+        if s[2] == u:
+            cur.append(i)
+        elif cur:
+            runs.append(cur)
+            cur = []
+    if cur:
+        runs.append(cur)
+    return runs
+
+
+@pytest.mark.time_limit(90)
+def test_constant_command_follows_the_exact_arc_and_limits_apply(nodes, peer):
+    z_init = (1.0, -0.5, 0.3)
+    nodes.sim_robot(None, initial_pose=list(z_init))
+    peer.discover(nodes.running_nodes())
+    robot = Robot(peer, navigator=False)
+    cmd = peer.publisher(Twist, "/cmd_vel", qos_reliable(10))
+    robot.wait_ready()
+    peer.wait_for_subscribers(cmd, what="(the sim's cmd_vel subscription)")
+    peer.spin_for(0.2)
+    first = robot.odom.msgs[0]
+    assert (first.header.frame_id, first.child_frame_id) == ("odom", "base_link")
+    assert max(abs(a - b) for a, b in zip(pose_of_odom(robot.odom.last), z_init)) < 1e-12
+
+    # 1. A constant (v, w) for about 2 s, then silence: the robot stops cmd_vel_timeout (1 s) later.
+    v, w = 0.6, 0.8
+    n0 = len(robot.odom)
+    drive(peer, cmd, lambda: twist(v, w), 2.0)
+    wait_stopped(peer, robot)
+    peer.spin_for(0.3)
+    ss = samples(robot)
+    runs = [r for r in segments(ss, (v, w)) if r[0] >= n0]
+    assert len(runs) == 1, f"the motion is not one run at ({v}, {w}): {len(runs)} runs"
+    run = runs[0]
+    assert len(run) >= 120, f"only {len(run)} odometry samples while moving (50 Hz for ~3 s expected)"
+    before = ss[run[0] - 1]
+    assert before[2] == (0.0, 0.0) and max(abs(a - b) for a, b in zip(before[1], z_init)) < 1e-12
+    t0, worst = check_arc([ss[i] for i in run], before, v, w)
+    print(f"arc: {len(run)} samples, worst error {worst:.3g}")
+    # Stopped on the arc, about 3 s after the start (2 s of commands plus the 1 s timeout).
+    rest = ss[run[-1] + 1:]
+    assert rest and all(s[2] == (0.0, 0.0) for s in rest)
+    z_stop = rest[0][1]
+    assert all(s[1] == z_stop for s in rest), "the robot moves after it stopped"
+    t_stop = wrap(z_stop[2] - z_init[2]) / w
+    e = arc(z_init, v, w, t_stop)
+    assert max(abs(z_stop[0] - e[0]), abs(z_stop[1] - e[1])) < 1e-6, f"stopped off the arc: {z_stop} vs {e}"
+    print(f"moved for {t_stop:.4f} s; stopped at {z_stop}")
+    assert 2.8 < t_stop < 3.4, f"moved for {t_stop:.3f} s: the 1 s cmd_vel_timeout did not end it"
+    # Odometry stamps lie on the 50 Hz grid.
+    stamps = [s[0] for s in ss]
+    assert all((t - stamps[0]) % ODOM_PERIOD_NS == 0 for t in stamps), "odometry stamps off the 20 ms grid"
+    assert all(b > a for a, b in zip(stamps, stamps[1:])), "odometry stamps not increasing"
+
+    # 2. Too fast: clamped to max_linear_speed 2.0 and max_angular_speed 4.0, still an exact arc.
+    n1 = len(robot.odom)
+    drive(peer, cmd, lambda: twist(3.0, -6.0), 0.5)
+    drive(peer, cmd, lambda: twist(0.0, 0.0), 0.2)
+    ss = samples(robot)
+    runs = [r for r in segments(ss, (2.0, -4.0)) if r[0] >= n1]
+    assert len(runs) == 1 and len(runs[0]) >= 15, f"clamped runs: {[len(r) for r in runs]}"
+    check_arc([ss[i] for i in runs[0]], ss[runs[0][0] - 1], 2.0, -4.0)
+    assert not [s for s in ss[n1:] if abs(s[2][0]) > 2.0 or abs(s[2][1]) > 4.0]
+    # A zero command stops it at once, not after the timeout.
+    assert ss[-1][2] == (0.0, 0.0)
+
+
+@pytest.mark.time_limit(60)
+def test_initialpose_teleports_and_reset_returns(nodes, peer):
+    z_init = (1.0, -0.5, 0.3)
+    nodes.sim_robot(None, initial_pose=list(z_init))
+    peer.discover(nodes.running_nodes())
+    robot = Robot(peer, navigator=False)
+    cmd = peer.publisher(Twist, "/cmd_vel", qos_reliable(10))
+    ip = peer.publisher(PoseWithCovarianceStamped, "/initialpose", qos_reliable(5))
+    robot.wait_ready()
+    peer.wait_for_subscribers(ip, what="(the sim's initialpose subscription)")
+    peer.wait_for_subscribers(cmd)
+
+    def at(z, tol=1e-12):
+        def pred():
+            p = robot.pose()
+            return p is not None and max(abs(p[0] - z[0]), abs(p[1] - z[1]), abs(wrap(p[2] - z[2]))) < tol
+        return pred
+
+    ip.publish(initialpose(2.0, 1.0, -1.0))
+    peer.wait_for(at((2.0, 1.0, -1.0)), 5, lambda: f"initialpose: the robot is at {robot.pose()}")
+
+    drive(peer, cmd, lambda: twist(0.5, 0.5), 0.4)
+    assert not at((2.0, 1.0, -1.0), 1e-3)(), "the robot did not move"
+    r = peer.call(Empty, "/sim_robot/reset", Empty.Request())
+    assert r is not None
+    peer.wait_for(at(z_init), 5, lambda: f"~/reset: the robot is at {robot.pose()}, initial pose {z_init}")
+    # Reset drops the command in force: it stays there.
+    peer.spin_for(0.4)
+    assert at(z_init)() and robot.odom.last.twist.twist.linear.x == 0.0
+
+    # A new initial_pose parameter moves the robot only at the next reset.
+    client = AsyncParameterClient(peer.node, "/sim_robot")
+    peer.wait_for(client.services_are_ready, 20, "sim_robot parameter services")
+    res = peer.wait_future(client.set_parameters([Parameter("initial_pose", value=[-2.0, 3.0, 1.5])]), 10, "set")
+    assert res.results[0].successful, res.results[0].reason
+    peer.spin_for(0.3)
+    assert at(z_init)(), f"moved on the parameter change alone: {robot.pose()}"
+    peer.call(Empty, "/sim_robot/reset", Empty.Request())
+    peer.wait_for(at((-2.0, 3.0, 1.5)), 5, lambda: f"reset to the new initial_pose: at {robot.pose()}")
+    # A bad initial_pose is refused.
+    res = peer.wait_future(client.set_parameters([Parameter("initial_pose", value=[1.0, 2.0])]), 10, "set")
+    assert not res.results[0].successful and res.results[0].reason.strip()
+    # publish_clock is read-only.
+    res = peer.wait_future(client.set_parameters([Parameter("publish_clock", value=True)]), 10, "set")
+    assert not res.results[0].successful and "read-only" in res.results[0].reason
+
+
+@pytest.mark.time_limit(60)
+def test_collision_with_an_obstacle_of_case1(nodes, peer):
+    nodes.sim_robot(CASE1)  # the world's start (-3.85, 0, 0), facing the pillar O1 (x >= -2.5)
+    peer.discover(nodes.running_nodes())
+    robot = Robot(peer, navigator=False)
+    cmd = peer.publisher(Twist, "/cmd_vel", qos_reliable(10))
+    ip = peer.publisher(PoseWithCovarianceStamped, "/initialpose", qos_reliable(5))
+    robot.wait_ready()
+    peer.wait_for_subscribers(cmd)
+    peer.wait_for_subscribers(ip)
+    assert robot.collisions() == [False]
+    assert max(abs(a - b) for a, b in zip(robot.pose(), (-3.85, 0.0, 0.0))) < 1e-12
+
+    drive(peer, cmd, lambda: twist(2.0, 0.0), 1.2)
+    peer.wait_for(lambda: robot.collision.last.data, 3, f"no collision; the robot is at {robot.pose()}")
+    # It stopped at the pillar's surface, and stays there while the commands go on.
+    drive(peer, cmd, lambda: twist(2.0, 0.0), 0.5)
+    x, y, th = robot.pose()
+    assert -2.52 < x <= -2.5 + 1e-9 and abs(y) < 1e-9, f"stopped at {(x, y, th)}"
+    assert robot.odom.last.twist.twist.linear.x == 0.0
+    assert robot.collisions() == [False, True], robot.collisions()
+    # A late joiner gets the latched true.
+    late = peer.record(Bool, "/sim_robot/collision", qos_latched())
+    peer.wait_for(lambda: late.last is not None, 5, "no latched collision for a late joiner")
+    assert late.last.data is True
+
+    # An initialpose inside O1 is refused; one in free space clears the contact.
+    ip.publish(initialpose(-1.5, 0.0, 0.0))
+    peer.spin_for(0.5)
+    assert math.hypot(robot.pose()[0] - x, robot.pose()[1] - y) < 1e-12, f"teleported into O1: {robot.pose()}"
+    assert robot.collision.last.data is True
+    ip.publish(initialpose(-3.85, 1.0, 0.5))
+    peer.wait_for(lambda: robot.collision.last.data is False, 5, "collision not cleared by initialpose")
+    peer.wait_for(lambda: math.hypot(robot.pose()[0] + 3.85, robot.pose()[1] - 1.0) < 1e-12, 5,
+                  lambda: f"at {robot.pose()}")
+    peer.call(Empty, "/sim_robot/reset", Empty.Request())
+    peer.wait_for(lambda: max(abs(a - b) for a, b in zip(robot.pose(), (-3.85, 0.0, 0.0))) < 1e-12, 5,
+                  lambda: f"reset: at {robot.pose()}")
+
+
+@pytest.mark.time_limit(60)
+def test_twist_stamped_mode(nodes, peer):
+    nodes.sim_robot(None, stamped_cmd_vel=True)
+    peer.discover(nodes.running_nodes())
+    robot = Robot(peer, navigator=False)
+    cmd = peer.publisher(TwistStamped, "/cmd_vel", qos_reliable(10))
+    robot.wait_ready()
+    peer.wait_for_subscribers(cmd, what="(a TwistStamped subscription of the sim)")
+    types = {i.topic_type for i in peer.node.get_subscriptions_info_by_topic("/cmd_vel") if i.node_name == "sim_robot"}
+    assert types == {"geometry_msgs/msg/TwistStamped"}, types
+
+    def msg():
+        m = TwistStamped()
+        m.header.frame_id = "base_link"
+        m.header.stamp = peer.node.get_clock().now().to_msg()
+        m.twist.linear.x = 0.5
+        m.twist.angular.z = -0.25
+        return m
+
+    n0 = len(robot.odom)
+    drive(peer, cmd, msg, 1.0)
+    wait_stopped(peer, robot)
+    ss = samples(robot)
+    runs = [r for r in segments(ss, (0.5, -0.25)) if r[0] >= n0]
+    assert len(runs) == 1 and len(runs[0]) >= 60, f"runs at (0.5, -0.25): {[len(r) for r in runs]}"
+    check_arc([ss[i] for i in runs[0]], ss[runs[0][0] - 1], 0.5, -0.25)
