@@ -2,6 +2,7 @@
 
 use clap::{Args, Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
+use nalgebra::Point2;
 use navfield::critical::{critical_points, CriticalPoint};
 use navfield::navigation::NavigationFunction;
 use navfield::ode::Tolerances;
@@ -10,7 +11,6 @@ use navfield::simulate::{control_at, simulate, Mode, Sample, Scenario, SimOption
 use navfield::sweep::{random_starts, sweep};
 use navfield::world::World;
 use navfield::{plot, State};
-use nalgebra::Point2;
 use serde_json::json;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -324,7 +324,9 @@ fn run(cli: Cli) -> Result<(), Failure> {
                 namespace: node.namespace,
                 node_name: node.node_name.unwrap_or_else(|| "navigator".into()),
             };
-            ros_runtime()?.block_on(navfield::ros::navigator_node::run(args)).map_err(bad)?;
+            ros_runtime()?
+                .block_on(navfield::ros::navigator_node::run(args))
+                .map_err(bad)?;
         }
         Cmd::SimRobot { node } => {
             let args = navfield::ros::sim_robot_node::SimRobotArgs {
@@ -333,7 +335,9 @@ fn run(cli: Cli) -> Result<(), Failure> {
                 namespace: node.namespace,
                 node_name: node.node_name.unwrap_or_else(|| "sim_robot".into()),
             };
-            ros_runtime()?.block_on(navfield::ros::sim_robot_node::run(args)).map_err(bad)?;
+            ros_runtime()?
+                .block_on(navfield::ros::sim_robot_node::run(args))
+                .map_err(bad)?;
         }
         Cmd::Goal {
             x,
@@ -351,7 +355,9 @@ fn run(cli: Cli) -> Result<(), Failure> {
                 namespace,
                 timeout,
             };
-            ros_runtime()?.block_on(navfield::ros::goal::run(args)).map_err(|e| Failure(1, e))?;
+            ros_runtime()?
+                .block_on(navfield::ros::goal::run(args))
+                .map_err(|e| Failure(1, e))?;
         }
         Cmd::Watch {
             namespace,
@@ -371,11 +377,16 @@ fn run(cli: Cli) -> Result<(), Failure> {
                 timeout,
                 progress,
             };
-            let r = ros_runtime()?.block_on(navfield::ros::watch::run(args)).map_err(|e| Failure(1, e))?;
+            let r = ros_runtime()?
+                .block_on(navfield::ros::watch::run(args))
+                .map_err(|e| Failure(1, e))?;
             if let (Some(w), Some(p)) = (world, plot) {
                 let w = load_world(&w)?;
-                let g = goal.or(w.goal).ok_or_else(|| bad("--plot needs --goal or a goal in the world file"))?;
-                let nf = NavigationFunction::new(&w, Point2::new(g.x, g.y)).map_err(|e| bad(e.to_string()))?;
+                let g = goal
+                    .or(w.goal)
+                    .ok_or_else(|| bad("--plot needs --goal or a goal in the world file"))?;
+                let nf = NavigationFunction::new(&w, Point2::new(g.x, g.y))
+                    .map_err(|e| bad(e.to_string()))?;
                 let crit = critical_points(&w, &nf, g.z);
                 let start = r.path.first().map(|s| State::new(s.x, s.y, s.theta));
                 plot::world_plot(&p, &w, &nf, &crit.points, &[&r.path], start.as_ref(), &g)
@@ -383,7 +394,10 @@ fn run(cli: Cli) -> Result<(), Failure> {
             }
             print_json(&r);
             if !r.succeeded || r.collided {
-                return Err(Failure(1, format!("navigation did not succeed: {}", r.final_state)));
+                return Err(Failure(
+                    1,
+                    format!("navigation did not succeed: {}", r.final_state),
+                ));
             }
         }
         Cmd::Control { common, pose } => {
@@ -438,8 +452,15 @@ fn main() -> ExitCode {
             return ExitCode::from(code);
         }
     };
-    let ros = matches!(cli.cmd, Cmd::Navigator { .. } | Cmd::SimRobot { .. } | Cmd::Goal { .. } | Cmd::Watch { .. });
-    let filter = if ros { navfield::ros::DEFAULT_LOG_FILTER } else { "warn" };
+    let ros = matches!(
+        cli.cmd,
+        Cmd::Navigator { .. } | Cmd::SimRobot { .. } | Cmd::Goal { .. } | Cmd::Watch { .. }
+    );
+    let filter = if ros {
+        navfield::ros::DEFAULT_LOG_FILTER
+    } else {
+        "warn"
+    };
     env_logger::Builder::from_env(env_logger::Env::default().default_filter_or(filter)).init();
     match run(cli) {
         Ok(()) => ExitCode::SUCCESS,

@@ -214,7 +214,9 @@ impl Navigator {
         self.goal = None;
         let check = || {
             if frame != world_frame {
-                return Err(format!("goal frame '{frame}' is not the world frame '{world_frame}'"));
+                return Err(format!(
+                    "goal frame '{frame}' is not the world frame '{world_frame}'"
+                ));
             }
             for (name, v) in [("x", x), ("y", y), ("yaw", yaw)] {
                 if !v.is_finite() {
@@ -237,7 +239,10 @@ impl Navigator {
     }
 
     /// Second half of [`on_goal`](Self::on_goal): takes the planned goal, or refuses it.
-    pub fn finish_goal(&mut self, planned: Result<Scenario, String>) -> Result<&CriticalReport, String> {
+    pub fn finish_goal(
+        &mut self,
+        planned: Result<Scenario, String>,
+    ) -> Result<&CriticalReport, String> {
         let sc = match planned {
             Ok(sc) => Arc::new(sc),
             Err(r) => {

@@ -69,7 +69,10 @@ impl Superellipse {
                 }
             })
         };
-        if !offsets.iter().all(|q| q.coords.iter().all(|c| c.is_finite())) {
+        if !offsets
+            .iter()
+            .all(|q| q.coords.iter().all(|c| c.is_finite()))
+        {
             return None;
         }
         let (mut lo, mut hi) = (d.abs(), d.abs());

@@ -217,10 +217,17 @@ impl World {
         }
         positive("navigation.lambda_s", nav.lambda_s)?;
         positive("navigation.k_w", nav.k_w)?;
-        for (field, v) in [("robot_radius", file.robot_radius), ("inflation_margin", file.inflation_margin)] {
+        for (field, v) in [
+            ("robot_radius", file.robot_radius),
+            ("inflation_margin", file.inflation_margin),
+        ] {
             non_negative(field, v)?;
             if v > SIZE_RANGE.1 {
-                return Err(WorldError::invalid(field, v, format!("must be at most {} m", SIZE_RANGE.1)));
+                return Err(WorldError::invalid(
+                    field,
+                    v,
+                    format!("must be at most {} m", SIZE_RANGE.1),
+                ));
             }
         }
         let inflation = file.robot_radius + file.inflation_margin;
@@ -350,7 +357,10 @@ fn size(field: &str, v: f64) -> Result<(), WorldError> {
         Err(WorldError::invalid(
             field,
             v,
-            format!("must be a length from {} to {} m", SIZE_RANGE.0, SIZE_RANGE.1),
+            format!(
+                "must be a length from {} to {} m",
+                SIZE_RANGE.0, SIZE_RANGE.1
+            ),
         ))
     }
 }

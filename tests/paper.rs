@@ -74,7 +74,10 @@ fn case2_has_two_saddles_near_the_papers_points() {
     // With the paper's λ_s = 1e6 the map folds on about 3 % of Case 2's free space; nothing else.
     let w = &sc.critical.warnings;
     assert_eq!(w.len(), 1, "{w:?}");
-    assert!(w[0].contains("folds") && w[0].contains("574 of 20387"), "{w:?}");
+    assert!(
+        w[0].contains("folds") && w[0].contains("574 of 20387"),
+        "{w:?}"
+    );
 }
 
 #[test]
@@ -189,7 +192,11 @@ fn spurious_minima_are_reported_and_vanish_with_a_larger_kappa() {
     let nf = NavigationFunction::new(&w, goal).unwrap();
     let rep = critical_points(&w, &nf, 2.5);
     assert_eq!(rep.spurious_minima(), 0, "{:?}", rep.points);
-    assert!(rep.warnings.iter().all(|m| m.contains("folds")), "{:?}", rep.warnings);
+    assert!(
+        rep.warnings.iter().all(|m| m.contains("folds")),
+        "{:?}",
+        rep.warnings
+    );
 }
 
 #[test]
@@ -211,5 +218,10 @@ fn a_too_small_lambda_s_is_reported_as_an_invalid_star_to_sphere_map() {
     assert!(check(&w).is_empty(), "{:?}", check(&w));
     w.nav.lambda_s = 1e6;
     let warnings = check(&w);
-    assert!(warnings.iter().any(|m| m.contains("leaves the model world") && m.contains("lambda_s")), "{warnings:?}");
+    assert!(
+        warnings
+            .iter()
+            .any(|m| m.contains("leaves the model world") && m.contains("lambda_s")),
+        "{warnings:?}"
+    );
 }

@@ -31,24 +31,44 @@ pub async fn run(a: GoalArgs) -> Result<(), String> {
     let mut node = context
         .new_node(
             NodeName::new(&ns, &name).map_err(|e| format!("{e:?}"))?,
-            NodeOptions::new().enable_rosout(false).start_parameter_services(false),
+            NodeOptions::new()
+                .enable_rosout(false)
+                .start_parameter_services(false),
         )
         .map_err(|e| format!("cannot create node: {e:?}"))?;
     let topic = relative_name(&ns, "goal_pose")?;
     let publisher = super::publisher::<PoseStamped>(&mut node, &topic, reliable(5))?;
     let spinner = node.spinner().map_err(|e| format!("spinner: {e:?}"))?;
     tokio::spawn(spinner.spin());
-    let full = if ns == "/" { "/goal_pose".to_string() } else { format!("{ns}/goal_pose") };
-    tokio::time::timeout(Duration::from_secs_f64(a.timeout), publisher.wait_for_subscription(&node))
-        .await
-        .map_err(|_| format!("no subscriber on {full} after {} s (is the navigator running on this ROS_DOMAIN_ID?)", a.timeout))?;
+    let full = if ns == "/" {
+        "/goal_pose".to_string()
+    } else {
+        format!("{ns}/goal_pose")
+    };
+    tokio::time::timeout(
+        Duration::from_secs_f64(a.timeout),
+        publisher.wait_for_subscription(&node),
+    )
+    .await
+    .map_err(|_| {
+        format!(
+            "no subscriber on {full} after {} s (is the navigator running on this ROS_DOMAIN_ID?)",
+            a.timeout
+        )
+    })?;
     let msg = PoseStamped {
         header: Header::new(RosClock::wall().stamp(), a.frame.clone()),
         pose: Pose::planar(a.x, a.y, a.theta),
     };
-    publisher.async_publish(msg).await.map_err(|e| format!("publish on {full}: {e:?}"))?;
+    publisher
+        .async_publish(msg)
+        .await
+        .map_err(|e| format!("publish on {full}: {e:?}"))?;
     // Reliable delivery needs the writer alive until the reader has acknowledged.
     tokio::time::sleep(Duration::from_millis(500)).await;
-    println!("goal ({}, {}, {}) in '{}' sent on {full}", a.x, a.y, a.theta, a.frame);
+    println!(
+        "goal ({}, {}, {}) in '{}' sent on {full}",
+        a.x, a.y, a.theta, a.frame
+    );
     Ok(())
 }

@@ -10,9 +10,7 @@ pub mod watch;
 use msg::builtin_interfaces::{Time, TimeExt};
 use ros2_client::log::LogLevel;
 use ros2_client::rosout::RosoutRaw;
-use ros2_client::{
-    Context, Name, Node, NodeName, Publisher, QosProfile, Subscription,
-};
+use ros2_client::{Context, Name, Node, NodeName, Publisher, QosProfile, Subscription};
 use rustdds::DomainParticipantBuilder;
 use std::net::Ipv4Addr;
 use std::sync::{Arc, Mutex};
@@ -62,14 +60,20 @@ pub fn context() -> Result<Context, String> {
     if discovery_range()? == DiscoveryRange::Localhost {
         b = b.with_only_networks([Ipv4Addr::LOCALHOST]);
     }
-    let dp = b.build().map_err(|e| format!("cannot start DDS on domain {domain}: {e}"))?;
+    let dp = b
+        .build()
+        .map_err(|e| format!("cannot start DDS on domain {domain}: {e}"))?;
     Context::from_domain_participant(dp).map_err(|e| format!("cannot start ROS context: {e}"))
 }
 
 /// Validates a namespace option: `""`, `"robot1"` or `"/robot1"` become `"/"` or `"/robot1"`.
 pub fn namespace(ns: &str) -> Result<String, String> {
     let ns = ns.trim().trim_end_matches('/');
-    let ns = if ns.starts_with('/') { ns.to_string() } else { format!("/{ns}") };
+    let ns = if ns.starts_with('/') {
+        ns.to_string()
+    } else {
+        format!("/{ns}")
+    };
     if ns != "/" {
         NodeName::new(&ns, "x").map_err(|e| format!("namespace '{ns}': {e:?}"))?;
     }
@@ -110,11 +114,16 @@ pub fn latched() -> QosProfile {
 }
 
 /// A publisher on `name` of type `M`.
-pub fn publisher<M: msg::RosMessageType>(node: &mut Node, name: &Name, qos: QosProfile) -> Result<Publisher<M>, String> {
+pub fn publisher<M: msg::RosMessageType>(
+    node: &mut Node,
+    name: &Name,
+    qos: QosProfile,
+) -> Result<Publisher<M>, String> {
     let topic = node
         .create_topic(name, M::type_name(), &qos)
         .map_err(|e| format!("topic {name}: {e:?}"))?;
-    node.create_publisher::<M>(&topic, Some(qos)).map_err(|e| format!("publisher {name}: {e:?}"))
+    node.create_publisher::<M>(&topic, Some(qos))
+        .map_err(|e| format!("publisher {name}: {e:?}"))
 }
 
 /// A subscription on `name` of type `M`.

@@ -28,7 +28,11 @@ use std::time::Duration;
 /// The navigator's parameters, with their defaults.
 pub fn specs() -> Vec<ParamSpec> {
     use ParameterValue::{Boolean as B, Double as D, String as S};
-    let p = |name, default, read_only, check: fn(&ParameterValue) -> Result<(), String>, description| ParamSpec {
+    let p = |name,
+             default,
+             read_only,
+             check: fn(&ParameterValue) -> Result<(), String>,
+             description| ParamSpec {
         name,
         default,
         description,
@@ -39,25 +43,109 @@ pub fn specs() -> Vec<ParamSpec> {
     let e = EscapeParams::default();
     let n = NavigatorParams::default();
     vec![
-        p("world_file", S(String::new()), true, any, "world YAML (overridden by --world)"),
-        p("world_frame", S("odom".into()), true, any, "frame of odometry, goals and markers"),
-        p("control_rate", D(50.0), true, positive, "control loop rate, Hz"),
-        p("stamped_cmd_vel", B(false), true, any, "publish geometry_msgs/TwistStamped instead of Twist"),
-        p("xy_goal_tolerance", D(n.xy_goal_tolerance), false, positive, "position tolerance of success, m"),
-        p("yaw_goal_tolerance", D(n.yaw_goal_tolerance), false, positive, "heading tolerance of success, rad"),
-        p("odom_timeout", D(n.odom_timeout), false, positive, "odometry older than this stops the robot, s"),
+        p(
+            "world_file",
+            S(String::new()),
+            true,
+            any,
+            "world YAML (overridden by --world)",
+        ),
+        p(
+            "world_frame",
+            S("odom".into()),
+            true,
+            any,
+            "frame of odometry, goals and markers",
+        ),
+        p(
+            "control_rate",
+            D(50.0),
+            true,
+            positive,
+            "control loop rate, Hz",
+        ),
+        p(
+            "stamped_cmd_vel",
+            B(false),
+            true,
+            any,
+            "publish geometry_msgs/TwistStamped instead of Twist",
+        ),
+        p(
+            "xy_goal_tolerance",
+            D(n.xy_goal_tolerance),
+            false,
+            positive,
+            "position tolerance of success, m",
+        ),
+        p(
+            "yaw_goal_tolerance",
+            D(n.yaw_goal_tolerance),
+            false,
+            positive,
+            "heading tolerance of success, rad",
+        ),
+        p(
+            "odom_timeout",
+            D(n.odom_timeout),
+            false,
+            positive,
+            "odometry older than this stops the robot, s",
+        ),
         p("alpha", D(c.alpha), false, positive, "α of eq 42"),
         p("beta", D(c.beta), false, positive, "β of eq 10"),
         p("eps_g", D(c.eps_g), false, positive, "ε_g of eq 43"),
-        p("saturation", S("bounded".into()), false, saturation_check, "none (eq 42) | bounded (eq 51) | normalized (eq 59)"),
-        p("k_l", D(c.k_l), false, positive, "k_L of eq 51: speed bound"),
+        p(
+            "saturation",
+            S("bounded".into()),
+            false,
+            saturation_check,
+            "none (eq 42) | bounded (eq 51) | normalized (eq 59)",
+        ),
+        p(
+            "k_l",
+            D(c.k_l),
+            false,
+            positive,
+            "k_L of eq 51: speed bound",
+        ),
         p("k1", D(c.k1), false, positive, "k1 of eq 59"),
         p("k2", D(c.k2), false, positive, "k2 of eq 59"),
-        p("saddle_escape", B(e.enabled), false, any, "the saddle escape of Sect. 3.3"),
-        p("tau", D(e.tau), false, positive, "τ: radius of the saddle neighbourhoods (eq 52), m"),
-        p("turn_time", D(e.turn_time), false, positive, "T of eqs 56-57, s"),
-        p("plan_rate", D(2.0), false, positive, "how often ~/plan is published, Hz"),
-        p("plan_horizon", D(30.0), false, non_negative, "how far ~/plan looks ahead, s"),
+        p(
+            "saddle_escape",
+            B(e.enabled),
+            false,
+            any,
+            "the saddle escape of Sect. 3.3",
+        ),
+        p(
+            "tau",
+            D(e.tau),
+            false,
+            positive,
+            "τ: radius of the saddle neighbourhoods (eq 52), m",
+        ),
+        p(
+            "turn_time",
+            D(e.turn_time),
+            false,
+            positive,
+            "T of eqs 56-57, s",
+        ),
+        p(
+            "plan_rate",
+            D(2.0),
+            false,
+            positive,
+            "how often ~/plan is published, Hz",
+        ),
+        p(
+            "plan_horizon",
+            D(30.0),
+            false,
+            non_negative,
+            "how far ~/plan looks ahead, s",
+        ),
     ]
 }
 
@@ -128,7 +216,10 @@ impl Values {
 const STOP_REPEATS: u32 = 5;
 
 /// A goal being planned off the control loop, with its pose.
-type PendingGoal = ([f64; 3], tokio::task::JoinHandle<Result<crate::simulate::Scenario, String>>);
+type PendingGoal = (
+    [f64; 3],
+    tokio::task::JoinHandle<Result<crate::simulate::Scenario, String>>,
+);
 
 /// Publishers of the navigator.
 struct Outputs {
@@ -162,14 +253,20 @@ impl Outputs {
 /// Runs the navigator until Ctrl-C or SIGTERM.
 pub async fn run(args: NavigatorArgs) -> Result<(), String> {
     let ns = super::namespace(&args.namespace)?;
-    let node_name = NodeName::new(&ns, &args.node_name).map_err(|e| format!("node name '{}': {e:?}", args.node_name))?;
+    let node_name = NodeName::new(&ns, &args.node_name)
+        .map_err(|e| format!("node name '{}': {e:?}", args.node_name))?;
     let fqn = node_name.fully_qualified_name();
     let specs = specs();
     let file = match &args.params_file {
         Some(p) => params::load_file(p, &fqn, &specs)?,
         None => Vec::new(),
     };
-    let mut values = Values(specs.iter().map(|s| (s.name.to_string(), params::value_of(&specs, &file, s.name))).collect());
+    let mut values = Values(
+        specs
+            .iter()
+            .map(|s| (s.name.to_string(), params::value_of(&specs, &file, s.name)))
+            .collect(),
+    );
     let use_sim_time = file.iter().any(|(n, v)| n == "use_sim_time" && v.bool());
     let world_path = match &args.world {
         Some(p) => p.clone(),
@@ -181,15 +278,21 @@ pub async fn run(args: NavigatorArgs) -> Result<(), String> {
             PathBuf::from(w)
         }
     };
-    let world = World::from_file(&world_path).map_err(|e| format!("{}: {e}", world_path.display()))?;
-    values.set("world_file", ParameterValue::String(world_path.display().to_string()));
+    let world =
+        World::from_file(&world_path).map_err(|e| format!("{}: {e}", world_path.display()))?;
+    values.set(
+        "world_file",
+        ParameterValue::String(world_path.display().to_string()),
+    );
     let world_frame = values.get("world_frame").string();
     let control_rate = values.get("control_rate").f64();
     let mut nav = Navigator::new(world, values.navigator_params()?);
 
     let context = super::context()?;
     let (param_tx, param_rx) = mpsc::channel::<(String, ParameterValue)>();
-    let mut options = NodeOptions::new().enable_rosout(true).start_parameter_services(true);
+    let mut options = NodeOptions::new()
+        .enable_rosout(true)
+        .start_parameter_services(true);
     for (name, v) in &values.0 {
         options = options.declare_parameter(name, v.clone());
     }
@@ -202,14 +305,20 @@ pub async fn run(args: NavigatorArgs) -> Result<(), String> {
         .parameter_validator(Box::new(move |name, value| {
             let started = started_v.load(std::sync::atomic::Ordering::SeqCst);
             if name == "use_sim_time" {
-                return if started { Err("use_sim_time is read-only here: set it in the parameter file".into()) } else { Ok(()) };
+                return if started {
+                    Err("use_sim_time is read-only here: set it in the parameter file".into())
+                } else {
+                    Ok(())
+                };
             }
             let spec = validator_specs
                 .iter()
                 .find(|s| s.name == name)
                 .ok_or_else(|| format!("unknown parameter '{name}'"))?;
             if spec.read_only && started {
-                return Err(format!("{name} is read-only: restart the node to change it"));
+                return Err(format!(
+                    "{name} is read-only: restart the node to change it"
+                ));
             }
             params::validate(spec, value).map(|_| ())
         }))
@@ -228,11 +337,20 @@ pub async fn run(args: NavigatorArgs) -> Result<(), String> {
     }
     started.store(true, std::sync::atomic::Ordering::SeqCst);
 
-    let odom_sub = super::subscription::<Odometry>(&mut node, &relative_name(&ns, "odom")?, best_effort(5))?;
-    let goal_sub = super::subscription::<PoseStamped>(&mut node, &relative_name(&ns, "goal_pose")?, reliable(5))?;
+    let odom_sub =
+        super::subscription::<Odometry>(&mut node, &relative_name(&ns, "odom")?, best_effort(5))?;
+    let goal_sub = super::subscription::<PoseStamped>(
+        &mut node,
+        &relative_name(&ns, "goal_pose")?,
+        reliable(5),
+    )?;
     let clock_name = Name::new("/", "clock").expect("valid name");
     let clock_sub = if use_sim_time {
-        Some(super::subscription::<Clock>(&mut node, &clock_name, best_effort(10))?)
+        Some(super::subscription::<Clock>(
+            &mut node,
+            &clock_name,
+            best_effort(10),
+        )?)
     } else {
         None
     };
@@ -243,8 +361,16 @@ pub async fn run(args: NavigatorArgs) -> Result<(), String> {
         move |t: &str| super::private_topic(&ns, &base, t)
     };
     let out = Outputs {
-        cmd: if stamped { None } else { Some(super::publisher(&mut node, &cmd_name, reliable(10))?) },
-        cmd_stamped: if stamped { Some(super::publisher(&mut node, &cmd_name, reliable(10))?) } else { None },
+        cmd: if stamped {
+            None
+        } else {
+            Some(super::publisher(&mut node, &cmd_name, reliable(10))?)
+        },
+        cmd_stamped: if stamped {
+            Some(super::publisher(&mut node, &cmd_name, reliable(10))?)
+        } else {
+            None
+        },
         state: super::publisher(&mut node, &pn("state"), latched())?,
         potential: super::publisher(&mut node, &pn("potential"), reliable(10))?,
         markers: super::publisher(&mut node, &pn("markers"), latched())?,
@@ -262,7 +388,11 @@ pub async fn run(args: NavigatorArgs) -> Result<(), String> {
     let spinner = node.spinner().map_err(|e| format!("spinner: {e:?}"))?;
     tokio::spawn(spinner.spin());
 
-    let clock = if use_sim_time { RosClock::simulated() } else { RosClock::wall() };
+    let clock = if use_sim_time {
+        RosClock::simulated()
+    } else {
+        RosClock::wall()
+    };
     report(
         &node,
         Level::Info,
@@ -390,12 +520,17 @@ pub async fn run(args: NavigatorArgs) -> Result<(), String> {
         if changed {
             match values.navigator_params().and_then(|p| nav.set_params(p)) {
                 Ok(()) => report(&node, Level::Info, "parameters updated"),
-                Err(e) => report(&node, Level::Warn, &format!("parameters refused, old ones kept: {e}")),
+                Err(e) => report(
+                    &node,
+                    Level::Warn,
+                    &format!("parameters refused, old ones kept: {e}"),
+                ),
             }
         }
         let Some(now) = tick_now else { continue };
         let tick = nav.tick(now);
-        if matches!(tick.state, NavState::StaleOdom) && !matches!(last_state.as_str(), "stale_odom") {
+        if matches!(tick.state, NavState::StaleOdom) && !matches!(last_state.as_str(), "stale_odom")
+        {
             report(&node, Level::Warn, "odometry is stale or missing: stopping");
         }
         if active {
@@ -406,7 +541,15 @@ pub async fn run(args: NavigatorArgs) -> Result<(), String> {
             }
             if now >= next_plan {
                 next_plan = now + 1.0 / values.get("plan_rate").f64();
-                publish_plan(&out, &nav, &clock, &world_frame, now, control_rate, values.get("plan_horizon").f64());
+                publish_plan(
+                    &out,
+                    &nav,
+                    &clock,
+                    &world_frame,
+                    now,
+                    control_rate,
+                    values.get("plan_horizon").f64(),
+                );
             }
         } else if stop_repeats > 0 {
             // A stop is sent for a few cycles, so a best-effort subscriber cannot miss it.
@@ -431,12 +574,22 @@ fn publish_state(out: &Outputs, node: &Node, state: &str, last: &mut String) {
         if state.starts_with("refused") {
             report(node, Level::Warn, &format!("state: {state}"));
         }
-        let _ = out.state.publish(RosString { data: state.to_string() });
+        let _ = out.state.publish(RosString {
+            data: state.to_string(),
+        });
         *last = state.to_string();
     }
 }
 
-fn publish_plan(out: &Outputs, nav: &Navigator, clock: &RosClock, frame: &str, now: f64, rate: f64, horizon: f64) {
+fn publish_plan(
+    out: &Outputs,
+    nav: &Navigator,
+    clock: &RosClock,
+    frame: &str,
+    now: f64,
+    rate: f64,
+    horizon: f64,
+) {
     let header = Header::new(clock.stamp(), frame);
     let poses = nav
         .plan(now, rate, horizon)
@@ -491,7 +644,13 @@ fn publish_markers(out: &Outputs, nav: &Navigator, clock: &RosClock, frame: &str
         }
     }
     if let Some(sc) = nav.scenario() {
-        for (i, p) in sc.critical.points.iter().filter(|p| p.kind != CriticalKind::Goal).enumerate() {
+        for (i, p) in sc
+            .critical
+            .points
+            .iter()
+            .filter(|p| p.kind != CriticalKind::Goal)
+            .enumerate()
+        {
             let mut m = base("critical_points", i as i32, Marker::SPHERE);
             m.pose = Pose::planar(p.x, p.y, p.theta_s.unwrap_or(0.0));
             m.scale = super::msg::geometry_msgs::Vector3::new(0.12, 0.12, 0.12);

@@ -55,7 +55,9 @@ fn type_name(v: &ParameterValue) -> &'static str {
 /// Coerces `v` to the type of `spec` (an integer where a double is declared is fine) and checks it.
 pub fn validate(spec: &ParamSpec, v: &ParameterValue) -> Result<ParameterValue, String> {
     let v = match (&spec.default, v) {
-        (ParameterValue::Double(_), ParameterValue::Integer(i)) => ParameterValue::Double(*i as f64),
+        (ParameterValue::Double(_), ParameterValue::Integer(i)) => {
+            ParameterValue::Double(*i as f64)
+        }
         (ParameterValue::DoubleArray(_), ParameterValue::IntegerArray(a)) => {
             ParameterValue::DoubleArray(a.iter().map(|i| *i as f64).collect())
         }
@@ -117,9 +119,16 @@ fn to_param(name: &str, v: &Value) -> Result<ParameterValue, String> {
             } else if items.iter().all(|i| i.as_f64().is_some()) {
                 ParameterValue::DoubleArray(items.iter().filter_map(Value::as_f64).collect())
             } else if items.iter().all(|i| i.as_str().is_some()) {
-                ParameterValue::StringArray(items.iter().filter_map(|i| i.as_str().map(String::from)).collect())
+                ParameterValue::StringArray(
+                    items
+                        .iter()
+                        .filter_map(|i| i.as_str().map(String::from))
+                        .collect(),
+                )
             } else {
-                return Err(format!("parameter {name}: a list must hold values of one type"));
+                return Err(format!(
+                    "parameter {name}: a list must hold values of one type"
+                ));
             }
         }
         other => return Err(format!("parameter {name}: unsupported value {other:?}")),
@@ -134,7 +143,11 @@ fn flatten(prefix: &str, v: &Value, out: &mut Vec<(String, Value)>) {
                     Value::String(s) => s.clone(),
                     other => format!("{other:?}"),
                 };
-                let name = if prefix.is_empty() { k } else { format!("{prefix}.{k}") };
+                let name = if prefix.is_empty() {
+                    k
+                } else {
+                    format!("{prefix}.{k}")
+                };
                 flatten(&name, v, out);
             }
         }
@@ -144,20 +157,31 @@ fn flatten(prefix: &str, v: &Value, out: &mut Vec<(String, Value)>) {
 
 /// The values a parameter file gives the node `fqn`, checked against `specs`; wildcard
 /// sections (`/**`) first, then the node's own, later ones overriding earlier ones.
-pub fn load_file(path: &Path, fqn: &str, specs: &[ParamSpec]) -> Result<Vec<(String, ParameterValue)>, String> {
-    let text = std::fs::read_to_string(path).map_err(|e| format!("cannot read parameter file {}: {e}", path.display()))?;
+pub fn load_file(
+    path: &Path,
+    fqn: &str,
+    specs: &[ParamSpec],
+) -> Result<Vec<(String, ParameterValue)>, String> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| format!("cannot read parameter file {}: {e}", path.display()))?;
     parse_file(&text, fqn, specs).map_err(|e| format!("{}: {e}", path.display()))
 }
 
 /// As [`load_file`], from text.
-pub fn parse_file(text: &str, fqn: &str, specs: &[ParamSpec]) -> Result<Vec<(String, ParameterValue)>, String> {
+pub fn parse_file(
+    text: &str,
+    fqn: &str,
+    specs: &[ParamSpec],
+) -> Result<Vec<(String, ParameterValue)>, String> {
     let doc: Value = serde_yaml::from_str(text).map_err(|e| e.to_string())?;
     let Value::Mapping(top) = doc else {
         return Err("expected a mapping of node names to `ros__parameters`".into());
     };
     let mut sections: Vec<(bool, &Value)> = Vec::new();
     for (k, v) in &top {
-        let key = k.as_str().ok_or_else(|| format!("node name {k:?} is not a string"))?;
+        let key = k
+            .as_str()
+            .ok_or_else(|| format!("node name {k:?} is not a string"))?;
         if !section_applies(key, fqn) {
             continue;
         }
@@ -166,7 +190,9 @@ pub fn parse_file(text: &str, fqn: &str, specs: &[ParamSpec]) -> Result<Vec<(Str
         };
         for (kk, _) in m {
             if kk.as_str() != Some("ros__parameters") {
-                return Err(format!("{key}: unknown key {kk:?}, expected `ros__parameters`"));
+                return Err(format!(
+                    "{key}: unknown key {kk:?}, expected `ros__parameters`"
+                ));
             }
         }
         if let Some(p) = m.get("ros__parameters") {
@@ -182,7 +208,9 @@ pub fn parse_file(text: &str, fqn: &str, specs: &[ParamSpec]) -> Result<Vec<(Str
             if name == "use_sim_time" {
                 match v {
                     Value::Bool(b) => out.push((name, ParameterValue::Boolean(b))),
-                    other => return Err(format!("parameter use_sim_time = {other:?}: expected bool")),
+                    other => {
+                        return Err(format!("parameter use_sim_time = {other:?}: expected bool"))
+                    }
                 }
                 continue;
             }
@@ -205,11 +233,20 @@ fn known(specs: &[ParamSpec]) -> String {
 }
 
 /// The value of `name` after the file: the file's, else the default.
-pub fn value_of(specs: &[ParamSpec], file: &[(String, ParameterValue)], name: &str) -> ParameterValue {
+pub fn value_of(
+    specs: &[ParamSpec],
+    file: &[(String, ParameterValue)],
+    name: &str,
+) -> ParameterValue {
     file.iter()
         .find(|(n, _)| n == name)
         .map(|(_, v)| v.clone())
-        .or_else(|| specs.iter().find(|s| s.name == name).map(|s| s.default.clone()))
+        .or_else(|| {
+            specs
+                .iter()
+                .find(|s| s.name == name)
+                .map(|s| s.default.clone())
+        })
         .unwrap_or(ParameterValue::NotSet)
 }
 
@@ -275,16 +312,34 @@ mod tests {
         let text = "navigator:\n  ros__parameters:\n    alpha: 3\n/**:\n  ros__parameters:\n    alpha: 2.0\n    world_frame: map\nother:\n  ros__parameters:\n    nonsense: 1\n";
         let v = parse_file(text, "/robot1/navigator", &specs()).unwrap();
         assert_eq!(value_of(&specs(), &v, "alpha"), ParameterValue::Double(3.0));
-        assert_eq!(value_of(&specs(), &v, "world_frame"), ParameterValue::String("map".into()));
+        assert_eq!(
+            value_of(&specs(), &v, "world_frame"),
+            ParameterValue::String("map".into())
+        );
     }
 
     #[test]
     fn errors_name_the_parameter_and_value() {
-        let e = parse_file("/**:\n  ros__parameters:\n    alpha: -1.0\n", "/navigator", &specs()).unwrap_err();
+        let e = parse_file(
+            "/**:\n  ros__parameters:\n    alpha: -1.0\n",
+            "/navigator",
+            &specs(),
+        )
+        .unwrap_err();
         assert!(e.contains("alpha = -1"), "{e}");
-        let e = parse_file("/**:\n  ros__parameters:\n    alpah: 1.0\n", "/navigator", &specs()).unwrap_err();
+        let e = parse_file(
+            "/**:\n  ros__parameters:\n    alpah: 1.0\n",
+            "/navigator",
+            &specs(),
+        )
+        .unwrap_err();
         assert!(e.contains("unknown parameter 'alpah'"), "{e}");
-        let e = parse_file("/**:\n  ros__parameters:\n    alpha: fast\n", "/navigator", &specs()).unwrap_err();
+        let e = parse_file(
+            "/**:\n  ros__parameters:\n    alpha: fast\n",
+            "/navigator",
+            &specs(),
+        )
+        .unwrap_err();
         assert!(e.contains("expected double, got string"), "{e}");
         let e = parse_file("/**:\n  params:\n    alpha: 1\n", "/navigator", &specs()).unwrap_err();
         assert!(e.contains("ros__parameters"), "{e}");

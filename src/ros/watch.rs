@@ -49,14 +49,30 @@ pub async fn run(a: WatchArgs) -> Result<WatchResult, String> {
     let context = super::context()?;
     let mut node = context
         .new_node(
-            NodeName::new(&ns, &format!("watch_{}", std::process::id())).map_err(|e| format!("{e:?}"))?,
-            NodeOptions::new().enable_rosout(false).start_parameter_services(false),
+            NodeName::new(&ns, &format!("watch_{}", std::process::id()))
+                .map_err(|e| format!("{e:?}"))?,
+            NodeOptions::new()
+                .enable_rosout(false)
+                .start_parameter_services(false),
         )
         .map_err(|e| format!("cannot create node: {e:?}"))?;
-    let odom = super::subscription::<Odometry>(&mut node, &relative_name(&ns, "odom")?, best_effort(50))?;
-    let state = super::subscription::<RosString>(&mut node, &private_topic(&ns, &a.navigator, "state"), latched())?;
-    let potential = super::subscription::<Float64>(&mut node, &private_topic(&ns, &a.navigator, "potential"), reliable(10))?;
-    let collision = super::subscription::<Bool>(&mut node, &private_topic(&ns, &a.sim_robot, "collision"), latched())?;
+    let odom =
+        super::subscription::<Odometry>(&mut node, &relative_name(&ns, "odom")?, best_effort(50))?;
+    let state = super::subscription::<RosString>(
+        &mut node,
+        &private_topic(&ns, &a.navigator, "state"),
+        latched(),
+    )?;
+    let potential = super::subscription::<Float64>(
+        &mut node,
+        &private_topic(&ns, &a.navigator, "potential"),
+        reliable(10),
+    )?;
+    let collision = super::subscription::<Bool>(
+        &mut node,
+        &private_topic(&ns, &a.sim_robot, "collision"),
+        latched(),
+    )?;
     let spinner = node.spinner().map_err(|e| format!("spinner: {e:?}"))?;
     tokio::spawn(spinner.spin());
 
