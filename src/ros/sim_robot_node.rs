@@ -816,6 +816,19 @@ pub async fn run(args: SimRobotArgs) -> Result<(), String> {
         Timebase::Sim { .. } => phys.t,
     };
 
+    // Brings the physics up to now and publishes what happened, then moves the robot to `z`
+    // (initialpose, ~/reset), clearing a contact.
+    let teleport = |phys: &mut Physics, out: &mut Output, events: &mut Vec<Event>, z: State| {
+        let t = now(phys, &timebase);
+        phys.advance(t, events);
+        publish_events(&node, &pubs, out, &timebase, events);
+        phys.teleport(z);
+        if out.collided {
+            out.collided = false;
+            pubs.collision(false);
+        }
+    };
+
     let shutdown = shutdown_signal();
     let mut shutdown = std::pin::pin!(shutdown);
     loop {
@@ -879,14 +892,7 @@ pub async fn run(args: SimRobotArgs) -> Result<(), String> {
                     };
                     match check_placement(&phys.robot, "initialpose", &z) {
                         Ok(()) => {
-                            let t = now(&phys, &timebase);
-                            phys.advance(t, &mut events);
-                            publish_events(&node, &pubs, &mut out, &timebase, &mut events);
-                            phys.teleport(z);
-                            if out.collided {
-                                out.collided = false;
-                                pubs.collision(false);
-                            }
+                            teleport(&mut phys, &mut out, &mut events, z);
                             report(&node, Level::Info, &format!("initialpose: teleported to {}{frame_note}", show_pose(&z)));
                         }
                         Err(e) => report(&node, Level::Warn, &format!("{e}{frame_note}: refused")),
@@ -898,14 +904,7 @@ pub async fn run(args: SimRobotArgs) -> Result<(), String> {
             Some(r) = reset_stream.next() => match r {
                 Ok((id, _)) => {
                     let z = initial_pose_of(&initial_pose, world.as_ref());
-                    let t = now(&phys, &timebase);
-                    phys.advance(t, &mut events);
-                    publish_events(&node, &pubs, &mut out, &timebase, &mut events);
-                    phys.teleport(z);
-                    if out.collided {
-                        out.collided = false;
-                        pubs.collision(false);
-                    }
+                    teleport(&mut phys, &mut out, &mut events, z);
                     report(&node, Level::Info, &format!("~/reset: back at the initial pose {}", show_pose(&z)));
                     if let Err(e) = reset_server.async_send_response(id, EmptyResponse::default()).await {
                         log::warn!("~/reset: cannot send the response: {e:?}");
