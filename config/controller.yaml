@@ -1,5 +1,6 @@
 # Controller parameters for `navfield simulate|sweep|control --params FILE`.
-# Every field is optional; the values below are the defaults (the paper's, Sect. 3.4).
+# Every field is optional; the values below are the defaults (the paper's, Sect. 3.4, for
+# `control` and `escape`).
 control:
   alpha: 10.0          # α of eq 42
   beta: 50.0           # β of eq 10 (β > 4α makes u -> 0 at the goal)
@@ -12,3 +13,12 @@ escape:
   enabled: true        # the saddle escape of Sect. 3.3
   tau: 0.01            # τ, radius of R_i (eq 52)
   turn_time: 3.0       # T of eqs 56-57, s
+sampled:               # the loop as a node runs it: command held for 1/rate s (--rate, the nodes)
+  design: retimed      # retimed (held arcs that follow the continuous path) | paper (eq 54 held)
+  max_command_change: 1.0  # ρ: the law's command may change by ρ‖u‖ over one held arc
+  max_halvings: 30     # halvings of the retiming factor s before holding still
+  descent_window: 0.5  # s: Ṽ after each arc below its maximum over this window
+  exit_radius: 0.2     # m: step 3 also lasts until this far from the saddle
+  stall_scale: 0.015625    # s below this is a slow sample
+  stall_progress: 1.0e-4   # a stall's step 3 ends when Ṽ falls by less than this fraction ...
+  stall_time: 1.0      # ... in this many seconds; also how long slow samples start a stall escape

@@ -71,7 +71,7 @@ impl ControlParams {
 }
 
 /// One evaluation of the law at a state.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Feedback {
     /// u = (u1, u2): forward speed and turn rate.
     pub u: Vector2<f64>,

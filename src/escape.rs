@@ -16,6 +16,8 @@ pub struct EscapeParams {
     pub tau: f64,
     /// T: duration of the turns of eqs 56-57.
     pub turn_time: f64,
+    /// Extension for sampled loops: step 3 also waits until z is this far from S_i (0: the paper).
+    pub exit_radius: f64,
 }
 
 impl Default for EscapeParams {
@@ -25,6 +27,7 @@ impl Default for EscapeParams {
             enabled: true,
             tau: 0.01,
             turn_time: 3.0,
+            exit_radius: 0.0,
         }
     }
 }
@@ -37,6 +40,8 @@ pub struct SaddleTarget {
     pub value: f64,
     /// θ_si - θ_goal wrapped into (-π/2, π/2]: the θ_d of step 3.
     pub theta_d: f64,
+    /// Not a critical point: a stall of a sampled loop, escaped the same way (steps 2-4) once.
+    pub stall: bool,
 }
 
 impl SaddleTarget {
@@ -50,6 +55,7 @@ impl SaddleTarget {
             position,
             value,
             theta_d: d,
+            stall: false,
         }
     }
 }
@@ -156,13 +162,14 @@ impl SaddleEscape {
             Step::Escape { i, .. } => {
                 let s = &self.saddles[i];
                 let v = nf.v(&Vector3::new(z.x, z.y, z.z - goal_heading - s.theta_d));
-                // Ṽ(z, θ_si) <= V(z_si), or z ∈ R_j (j ≠ i)
+                let away = self.params.exit_radius - (r - s.position).norm();
+                // Ṽ(z, θ_si) <= V(z_si) (and z has left the exit disk), or z ∈ R_j (j ≠ i)
                 self.saddles
                     .iter()
                     .enumerate()
                     .filter(|(j, _)| *j != i)
                     .map(|(_, sj)| (r - sj.position).norm() - tau)
-                    .fold(v - s.value, f64::min)
+                    .fold((v - s.value).max(away), f64::min)
             }
         }
     }
@@ -195,13 +202,54 @@ impl SaddleEscape {
                 }
                 Step::TurnIn { i, .. } => Step::Escape { i, t0: t },
                 Step::Escape { i, .. } => Step::TurnOut { i, t0: t },
-                Step::TurnOut { .. } => Step::Descend,
+                Step::TurnOut { .. } => {
+                    self.saddles.retain(|s| !s.stall);
+                    Step::Descend
+                }
             };
             on(Transition {
                 t,
                 from,
                 to: self.step,
             });
+        }
+    }
+
+    /// Starts steps 2-4 at time `t` for `target` (a stall, not one of the saddles).
+    pub fn begin_escape(&mut self, t: f64, target: SaddleTarget, mut on: impl FnMut(Transition)) {
+        self.saddles.push(target);
+        let from = self.step;
+        self.step = Step::TurnIn {
+            i: self.saddles.len() - 1,
+            t0: t,
+        };
+        on(Transition {
+            t,
+            from,
+            to: self.step,
+        });
+    }
+
+    /// Ends step 3 at time `t` (to step 4), as if its exit condition held.
+    pub fn end_escape(&mut self, t: f64, mut on: impl FnMut(Transition)) {
+        if let Step::Escape { i, .. } = self.step {
+            let from = self.step;
+            self.step = Step::TurnOut { i, t0: t };
+            on(Transition {
+                t,
+                from,
+                to: self.step,
+            });
+        }
+    }
+
+    /// The target of the current step 2-4, if any.
+    pub fn target(&self) -> Option<&SaddleTarget> {
+        match self.step {
+            Step::Descend => None,
+            Step::TurnIn { i, .. } | Step::Escape { i, .. } | Step::TurnOut { i, .. } => {
+                self.saddles.get(i)
+            }
         }
     }
 

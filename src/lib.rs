@@ -12,6 +12,7 @@ pub mod params;
 pub mod plot;
 pub mod robot;
 pub mod ros;
+pub mod sampled;
 pub mod simulate;
 pub mod sweep;
 pub mod unicycle;

@@ -130,6 +130,9 @@ struct CommonArgs {
     /// Close the loop at this rate (Hz), holding the command; default continuous (adaptive).
     #[arg(long)]
     rate: Option<f64>,
+    /// Sampled design with --rate: `retimed` (default) or `paper` (eq 54 held as it is).
+    #[arg(long)]
+    sampled_design: Option<String>,
     /// Simulated time limit, s.
     #[arg(long, default_value_t = 400.0)]
     t_max: f64,
@@ -217,6 +220,13 @@ fn scenario(c: &CommonArgs) -> Result<Scenario, Failure> {
     if let Some(t) = c.tau {
         cfg.escape.tau = t;
     }
+    if let Some(d) = &c.sampled_design {
+        cfg.sampled.design = serde_yaml::from_str(d).map_err(|_| {
+            bad(format!(
+                "--sampled-design = '{d}': expected `retimed` or `paper`"
+            ))
+        })?;
+    }
     cfg.validate().map_err(bad)?;
     for (name, v) in [
         ("--t-max", c.t_max),
@@ -232,8 +242,10 @@ fn scenario(c: &CommonArgs) -> Result<Scenario, Failure> {
             return Err(bad(format!("--rate = {r}: must be finite and > 0")));
         }
     }
-    Scenario::new(world, goal, cfg.control, cfg.escape)
-        .map_err(|e| bad(format!("{}: {e}", c.world.display())))
+    let mut sc = Scenario::new(world, goal, cfg.control, cfg.escape)
+        .map_err(|e| bad(format!("{}: {e}", c.world.display())))?;
+    sc.sampled = cfg.sampled;
+    Ok(sc)
 }
 
 fn options(c: &CommonArgs, record: bool) -> SimOptions {
@@ -405,7 +417,7 @@ fn run(cli: Cli) -> Result<(), Failure> {
             sc.world
                 .check_pose("pose", &pose)
                 .map_err(|e| bad(e.to_string()))?;
-            let (u, v) = control_at(&sc, &pose);
+            let (u, v) = control_at(&sc, &pose, common.rate);
             print_json(&json!({ "u1": u.x, "u2": u.y, "v": v }));
         }
     }

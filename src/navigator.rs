@@ -2,7 +2,8 @@
 
 use crate::control::{unwrap_goal_heading, wrap_angle, ControlParams};
 use crate::critical::CriticalReport;
-use crate::escape::{EscapeParams, SaddleEscape, Step};
+use crate::escape::{EscapeParams, Step};
+use crate::sampled::{SampledController, SampledParams};
 use crate::simulate::{predict, Scenario};
 use crate::world::World;
 use crate::State;
@@ -19,6 +20,9 @@ pub struct NavigatorParams {
     pub odom_timeout: f64,
     pub control: ControlParams,
     pub escape: EscapeParams,
+    pub sampled: SampledParams,
+    /// Rate of [`Navigator::tick`], Hz: each command is held for 1/`control_rate` s.
+    pub control_rate: f64,
 }
 
 impl Default for NavigatorParams {
@@ -29,6 +33,8 @@ impl Default for NavigatorParams {
             odom_timeout: 0.5,
             control: ControlParams::default(),
             escape: EscapeParams::default(),
+            sampled: SampledParams::default(),
+            control_rate: 50.0,
         }
     }
 }
@@ -39,6 +45,8 @@ pub enum NavState {
     Idle,
     Navigating,
     EscapingSaddle,
+    /// The sampled controller's watchdog found no descent and is turning away (steps 2-4).
+    EscapingStall,
     Succeeded,
     Canceled,
     /// A goal was taken; its critical points are being computed. The robot stands still.
@@ -54,6 +62,7 @@ impl fmt::Display for NavState {
             NavState::Idle => write!(f, "idle"),
             NavState::Navigating => write!(f, "navigating"),
             NavState::EscapingSaddle => write!(f, "escaping_saddle"),
+            NavState::EscapingStall => write!(f, "escaping_stall"),
             NavState::Succeeded => write!(f, "succeeded"),
             NavState::Canceled => write!(f, "canceled"),
             NavState::Planning => write!(f, "planning"),
@@ -70,12 +79,16 @@ pub struct GoalRequest {
     goal: State,
     control: ControlParams,
     escape: EscapeParams,
+    sampled: SampledParams,
 }
 
 impl GoalRequest {
     /// Builds V and finds its critical points for the goal (tens of milliseconds).
     pub fn plan(self) -> Result<Scenario, String> {
-        Scenario::new(self.world, self.goal, self.control, self.escape).map_err(|e| e.to_string())
+        let mut sc = Scenario::new(self.world, self.goal, self.control, self.escape)
+            .map_err(|e| e.to_string())?;
+        sc.sampled = self.sampled;
+        Ok(sc)
     }
 }
 
@@ -91,7 +104,7 @@ struct ActiveGoal {
     sc: Arc<Scenario>,
     /// Goal heading, unwrapped against the first odometry after the goal.
     heading: Option<f64>,
-    sup: SaddleEscape,
+    ctl: SampledController,
 }
 
 /// One control cycle's output.
@@ -150,18 +163,26 @@ impl Navigator {
             ("odom_timeout", p.odom_timeout),
             ("tau", p.escape.tau),
             ("turn_time", p.escape.turn_time),
+            ("control_rate", p.control_rate),
         ] {
             if !(v.is_finite() && v > 0.0) {
                 return Err(format!("{name} = {v}: must be finite and > 0"));
             }
         }
         p.control.validate()?;
+        p.sampled.validate()?;
         if let Some(g) = &mut self.goal {
-            if p.control != g.sc.control || p.escape != g.sc.escape {
+            if p.control != g.sc.control || p.escape != g.sc.escape || p.sampled != g.sc.sampled {
                 let mut sc = (*g.sc).clone();
                 sc.control = p.control;
                 sc.escape = p.escape;
-                g.sup.params = p.escape;
+                sc.sampled = p.sampled;
+                let (t, step) = (g.ctl.clock, g.ctl.supervisor.step);
+                let mut sup = g.ctl.supervisor.clone();
+                sup.params = p.escape;
+                sup.step = step;
+                g.ctl = SampledController::new(p.sampled, sup);
+                g.ctl.clock = t;
                 g.sc = Arc::new(sc);
             }
         }
@@ -235,6 +256,7 @@ impl Navigator {
             goal: State::new(x, y, yaw),
             control: self.params.control,
             escape: self.params.escape,
+            sampled: self.params.sampled,
         })
     }
 
@@ -251,7 +273,7 @@ impl Navigator {
             }
         };
         self.goal = Some(ActiveGoal {
-            sup: sc.supervisor(0.0),
+            ctl: sc.sampled_controller(0.0),
             sc,
             heading: None,
         });
@@ -287,7 +309,7 @@ impl Navigator {
             Some(h) => h,
             None => {
                 let h = unwrap_goal_heading(g.sc.goal.z, odom.z.z);
-                g.sup = g.sc.supervisor(h);
+                g.ctl = g.sc.sampled_controller(h);
                 g.heading = Some(h);
                 h
             }
@@ -301,22 +323,25 @@ impl Navigator {
             self.state = NavState::Succeeded;
             return stop(NavState::Succeeded, Some(v));
         }
-        let fb = g
-            .sup
-            .sample(&g.sc.control, &g.sc.nf, now, &z, heading, |_| {});
-        self.state = match g.sup.step {
+        let sc = &g.sc;
+        let h = 1.0 / self.params.control_rate;
+        let cmd = g
+            .ctl
+            .sample(&sc.control, &sc.nf, &sc.world, &z, heading, h, |_| {});
+        self.state = match g.ctl.supervisor.step {
             Step::Descend => NavState::Navigating,
+            _ if g.ctl.escaping_stall() => NavState::EscapingStall,
             _ => NavState::EscapingSaddle,
         };
         Tick {
-            u: fb.u,
+            u: cmd.u,
             state: self.state.clone(),
-            potential: Some(fb.v),
+            potential: Some(cmd.v),
         }
     }
 
     /// The closed loop predicted from the latest pose at `rate` Hz for `horizon` s.
-    pub fn plan(&self, now: f64, rate: f64, horizon: f64) -> Vec<State> {
+    pub fn plan(&self, rate: f64, horizon: f64) -> Vec<State> {
         match (&self.goal, self.odom) {
             (Some(g), Some(o)) => {
                 let heading = g
@@ -326,7 +351,7 @@ impl Navigator {
                     self.params.xy_goal_tolerance,
                     self.params.yaw_goal_tolerance,
                 );
-                predict(&g.sc, g.sup.clone(), now, &o.z, heading, rate, horizon, tol)
+                predict(&g.sc, g.ctl.clone(), &o.z, heading, rate, horizon, tol)
             }
             _ => Vec::new(),
         }
@@ -403,7 +428,7 @@ mod tests {
         n.on_goal("odom", "odom", 1.0, 1.0, 0.0).unwrap();
         n.on_goal("odom", "odom", -1.0, 2.0, 0.0).unwrap();
         assert!((n.scenario().unwrap().nf.goal() - Point2::new(-1.0, 2.0)).norm() == 0.0);
-        assert!(!n.plan(t, 10.0, 5.0).is_empty());
+        assert!(!n.plan(10.0, 5.0).is_empty());
         n.cancel();
         assert_eq!(n.tick(t).state, NavState::Canceled);
     }

@@ -2,6 +2,7 @@
 
 use crate::control::ControlParams;
 use crate::escape::EscapeParams;
+use crate::sampled::SampledParams;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -11,6 +12,7 @@ use std::path::Path;
 pub struct ControllerConfig {
     pub control: ControlParams,
     pub escape: EscapeParams,
+    pub sampled: SampledParams,
 }
 
 impl ControllerConfig {
@@ -38,6 +40,9 @@ impl ControllerConfig {
         self.control
             .validate()
             .map_err(|e| format!("control.{e}"))?;
+        self.sampled
+            .validate()
+            .map_err(|e| format!("sampled.{e}"))?;
         let e = &self.escape;
         for (name, v) in [("tau", e.tau), ("turn_time", e.turn_time)] {
             if !(v.is_finite() && v > 0.0) {

@@ -509,6 +509,7 @@ mod tests {
                     v_tilde: (-t).exp(),
                     theta_d: 0.0,
                     step,
+                    scale: 1.0,
                 }
             })
             .collect();

@@ -1,15 +1,19 @@
 //! Closed-loop runs without ROS: adaptive (reference) and sampled with the command held.
 
 use crate::control::{unwrap_goal_heading, ControlParams, Feedback};
-use crate::critical::{critical_points, CriticalReport};
+use crate::critical::{critical_points, CriticalKind, CriticalReport};
 use crate::escape::{EscapeParams, SaddleEscape, Step, Transition};
 use crate::navigation::NavigationFunction;
 use crate::ode::{locate_crossing, Dopri5, Tolerances};
+use crate::sampled::{SampledController, SampledParams};
 use crate::unicycle::{arc, velocity};
 use crate::world::{World, WorldError};
 use crate::State;
 use nalgebra::{Point2, Vector2, Vector3};
 use serde::Serialize;
+
+/// The largest κ the per-goal check raises it to.
+pub const KAPPA_MAX: f64 = 8.0;
 
 /// A world, a goal, and the controller that drives to it.
 #[derive(Debug, Clone)]
@@ -19,12 +23,15 @@ pub struct Scenario {
     pub critical: CriticalReport,
     pub control: ControlParams,
     pub escape: EscapeParams,
+    /// How the sampled loop chooses its commands (defaults to the retimed design).
+    pub sampled: SampledParams,
     /// Goal pose as given; its heading is unwrapped against each run's start.
     pub goal: State,
 }
 
 impl Scenario {
-    /// Builds V and its critical points for `goal`.
+    /// Builds V and its critical points for `goal`. While V_n has a local minimum other than
+    /// the goal, κ is raised by 1, up to [`KAPPA_MAX`]; past that the goal is refused.
     pub fn new(
         world: World,
         goal: State,
@@ -32,14 +39,45 @@ impl Scenario {
         escape: EscapeParams,
     ) -> Result<Self, WorldError> {
         world.check_pose("goal", &goal)?;
-        let nf = NavigationFunction::new(&world, Point2::new(goal.x, goal.y))?;
-        let critical = critical_points(&world, &nf, goal.z);
+        let mut params = world.nav;
+        let (nf, mut critical) = loop {
+            let nf = NavigationFunction::with_params(&world, Point2::new(goal.x, goal.y), params)?;
+            let critical = critical_points(&world, &nf, goal.z);
+            if critical.spurious_minima() == 0 {
+                break (nf, critical);
+            }
+            if params.kappa + 1.0 > KAPPA_MAX {
+                let p = critical
+                    .points
+                    .iter()
+                    .find(|p| p.kind == CriticalKind::LocalMinimum)
+                    .map_or([f64::NAN; 2], |p| [p.x, p.y]);
+                return Err(WorldError::invalid(
+                    "goal",
+                    [goal.x, goal.y],
+                    format!(
+                        "V_n keeps {} local minima besides the goal (one at ({:.3}, {:.3})) for every κ up to {KAPPA_MAX}; move the goal or the obstacles",
+                        critical.spurious_minima(),
+                        p[0],
+                        p[1]
+                    ),
+                ));
+            }
+            params.kappa += 1.0;
+        };
+        if params.kappa != world.nav.kappa {
+            critical.warnings.push(format!(
+                "κ raised from {} to {} for this goal: with {} V_n had local minima besides the goal",
+                world.nav.kappa, params.kappa, world.nav.kappa
+            ));
+        }
         Ok(Scenario {
             world,
             nf,
             critical,
             control,
             escape,
+            sampled: SampledParams::default(),
             goal,
         })
     }
@@ -47,6 +85,11 @@ impl Scenario {
     /// The supervisor for a run whose goal heading is `goal_heading` (already unwrapped).
     pub fn supervisor(&self, goal_heading: f64) -> SaddleEscape {
         SaddleEscape::new(self.escape, self.critical.saddle_targets(goal_heading))
+    }
+
+    /// The sampled-loop controller for a run whose goal heading is `goal_heading`.
+    pub fn sampled_controller(&self, goal_heading: f64) -> SampledController {
+        SampledController::new(self.sampled, self.supervisor(goal_heading))
     }
 }
 
@@ -99,6 +142,8 @@ pub struct Sample {
     pub theta_d: f64,
     /// The supervisor's step, 1-4.
     pub step: u8,
+    /// The sampled controller's retiming factor s (1 in continuous time).
+    pub scale: f64,
 }
 
 /// What `navfield simulate` prints.
@@ -113,6 +158,8 @@ pub struct RunSummary {
     pub saddle_entries: usize,
     pub escape_intervals: Vec<[f64; 2]>,
     pub v_tilde_increases: usize,
+    /// Stall escapes started by the sampled controller's watchdog.
+    pub stall_escapes: usize,
     pub max_abs_u1: f64,
     pub max_abs_u2: f64,
     pub t_end: f64,
@@ -142,6 +189,7 @@ struct Recorder<'a> {
     s: RunSummary,
     last_v: Option<f64>,
     escape_open: Option<f64>,
+    scale: f64,
 }
 
 impl<'a> Recorder<'a> {
@@ -162,6 +210,7 @@ impl<'a> Recorder<'a> {
                 saddle_entries: 0,
                 escape_intervals: Vec::new(),
                 v_tilde_increases: 0,
+                stall_escapes: 0,
                 max_abs_u1: 0.0,
                 max_abs_u2: 0.0,
                 t_end: 0.0,
@@ -170,6 +219,7 @@ impl<'a> Recorder<'a> {
             },
             last_v: None,
             escape_open: None,
+            scale: 1.0,
         }
     }
 
@@ -192,10 +242,17 @@ impl<'a> Recorder<'a> {
         p < 0.1 * self.opts.xy_tolerance && h < 0.1 * self.opts.yaw_tolerance
     }
 
+    /// Stall targets come after the saddles (see `SaddleEscape::begin_escape`).
+    fn stall_target(&self, i: usize) -> bool {
+        i >= self.sc.critical.saddles().count()
+    }
+
     fn transition(&mut self, tr: Transition) {
         match (tr.from, tr.to) {
-            (Step::Descend, Step::TurnIn { .. }) => self.s.saddle_entries += 1,
-            (_, Step::Escape { .. }) => self.escape_open = Some(tr.t),
+            (Step::Descend, Step::TurnIn { i, .. }) if !self.stall_target(i) => {
+                self.s.saddle_entries += 1
+            }
+            (_, Step::Escape { i, .. }) if !self.stall_target(i) => self.escape_open = Some(tr.t),
             (Step::Escape { .. }, _) => {
                 if let Some(t0) = self.escape_open.take() {
                     self.s.escape_intervals.push([t0, tr.t]);
@@ -206,10 +263,18 @@ impl<'a> Recorder<'a> {
     }
 
     /// Records the state at time `t` and the command there; false once the run must stop (collision).
-    fn visit(&mut self, t: f64, z: &State, sup: &SaddleEscape, fb: &Feedback, force: bool) -> bool {
+    fn visit(
+        &mut self,
+        t: f64,
+        z: &State,
+        sup: &SaddleEscape,
+        sup_t: f64,
+        fb: &Feedback,
+        force: bool,
+    ) -> bool {
         let clearance = self.sc.world.clearance(&Point2::new(z.x, z.y));
         self.s.min_obstacle_value = self.s.min_obstacle_value.min(clearance);
-        let (th_d, _) = sup.theta_d(t);
+        let (th_d, _) = sup.theta_d(sup_t);
         if let Some(prev) = self.last_v {
             if fb.v > prev + V_TILDE_ROUNDOFF * prev.max(1e-300) + 1e-300 {
                 self.s.v_tilde_increases += 1;
@@ -234,6 +299,7 @@ impl<'a> Recorder<'a> {
                 v_tilde: fb.v,
                 theta_d: th_d,
                 step: step_number(&sup.step),
+                scale: self.scale,
             });
         }
         if self.s.time_to_goal_s.is_none() && self.within(z) {
@@ -280,11 +346,19 @@ pub fn simulate(sc: &Scenario, start: &State, opts: &SimOptions) -> (RunSummary,
     match opts.mode {
         Mode::Sampled { rate } => {
             let dt = 1.0 / rate;
+            let mut ctl = SampledController::new(sc.sampled, sup);
             loop {
-                let fb = sup.sample(&sc.control, &sc.nf, t, &z, goal_heading, |tr| {
-                    rec.transition(tr)
+                let cmd = ctl.sample(&sc.control, &sc.nf, &sc.world, &z, goal_heading, dt, |tr| {
+                    rec.transition(Transition { t, ..tr })
                 });
-                if !rec.visit(t, &z, &sup, &fb, steps == 0) {
+                let fb = Feedback {
+                    u: cmd.u,
+                    v: cmd.v,
+                    ..Default::default()
+                };
+                rec.s.stall_escapes = ctl.stalls;
+                rec.scale = cmd.scale;
+                if !rec.visit(t, &z, &ctl.supervisor, ctl.clock, &fb, steps == 0) {
                     break;
                 }
                 if t >= opts.t_max - 0.5 * dt || rec.settled(&z) {
@@ -307,7 +381,7 @@ pub fn simulate(sc: &Scenario, start: &State, opts: &SimOptions) -> (RunSummary,
         }
         Mode::Adaptive(tol) => {
             let fb = sup.command(&sc.control, &sc.nf, t, &z, goal_heading);
-            if !rec.visit(t, &z, &sup, &fb, true) {
+            if !rec.visit(t, &z, &sup, t, &fb, true) {
                 return rec.finish(t, &z, steps, started);
             }
             let mut solver = Dopri5::new(t, z, tol);
@@ -361,7 +435,7 @@ pub fn simulate(sc: &Scenario, start: &State, opts: &SimOptions) -> (RunSummary,
                     solver.restart(t, z);
                 }
                 let fb = sup.command(&sc.control, &sc.nf, t, &z, goal_heading);
-                if !rec.visit(t, &z, &sup, &fb, switched) {
+                if !rec.visit(t, &z, &sup, t, &fb, switched) {
                     break;
                 }
                 g0 = sup.switch_function(t, &z, &sc.nf, goal_heading);
@@ -371,13 +445,35 @@ pub fn simulate(sc: &Scenario, start: &State, opts: &SimOptions) -> (RunSummary,
     rec.finish(t, &z, steps, started)
 }
 
-/// The command for one pose, as the node would publish it at time 0 of a new goal.
-pub fn control_at(sc: &Scenario, pose: &State) -> (Vector2<f64>, f64) {
+/// The command for one pose at the start of a goal: the continuous law (eq 54), or the first
+/// sample of the sampled controller at `rate` Hz, as the node would publish it.
+pub fn control_at(sc: &Scenario, pose: &State, rate: Option<f64>) -> (Vector2<f64>, f64) {
     let goal_heading = unwrap_goal_heading(sc.goal.z, pose.z);
-    let fb =
-        sc.supervisor(goal_heading)
-            .sample(&sc.control, &sc.nf, 0.0, pose, goal_heading, |_| {});
-    (fb.u, fb.v)
+    match rate {
+        None => {
+            let fb = sc.supervisor(goal_heading).sample(
+                &sc.control,
+                &sc.nf,
+                0.0,
+                pose,
+                goal_heading,
+                |_| {},
+            );
+            (fb.u, fb.v)
+        }
+        Some(r) => {
+            let c = sc.sampled_controller(goal_heading).sample(
+                &sc.control,
+                &sc.nf,
+                &sc.world,
+                pose,
+                goal_heading,
+                1.0 / r,
+                |_| {},
+            );
+            (c.u, c.v)
+        }
+    }
 }
 
 /// V at a pose with zero θ_d, for reports.
@@ -387,13 +483,11 @@ pub fn potential_at(sc: &Scenario, pose: &State) -> f64 {
         .v(&Vector3::new(pose.x, pose.y, pose.z - goal_heading))
 }
 
-/// The sampled closed loop predicted from `z` at time `t`, continuing the supervisor `sup`:
+/// The sampled closed loop predicted from `z`, continuing the controller `ctl`:
 /// poses every 1/`rate` s for up to `horizon` s, ending early within `tol` (m, rad) of the goal.
-#[allow(clippy::too_many_arguments)]
 pub fn predict(
     sc: &Scenario,
-    mut sup: SaddleEscape,
-    t: f64,
+    mut ctl: SampledController,
     z: &State,
     goal_heading: f64,
     rate: f64,
@@ -405,21 +499,14 @@ pub fn predict(
     let mut out = Vec::with_capacity(n + 1);
     let mut z = *z;
     out.push(z);
-    for k in 0..n {
+    for _ in 0..n {
         let near = (Point2::new(z.x, z.y) - sc.nf.goal()).norm() < tol.0
             && (z.z - goal_heading).abs() < tol.1;
         if near || !sc.world.is_free(&Point2::new(z.x, z.y)) {
             break;
         }
-        let fb = sup.sample(
-            &sc.control,
-            &sc.nf,
-            t + k as f64 * dt,
-            &z,
-            goal_heading,
-            |_| {},
-        );
-        z = arc(&z, &fb.u, dt);
+        let c = ctl.sample(&sc.control, &sc.nf, &sc.world, &z, goal_heading, dt, |_| {});
+        z = c.next;
         out.push(z);
     }
     out

@@ -16,6 +16,7 @@ use crate::critical::CriticalKind;
 use crate::escape::EscapeParams;
 use crate::navigator::{NavState, Navigator, NavigatorParams};
 use crate::obstacle::Superellipse;
+use crate::sampled::{SampledDesign, SampledParams};
 use crate::world::World;
 use futures::StreamExt;
 use log::Level;
@@ -42,6 +43,7 @@ pub fn specs() -> Vec<ParamSpec> {
     let c = ControlParams::default();
     let e = EscapeParams::default();
     let n = NavigatorParams::default();
+    let sd = SampledParams::default();
     vec![
         p(
             "world_file",
@@ -133,6 +135,20 @@ pub fn specs() -> Vec<ParamSpec> {
             "T of eqs 56-57, s",
         ),
         p(
+            "sampled_design",
+            S("retimed".into()),
+            false,
+            sampled_design_check,
+            "retimed (held arcs that follow the continuous path) | paper (eq 54 held)",
+        ),
+        p(
+            "max_command_change",
+            D(sd.max_command_change),
+            false,
+            positive,
+            "ρ: largest relative change of the law's command over one held arc",
+        ),
+        p(
             "plan_rate",
             D(2.0),
             false,
@@ -151,6 +167,18 @@ pub fn specs() -> Vec<ParamSpec> {
 
 fn saturation_check(v: &ParameterValue) -> Result<(), String> {
     parse_saturation(&v.string()).map(|_| ())
+}
+
+fn sampled_design_check(v: &ParameterValue) -> Result<(), String> {
+    parse_sampled_design(&v.string()).map(|_| ())
+}
+
+fn parse_sampled_design(s: &str) -> Result<SampledDesign, String> {
+    match s {
+        "retimed" => Ok(SampledDesign::Retimed),
+        "paper" => Ok(SampledDesign::Paper),
+        other => Err(format!("'{other}' is not one of retimed, paper")),
+    }
 }
 
 fn parse_saturation(s: &str) -> Result<Saturation, String> {
@@ -207,7 +235,14 @@ impl Values {
                 enabled: self.get("saddle_escape").bool(),
                 tau: f("tau"),
                 turn_time: f("turn_time"),
+                ..EscapeParams::default()
             },
+            sampled: SampledParams {
+                design: parse_sampled_design(&self.get("sampled_design").string())?,
+                max_command_change: f("max_command_change"),
+                ..SampledParams::default()
+            },
+            control_rate: f("control_rate"),
         })
     }
 }
@@ -586,13 +621,13 @@ fn publish_plan(
     nav: &Navigator,
     clock: &RosClock,
     frame: &str,
-    now: f64,
+    _now: f64,
     rate: f64,
     horizon: f64,
 ) {
     let header = Header::new(clock.stamp(), frame);
     let poses = nav
-        .plan(now, rate, horizon)
+        .plan(rate, horizon)
         .iter()
         .map(|z| PoseStamped {
             header: header.clone(),

@@ -118,7 +118,7 @@ pub async fn run(a: WatchArgs) -> Result<WatchResult, String> {
                 r.odom_messages += 1;
                 r.final_pose = Some([x, y, th]);
                 if navigating || r.path.is_empty() {
-                    r.path.push(Sample { t, x, y, theta: th, u1: o.twist.twist.linear.x, u2: o.twist.twist.angular.z, v_tilde: v_now, theta_d: 0.0, step: 1 });
+                    r.path.push(Sample { t, x, y, theta: th, u1: o.twist.twist.linear.x, u2: o.twist.twist.angular.z, v_tilde: v_now, theta_d: 0.0, step: 1, scale: 1.0 });
                 }
                 if a.progress > 0.0 && last_print.elapsed().as_secs_f64() >= a.progress {
                     last_print = Instant::now();

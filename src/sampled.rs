@@ -1,0 +1,335 @@
+//! The sampled-data controller: a command computed at t_k and held for one period h, as a node
+//! runs it.
+//!
+//! [`SampledDesign::Paper`] holds eq 54 as it is. [`SampledDesign::Retimed`] is an extension:
+//! - **Retiming.** It holds s·ũ_L + [0, θ̇_d] (eq 54 with its feedback part scaled),
+//!   s ∈ {1, 1/2, 1/4, …}. The system is driftless, so scaling u retimes the continuous path
+//!   without changing it. s is the largest value for which the held arc stays in the (inflated) free space all along,
+//!   ends where the law's command differs from the held one by at most ρ‖u‖, and ends with Ṽ
+//!   below its maximum over the last `descent_window` seconds. So Ṽ's running maximum over that
+//!   window never rises and falls at least once per window, and no orbit of the loop is
+//!   periodic within the window (a 2-cycle would need Ṽ below itself).
+//! - **Escape without the skew term.** In steps 2-4 the feedback uses β = 0: the desired
+//!   heading already points down the saddle, and β̂ ~ 1/g is what a held command cannot
+//!   follow. In step 3 it runs at speed k_L (a retiming: the path is the α-term's) and lasts
+//!   until z has also left a disk of radius `exit_radius` around S_i.
+//! - **Stall watchdog.** Where no held arc lowers Ṽ (near the set H of Sect. 2.2, where the
+//!   continuous law turns faster than any sample), s collapses. After `stall_time` s of
+//!   s < `stall_scale` in step 1, the supervisor runs steps 2-4 at the stall point (θ_s along
+//!   -∇V_n, or the saddle's own if z is within `exit_radius` of one, above its value); that
+//!   step 3 ends (after at least T of eqs 56-57) once Ṽ falls by less than the fraction
+//!   `stall_progress` in `stall_time` s.
+//!   Such slow progress within `exit_radius` of a saddle, above its value, also starts the
+//!   saddle's escape (R_i of eq 52 is only τ wide).
+
+use crate::control::{wrap_angle, ControlParams};
+use crate::escape::{SaddleEscape, SaddleTarget, Step, Transition};
+use crate::navigation::NavigationFunction;
+use crate::unicycle::arc;
+use crate::world::World;
+use crate::State;
+use nalgebra::{Point2, Vector2};
+use serde::{Deserialize, Serialize};
+use std::collections::VecDeque;
+
+/// How the command of one sample is chosen.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SampledDesign {
+    /// Eq 54 held unchanged (zero-order hold of the paper's law).
+    Paper,
+    /// Eq 54 retimed per sample, with the escape and watchdog extensions (module docs).
+    Retimed,
+}
+
+/// Parameters of the sampled controller.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SampledParams {
+    pub design: SampledDesign,
+    /// ρ: largest relative change of the law's command over one held arc.
+    pub max_command_change: f64,
+    /// Halvings of s tried before a sample holds still.
+    pub max_halvings: u32,
+    /// Ṽ after each held arc must be below its maximum over this past window, s.
+    pub descent_window: f64,
+    /// Step 3 lasts until z is at least this far from S_i, m.
+    pub exit_radius: f64,
+    /// A sample with s below this is slow.
+    pub stall_scale: f64,
+    /// In a stall's step 3, Ṽ must fall by this fraction of itself every `stall_time` s.
+    pub stall_progress: f64,
+    /// The watchdog's window, s.
+    pub stall_time: f64,
+}
+
+impl Default for SampledParams {
+    fn default() -> Self {
+        SampledParams {
+            design: SampledDesign::Retimed,
+            max_command_change: 1.0,
+            max_halvings: 30,
+            descent_window: 0.5,
+            exit_radius: 0.2,
+            stall_scale: 1.0 / 64.0,
+            stall_progress: 1e-4,
+            stall_time: 1.0,
+        }
+    }
+}
+
+impl SampledParams {
+    /// Names the first value out of range.
+    pub fn validate(&self) -> Result<(), String> {
+        for (name, v) in [
+            ("max_command_change", self.max_command_change),
+            ("descent_window", self.descent_window),
+            ("stall_time", self.stall_time),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(format!("{name} = {v}: must be finite and > 0"));
+            }
+        }
+        let e = self.exit_radius;
+        if !(e.is_finite() && e >= 0.0) {
+            return Err(format!("exit_radius = {e}: must be finite and >= 0"));
+        }
+        let s = self.stall_scale;
+        if !(s > 0.0 && s <= 1.0) {
+            return Err(format!("stall_scale = {s}: must be in (0, 1]"));
+        }
+        let s = self.stall_progress;
+        if !(s.is_finite() && s >= 0.0) {
+            return Err(format!("stall_progress = {s}: must be finite and >= 0"));
+        }
+        if self.max_halvings > 60 {
+            return Err(format!(
+                "max_halvings = {}: must be at most 60",
+                self.max_halvings
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// Points checked for clearance along each held arc, its end included.
+const ARC_CHECKS: usize = 8;
+
+/// One sample's result.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SampledCommand {
+    /// The command to hold, (v, ω).
+    pub u: Vector2<f64>,
+    /// Ṽ at the sampled state (eq 53).
+    pub v: f64,
+    /// The retiming factor s (1 for the paper's design, 0 when no held arc qualifies).
+    pub scale: f64,
+    /// The state after holding `u` for h, by the model.
+    pub next: State,
+}
+
+/// The sampled loop's controller: the supervisor on its own (retimed) clock, and the watchdog.
+#[derive(Debug, Clone)]
+pub struct SampledController {
+    params: SampledParams,
+    pub supervisor: SaddleEscape,
+    /// The supervisor's time: advances by h per sample.
+    pub clock: f64,
+    /// Ṽ at the latest samples of the current step, newest last.
+    recent: VecDeque<f64>,
+    /// Consecutive slow samples (s < `stall_scale`) in step 1.
+    slow: usize,
+    /// Stall escapes started so far.
+    pub stalls: usize,
+}
+
+impl SampledController {
+    pub fn new(params: SampledParams, mut supervisor: SaddleEscape) -> Self {
+        if params.design == SampledDesign::Retimed {
+            supervisor.params.exit_radius = params.exit_radius;
+        }
+        SampledController {
+            params,
+            supervisor,
+            clock: 0.0,
+            recent: VecDeque::new(),
+            slow: 0,
+            stalls: 0,
+        }
+    }
+
+    pub fn params(&self) -> &SampledParams {
+        &self.params
+    }
+
+    /// Whether the supervisor is escaping a stall (not a saddle).
+    pub fn escaping_stall(&self) -> bool {
+        self.supervisor.target().is_some_and(|t| t.stall)
+    }
+
+    /// The command at the sampled state `z`, to be held for `h` s.
+    #[allow(clippy::too_many_arguments)]
+    pub fn sample(
+        &mut self,
+        control: &ControlParams,
+        nf: &NavigationFunction,
+        world: &World,
+        z: &State,
+        goal_heading: f64,
+        h: f64,
+        mut on: impl FnMut(Transition),
+    ) -> SampledCommand {
+        let t = self.clock;
+        let before = std::mem::discriminant(&self.supervisor.step);
+        self.supervisor.advance(t, z, nf, goal_heading, &mut on);
+        if std::mem::discriminant(&self.supervisor.step) != before {
+            self.recent.clear();
+        }
+        if self.params.design == SampledDesign::Paper {
+            let law = self.supervisor.command(control, nf, t, z, goal_heading);
+            self.clock += h;
+            return SampledCommand {
+                u: law.u,
+                v: law.v,
+                scale: 1.0,
+                next: arc(z, &law.u, h),
+            };
+        }
+        let alpha_only = ControlParams {
+            beta: 0.0,
+            ..*control
+        };
+        let law_params = match self.supervisor.step {
+            Step::Descend => control,
+            _ => &alpha_only,
+        };
+        let law = self.supervisor.command(law_params, nf, t, z, goal_heading);
+        let window = |secs: f64| ((secs / h).ceil() as usize).max(1);
+        let keep = window(self.params.descent_window).max(window(self.params.stall_time) + 1);
+        self.recent.push_back(law.v);
+        while self.recent.len() > keep {
+            self.recent.pop_front();
+        }
+        let bound = self
+            .recent
+            .iter()
+            .rev()
+            .take(window(self.params.descent_window))
+            .copied()
+            .fold(f64::MIN, f64::max);
+        // Eq 54: u = ũ_L + [0, θ̇_d]; only the feedback ũ_L is scaled, θ_d keeps its own time.
+        let ff = Vector2::new(0.0, self.supervisor.theta_d(t).1);
+        let mut feedback = law.u - ff;
+        if matches!(self.supervisor.step, Step::Escape { .. }) && feedback.norm() > 0.0 {
+            feedback *= control.k_l / feedback.norm();
+        }
+        let mut cmd = SampledCommand {
+            u: ff,
+            v: law.v,
+            scale: 0.0,
+            next: arc(z, &ff, h),
+        };
+        let mut s = 1.0;
+        for _ in 0..=self.params.max_halvings {
+            if feedback == Vector2::zeros() {
+                break;
+            }
+            let u = feedback * s + ff;
+            let free = (1..=ARC_CHECKS).all(|k| {
+                let zk = arc(z, &u, h * k as f64 / ARC_CHECKS as f64);
+                world.is_free(&Point2::new(zk.x, zk.y))
+            });
+            if free {
+                let next = arc(z, &u, h);
+                let after = self
+                    .supervisor
+                    .command(law_params, nf, t + h, &next, goal_heading);
+                if after.v < bound
+                    && (after.u - law.u).norm() <= self.params.max_command_change * law.u.norm()
+                {
+                    cmd = SampledCommand {
+                        u,
+                        v: law.v,
+                        scale: s,
+                        next,
+                    };
+                    break;
+                }
+            }
+            s *= 0.5;
+        }
+        self.clock += h;
+        let n = window(self.params.stall_time);
+        let no_progress =
+            self.recent.len() > n && self.recent[0] - law.v <= self.params.stall_progress * law.v;
+        let stalled = match self.supervisor.step {
+            Step::Descend => {
+                self.slow = if cmd.scale < self.params.stall_scale {
+                    self.slow + 1
+                } else {
+                    0
+                };
+                self.slow >= n || (no_progress && self.saddle_near(z, law.v).is_some())
+            }
+            // Given at least T (eqs 56-57) to get going.
+            Step::Escape { t0, .. } if self.escaping_stall() => {
+                no_progress && t - t0 >= self.supervisor.params.turn_time
+            }
+            _ => false,
+        };
+        if stalled {
+            self.recent.clear();
+            self.slow = 0;
+            self.on_stall(nf, z, goal_heading, law.v, &mut on);
+        }
+        cmd
+    }
+
+    /// A saddle within `exit_radius` of `z` whose value Ṽ = `v` exceeds.
+    fn saddle_near(&self, z: &State, v: f64) -> Option<SaddleTarget> {
+        let r = Point2::new(z.x, z.y);
+        self.supervisor
+            .saddles
+            .iter()
+            .copied()
+            .find(|s| !s.stall && (r - s.position).norm() < self.params.exit_radius && v > s.value)
+    }
+
+    /// The watchdog's recovery: step 1 starts steps 2-4 at `z` (for the saddle there, if any);
+    /// step 3 moves on to step 4 (its descent along θ_s is used up).
+    fn on_stall(
+        &mut self,
+        nf: &NavigationFunction,
+        z: &State,
+        goal_heading: f64,
+        v: f64,
+        on: impl FnMut(Transition),
+    ) {
+        match self.supervisor.step {
+            Step::Descend => {}
+            Step::Escape { .. } => return self.supervisor.end_escape(self.clock, on),
+            _ => return,
+        }
+        let r = Point2::new(z.x, z.y);
+        let mut target = match self.saddle_near(z, v) {
+            Some(s) => s,
+            None => {
+                let (_, grad) = nf.vn_gradient(&r);
+                // Down the gradient; a heading axis, so either way along it.
+                let theta_s = if grad.norm() > 0.0 {
+                    (-grad.y).atan2(-grad.x)
+                } else {
+                    z.z
+                };
+                let mut t = SaddleTarget::new(r, v, theta_s, goal_heading);
+                // The axis direction nearest the current heading.
+                let e = wrap_angle(z.z - goal_heading);
+                t.theta_d = e + wrap_angle(2.0 * (t.theta_d - e)) / 2.0;
+                t
+            }
+        };
+        target.stall = true;
+        self.stalls += 1;
+        self.supervisor.begin_escape(self.clock, target, on);
+    }
+}
