@@ -21,6 +21,10 @@
 //!   `stall_progress` in `stall_time` s.
 //!   Such slow progress within `exit_radius` of a saddle, above its value, also starts the
 //!   saddle's escape (R_i of eq 52 is only τ wide).
+//! - **Acceleration limits** (optional) lower s further, so the held command changes by at
+//!   most a·h per sample: the path is kept, only its timing changes. Where no s' ≤ s keeps the
+//!   limits (the law's direction turned too far between samples), the path and free space win:
+//!   s' exceeds them least, and the sample is counted. The descent check applies before limiting.
 
 use crate::control::{wrap_angle, ControlParams};
 use crate::escape::{SaddleEscape, SaddleTarget, Step, Transition};
@@ -61,6 +65,10 @@ pub struct SampledParams {
     pub stall_progress: f64,
     /// The watchdog's window, s.
     pub stall_time: f64,
+    /// Largest |Δv| per second between held commands, m/s² (0: none).
+    pub max_linear_accel: f64,
+    /// Largest |Δω| per second between held commands, rad/s² (0: none).
+    pub max_angular_accel: f64,
 }
 
 impl Default for SampledParams {
@@ -74,6 +82,8 @@ impl Default for SampledParams {
             stall_scale: 1.0 / 64.0,
             stall_progress: 1e-4,
             stall_time: 1.0,
+            max_linear_accel: 0.0,
+            max_angular_accel: 0.0,
         }
     }
 }
@@ -88,6 +98,16 @@ impl SampledParams {
         ] {
             if !(v.is_finite() && v > 0.0) {
                 return Err(format!("{name} = {v}: must be finite and > 0"));
+            }
+        }
+        for (name, v) in [
+            ("max_linear_accel", self.max_linear_accel),
+            ("max_angular_accel", self.max_angular_accel),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(format!(
+                    "{name} = {v}: must be finite and >= 0 (0: no limit)"
+                ));
             }
         }
         let e = self.exit_radius;
@@ -141,6 +161,10 @@ pub struct SampledController {
     slow: usize,
     /// Stall escapes started so far.
     pub stalls: usize,
+    /// The command held last.
+    last_u: Vector2<f64>,
+    /// Samples where the acceleration limits could not be kept on the law's path.
+    pub accel_exceeded: usize,
 }
 
 impl SampledController {
@@ -155,6 +179,8 @@ impl SampledController {
             recent: VecDeque::new(),
             slow: 0,
             stalls: 0,
+            last_u: Vector2::zeros(),
+            accel_exceeded: 0,
         }
     }
 
@@ -258,6 +284,25 @@ impl SampledController {
             }
             s *= 0.5;
         }
+        if cmd.scale > 0.0
+            && (self.params.max_linear_accel > 0.0 || self.params.max_angular_accel > 0.0)
+        {
+            let (s, within) = self.accel_limited(&feedback, &ff, cmd.scale, h);
+            if !within {
+                self.accel_exceeded += 1;
+            }
+            let u = feedback * s + ff;
+            let free = (1..=ARC_CHECKS).all(|k| {
+                let zk = arc(z, &u, h * k as f64 / ARC_CHECKS as f64);
+                world.is_free(&Point2::new(zk.x, zk.y))
+            });
+            if s < cmd.scale && free {
+                cmd.u = u;
+                cmd.scale = s;
+                cmd.next = arc(z, &u, h);
+            }
+        }
+        self.last_u = cmd.u;
         self.clock += h;
         let n = window(self.params.stall_time);
         let no_progress =
@@ -283,6 +328,43 @@ impl SampledController {
             self.on_stall(nf, z, goal_heading, law.v, &mut on);
         }
         cmd
+    }
+
+    /// The largest s' <= `s` with s'·`feedback` + `ff` within the acceleration limits of the
+    /// last command; if there is none, the s' in [0, s] that exceeds them least (false).
+    fn accel_limited(
+        &self,
+        feedback: &Vector2<f64>,
+        ff: &Vector2<f64>,
+        s: f64,
+        h: f64,
+    ) -> (f64, bool) {
+        let limits = [self.params.max_linear_accel, self.params.max_angular_accel];
+        let active = |i: &usize| limits[*i] > 0.0;
+        let excess = |x: f64| {
+            (0..2)
+                .filter(active)
+                .map(|i| (feedback[i] * x + ff[i] - self.last_u[i]).abs() - limits[i] * h)
+                .fold(f64::NEG_INFINITY, f64::max)
+        };
+        let (mut lo, mut hi) = (0.0, s);
+        let mut ends = vec![0.0, s];
+        for i in (0..2).filter(active).filter(|&i| feedback[i] != 0.0) {
+            let d = limits[i] * h;
+            let c = ff[i] - self.last_u[i];
+            let (a, b) = ((-d - c) / feedback[i], (d - c) / feedback[i]);
+            lo = f64::max(lo, a.min(b));
+            hi = f64::min(hi, a.max(b));
+            ends.extend([a.clamp(0.0, s), b.clamp(0.0, s)]);
+        }
+        if lo <= hi && excess(hi) <= 1e-12 {
+            return (hi, true);
+        }
+        let best = ends
+            .into_iter()
+            .min_by(|a, b| excess(*a).total_cmp(&excess(*b)).then(b.total_cmp(a)))
+            .unwrap_or(s);
+        (best, false)
     }
 
     /// A saddle within `exit_radius` of `z` whose value Ṽ = `v` exceeds.

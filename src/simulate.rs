@@ -162,6 +162,10 @@ pub struct RunSummary {
     pub stall_escapes: usize,
     pub max_abs_u1: f64,
     pub max_abs_u2: f64,
+    /// Largest |Δu1|/h and |Δu2|/h between held commands (sampled runs; 0 otherwise).
+    pub max_accel: [f64; 2],
+    /// Samples where the acceleration limits (if set) could not be kept on the path.
+    pub accel_exceeded: usize,
     pub t_end: f64,
     pub steps: usize,
     pub wall_ms: f64,
@@ -213,6 +217,8 @@ impl<'a> Recorder<'a> {
                 stall_escapes: 0,
                 max_abs_u1: 0.0,
                 max_abs_u2: 0.0,
+                max_accel: [0.0; 2],
+                accel_exceeded: 0,
                 t_end: 0.0,
                 steps: 0,
                 wall_ms: 0.0,
@@ -347,6 +353,7 @@ pub fn simulate(sc: &Scenario, start: &State, opts: &SimOptions) -> (RunSummary,
         Mode::Sampled { rate } => {
             let dt = 1.0 / rate;
             let mut ctl = SampledController::new(sc.sampled, sup);
+            let mut last_u: Vector2<f64> = Vector2::zeros();
             loop {
                 let cmd = ctl.sample(&sc.control, &sc.nf, &sc.world, &z, goal_heading, dt, |tr| {
                     rec.transition(Transition { t, ..tr })
@@ -357,7 +364,12 @@ pub fn simulate(sc: &Scenario, start: &State, opts: &SimOptions) -> (RunSummary,
                     ..Default::default()
                 };
                 rec.s.stall_escapes = ctl.stalls;
+                rec.s.accel_exceeded = ctl.accel_exceeded;
                 rec.scale = cmd.scale;
+                for (k, a) in rec.s.max_accel.iter_mut().enumerate() {
+                    *a = a.max((cmd.u[k] - last_u[k]).abs() / dt);
+                }
+                last_u = cmd.u;
                 if !rec.visit(t, &z, &ctl.supervisor, ctl.clock, &fb, steps == 0) {
                     break;
                 }

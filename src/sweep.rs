@@ -32,6 +32,10 @@ pub struct SweepSummary {
     pub collisions: usize,
     pub saddle_entries: usize,
     pub v_tilde_increases: usize,
+    /// Stall escapes of the sampled controller, all runs.
+    pub stall_escapes: usize,
+    /// Samples (all runs) where acceleration limits could not be kept on the path, and all samples.
+    pub accel_exceeded: [usize; 2],
     pub median_time_to_goal_s: Option<f64>,
     pub p90_time_to_goal_s: Option<f64>,
     pub max_time_to_goal_s: Option<f64>,
@@ -81,6 +85,11 @@ pub fn sweep(
         collisions: runs.iter().filter(|r| r.collided).count(),
         saddle_entries: runs.iter().map(|r| r.saddle_entries).sum(),
         v_tilde_increases: runs.iter().map(|r| r.v_tilde_increases).sum(),
+        stall_escapes: runs.iter().map(|r| r.stall_escapes).sum(),
+        accel_exceeded: [
+            runs.iter().map(|r| r.accel_exceeded).sum(),
+            runs.iter().map(|r| r.steps).sum(),
+        ],
         median_time_to_goal_s: q(0.5),
         p90_time_to_goal_s: q(0.9),
         max_time_to_goal_s: times.last().copied(),
