@@ -23,5 +23,7 @@ navigator:
     saddle_escape: true        # Sect. 3.3
     tau: 0.01                  # τ, eq 52, m
     turn_time: 3.0             # T, eqs 56-57, s
+    sampled_design: retimed    # retimed (held arcs that follow the continuous path) | paper (eq 54 held)
+    max_command_change: 1.0    # ρ: the law's command may change by ρ‖u‖ over one held arc
     plan_rate: 2.0             # Hz of ~/plan
     plan_horizon: 30.0         # s ahead in ~/plan

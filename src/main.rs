@@ -7,8 +7,9 @@ use navfield::critical::{critical_points, CriticalPoint};
 use navfield::navigation::NavigationFunction;
 use navfield::ode::Tolerances;
 use navfield::params::ControllerConfig;
+use navfield::sampled::SampledDesign;
 use navfield::simulate::{control_at, simulate, Mode, Sample, Scenario, SimOptions};
-use navfield::sweep::{random_starts, sweep};
+use navfield::sweep::{random_starts, sweep, SweepSummary};
 use navfield::world::World;
 use navfield::{plot, State};
 use serde_json::json;
@@ -50,6 +51,13 @@ enum Cmd {
         starts: usize,
         #[arg(long, default_value_t = 1)]
         seed: u64,
+        /// Sweep at each of these rates (Hz, comma-separated) with both sampled designs and once
+        /// in continuous time; prints one JSON line per sweep.
+        #[arg(long, value_delimiter = ',')]
+        rates: Vec<f64>,
+        /// With --rates: plot arrivals and median time to goal against the rate (PNG).
+        #[arg(long)]
+        plot: Option<PathBuf>,
     },
     /// The ROS 2 navigator node: odometry and goal_pose in, cmd_vel out.
     Navigator {
@@ -316,18 +324,65 @@ fn run(cli: Cli) -> Result<(), Failure> {
             common,
             starts,
             seed,
+            rates,
+            plot,
         } => {
-            let sc = scenario(&common)?;
+            let mut sc = scenario(&common)?;
             warn_critical(&sc);
             let poses = random_starts(&sc, starts, seed);
-            let bar = ProgressBar::new(poses.len() as u64);
-            bar.set_style(
-                ProgressStyle::with_template("{bar:40} {pos}/{len} runs {elapsed}")
-                    .expect("valid template"),
-            );
-            let (summary, _) = sweep(&sc, &poses, &options(&common, false), || bar.inc(1));
-            bar.finish_and_clear();
-            print_json(&summary);
+            let run = |sc: &Scenario, opts: &SimOptions| {
+                let bar = ProgressBar::new(poses.len() as u64);
+                bar.set_style(
+                    ProgressStyle::with_template("{bar:40} {pos}/{len} runs {elapsed}")
+                        .expect("valid template"),
+                );
+                let (summary, _) = sweep(sc, &poses, opts, || bar.inc(1));
+                bar.finish_and_clear();
+                summary
+            };
+            if rates.is_empty() {
+                if plot.is_some() {
+                    return Err(bad("--plot needs --rates"));
+                }
+                print_json(&run(&sc, &options(&common, false)));
+                return Ok(());
+            }
+            if let Some(r) = rates.iter().find(|r| !(r.is_finite() && **r > 0.0)) {
+                return Err(bad(format!("--rates: {r} is not a rate > 0")));
+            }
+            let pct = |s: &SweepSummary| 100.0 * s.reached as f64 / s.runs.max(1) as f64;
+            let median = |s: &SweepSummary| s.median_time_to_goal_s.unwrap_or(f64::NAN);
+            let mut opts = options(&common, false);
+            opts.mode = Mode::Adaptive(Tolerances::default());
+            let cont = run(&sc, &opts);
+            print_json(&json!({"mode": "continuous", "summary": cont}));
+            let mut series = Vec::new();
+            for design in [SampledDesign::Paper, SampledDesign::Retimed] {
+                sc.sampled.design = design;
+                let mut pts = Vec::new();
+                for &rate in &rates {
+                    opts.mode = Mode::Sampled { rate };
+                    let s = run(&sc, &opts);
+                    print_json(
+                        &json!({"mode": "sampled", "design": design, "rate": rate, "summary": s}),
+                    );
+                    pts.push((rate, pct(&s), median(&s)));
+                }
+                let name = match design {
+                    SampledDesign::Paper => "eq 54 held (paper)",
+                    SampledDesign::Retimed => "retimed (navfield)",
+                };
+                series.push((name.to_string(), pts));
+            }
+            if let Some(p) = plot {
+                let title = format!(
+                    "{}: {} random starts, seed {seed}",
+                    sc.world.name,
+                    poses.len()
+                );
+                plot::rate_plot(&p, &title, &series, (pct(&cont), median(&cont)))
+                    .map_err(|e| Failure(1, e.to_string()))?;
+            }
         }
         Cmd::Navigator { node } => {
             let args = navfield::ros::navigator_node::NavigatorArgs {

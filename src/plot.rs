@@ -474,6 +474,90 @@ fn draw_time(path: &Path, samples: &[Sample]) -> Res {
     Ok(())
 }
 
+/// One design's sweep results by control rate: (rate Hz, arrivals %, median time to goal s).
+pub type RateSeries = (String, Vec<(f64, f64, f64)>);
+
+/// Arrivals and median time to goal against the control rate, one line per design, and the
+/// continuous law as a dashed level: a 900x700 PNG.
+pub fn rate_plot(
+    path: &Path,
+    title: &str,
+    series: &[RateSeries],
+    continuous: (f64, f64),
+) -> Result<(), PlotError> {
+    fonts();
+    finish(path, draw_rates(path, title, series, continuous))
+}
+
+fn draw_rates(path: &Path, title: &str, series: &[RateSeries], continuous: (f64, f64)) -> Res {
+    let root = BitMapBackend::new(path, (900, 700)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let root = root.titled(title, (FONT, 24))?;
+    let rates = span(series.iter().flat_map(|s| s.1.iter().map(|p| p.0)));
+    let panels: [(&str, fn(&(f64, f64, f64)) -> f64, f64); 2] = [
+        ("arrivals [%]", |p| p.1, continuous.0),
+        ("median time to goal [s]", |p| p.2, continuous.1),
+    ];
+    for (k, ((desc, f, level), area)) in panels.iter().zip(root.split_evenly((2, 1))).enumerate() {
+        let ys = series
+            .iter()
+            .flat_map(|s| s.1.iter().map(f))
+            .chain([*level]);
+        let (y0, y1) = if k == 0 {
+            (0.0, 105.0)
+        } else {
+            (0.0, span(ys).1 * 1.15)
+        };
+        let mut c = ChartBuilder::on(&area)
+            .margin(14)
+            .x_label_area_size(45)
+            .y_label_area_size(70)
+            .build_cartesian_2d((rates.0 * 0.9..rates.1 * 1.1).log_scale(), y0..y1)?;
+        c.configure_mesh()
+            .label_style((FONT, 15))
+            .axis_desc_style((FONT, 17))
+            .x_desc("control rate [Hz] (command held between samples)")
+            .y_desc(*desc)
+            .x_label_formatter(&tick)
+            .y_label_formatter(&tick)
+            .draw()?;
+        for (j, (name, pts)) in series.iter().enumerate() {
+            let style = run_color(j).stroke_width(3);
+            let line: Vec<(f64, f64)> = pts.iter().map(|p| (p.0, f(p))).filter(ok).collect();
+            c.draw_series(LineSeries::new(line.iter().copied(), style))?
+                .label(name.clone())
+                .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], style));
+            c.draw_series(
+                line.iter()
+                    .map(|&p| Circle::new(p, 5, run_color(j).filled())),
+            )?;
+        }
+        if level.is_finite() {
+            let style = BLACK.stroke_width(1);
+            let dashes = (0..40).map(|i| {
+                let a = rates.0 * 0.9 * ((rates.1 * 1.1) / (rates.0 * 0.9)).powf(i as f64 / 40.0);
+                let b = a * ((rates.1 * 1.1) / (rates.0 * 0.9)).powf(0.5 / 40.0);
+                PathElement::new([(a, *level), (b, *level)], style)
+            });
+            c.draw_series(dashes)?
+                .label("continuous law (paper)")
+                .legend(move |(x, y)| PathElement::new([(x, y), (x + 8, y)], style));
+        }
+        c.configure_series_labels()
+            .position(if k == 0 {
+                SeriesLabelPosition::LowerRight
+            } else {
+                SeriesLabelPosition::UpperRight
+            })
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .label_font((FONT, 15))
+            .draw()?;
+    }
+    root.present()?;
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -135,7 +135,7 @@ pub async fn run(a: WatchArgs) -> Result<WatchResult, String> {
                     eprintln!("state: {}", s.data);
                     r.states.push(s.data.clone());
                 }
-                navigating |= matches!(s.data.as_str(), "navigating" | "escaping_saddle");
+                navigating |= matches!(s.data.as_str(), "navigating" | "escaping_saddle" | "escaping_stall");
                 if s.data == "succeeded" && navigating {
                     r.succeeded = true;
                     r.time_to_goal_s = match (t_first_motion, r.path.last()) {

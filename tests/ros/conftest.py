@@ -154,10 +154,12 @@ def run_navfield(args: list[str], env: Optional[dict] = None, timeout: float = 6
                           capture_output=True, text=True, timeout=timeout)
 
 
-def navfield_control(world: Path, goal: tuple, pose: tuple, params: Optional[Path] = None) -> dict:
-    """`navfield control`: the command at time 0 of a new goal, as JSON (u1, u2, v)."""
+def navfield_control(world: Path, goal: tuple, pose: tuple, params: Optional[Path] = None,
+                     rate: float = 50.0) -> dict:
+    """`navfield control --rate`: the first command of a new goal at the node's control rate,
+    as JSON (u1, u2, v)."""
     args = ["control", "--world", str(world), f"--goal={goal[0]!r},{goal[1]!r},{goal[2]!r}",
-            f"--pose={pose[0]!r},{pose[1]!r},{pose[2]!r}"]
+            f"--pose={pose[0]!r},{pose[1]!r},{pose[2]!r}", f"--rate={rate!r}"]
     if params is not None:
         args += ["--params", str(params)]
     r = run_navfield(args)

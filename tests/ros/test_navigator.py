@@ -343,13 +343,13 @@ def test_describe_all_navigator_parameters(nodes, peer):
     client = AsyncParameterClient(peer.node, "/navigator")
     peer.wait_for(client.services_are_ready, 20, "the navigator's parameter services are not there")
     names = peer.wait_future(client.list_parameters(), 10, "list_parameters").result.names
-    assert len(names) == 20, names
+    assert len(names) == 22, names
     # 16 at a time work ...
     for i in range(0, len(names), 10):
         part = peer.wait_future(client.describe_parameters(names[i:i + 10]), 10, "describe_parameters (10)")
         assert [d.name for d in part.descriptors] == names[i:i + 10]
-    # ... all 20 at once must too.
-    r = peer.wait_future(client.describe_parameters(names), 5, "describe_parameters for all 20 parameters")
+    # ... all 22 at once must too.
+    r = peer.wait_future(client.describe_parameters(names), 5, "describe_parameters for all 22 parameters")
     assert [d.name for d in r.descriptors] == names
 
 
