@@ -4,6 +4,7 @@ use crate::escape::SaddleTarget;
 use crate::navigation::NavigationFunction;
 use crate::world::World;
 use nalgebra::{Point2, SymmetricEigen, Vector2, Vector3};
+use rayon::prelude::*;
 use serde::Serialize;
 use std::f64::consts::PI;
 
@@ -88,21 +89,34 @@ pub fn critical_points(
 ) -> CriticalReport {
     let (lo, hi) = world.bounds();
     let step = Vector2::new((hi.x - lo.x) / GRID as f64, (hi.y - lo.y) / GRID as f64);
-    let mut gnorm = vec![f64::NAN; (GRID + 1) * (GRID + 1)];
     let idx = |i: usize, j: usize| i * (GRID + 1) + j;
+    let at = |i: usize, j: usize| Point2::new(lo.x + i as f64 * step.x, lo.y + j as f64 * step.y);
+    // Per grid point, in parallel: ‖∇V_n‖, min_i Ô_i(r̂) and det ∂r̂/∂r (NaN outside free space).
+    let grid: Vec<(f64, f64, f64)> = (0..(GRID + 1) * (GRID + 1))
+        .into_par_iter()
+        .map(|k| {
+            let p = at(k / (GRID + 1), k % (GRID + 1));
+            if world.is_free(&p) {
+                let (_, g) = nf.vn_gradient(&p);
+                let (min_o, det) = nf.model_validity(&p);
+                (g.norm(), min_o, det)
+            } else {
+                (f64::NAN, f64::NAN, f64::NAN)
+            }
+        })
+        .collect();
+    let gnorm: Vec<f64> = grid.iter().map(|c| c.0).collect();
     let mut free = 0usize;
     // Grid points where r̂ leaves the model world, and where the map folds: count, first one.
     let mut outside: (usize, Option<Point2<f64>>) = (0, None);
     let mut folded: (usize, Option<Point2<f64>>) = (0, None);
     for i in 0..=GRID {
         for j in 0..=GRID {
-            let p = Point2::new(lo.x + i as f64 * step.x, lo.y + j as f64 * step.y);
+            let p = at(i, j);
+            let (_, min_o, det) = grid[idx(i, j)];
             if world.is_free(&p) {
-                let (_, g) = nf.vn_gradient(&p);
-                gnorm[idx(i, j)] = g.norm();
                 free += 1;
                 // The star-to-sphere map must land in the model world and not fold (eq 37).
-                let (min_o, det) = nf.model_validity(&p);
                 if min_o.is_nan() || min_o <= 0.0 {
                     outside.0 += 1;
                     outside.1.get_or_insert(p);
@@ -153,18 +167,21 @@ pub fn critical_points(
         }
     }
 
+    // Newton from every seed in parallel, then the first of each point in seed order.
+    let ends: Vec<Option<Point2<f64>>> = seeds
+        .par_iter()
+        .map(|s| newton(world, nf, *s, step.norm()))
+        .collect();
     let mut found: Vec<Point2<f64>> = vec![nf.goal()];
-    for s in seeds {
-        if let Some(p) = newton(world, nf, s, step.norm()) {
-            if found.iter().all(|q| (q - p).norm() > 1e-6) {
-                found.push(p);
-            }
+    for p in ends.into_iter().flatten() {
+        if found.iter().all(|q| (q - p).norm() > 1e-6) {
+            found.push(p);
         }
     }
 
     let d = Vector2::new(goal_heading.cos(), goal_heading.sin());
     let mut points: Vec<CriticalPoint> = found
-        .iter()
+        .par_iter()
         .map(|p| classify(nf, p, &d, (p - nf.goal()).norm() < 1e-9))
         .collect();
     points.sort_by(|a, b| {

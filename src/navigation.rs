@@ -6,6 +6,9 @@ use crate::Scalar;
 use nalgebra::{Matrix2, Matrix3, Point2, SVector, Vector2, Vector3};
 use num_dual::{gradient, hessian};
 
+/// Worlds with at most this many obstacles (boundary included) keep O_i(r) on the stack.
+const STACK_OBSTACLES: usize = 8;
+
 /// V for one goal position. Arguments are `q = (x, y, e)`: world position and heading error.
 #[derive(Debug, Clone)]
 pub struct NavigationFunction {
@@ -67,15 +70,24 @@ impl NavigationFunction {
         let rx = x - self.goal.x;
         let ry = y - self.goal.y;
         let d2 = rx * rx + ry * ry;
+        // O_i(r), each once: on the stack for small worlds.
+        let mut stack = [D::zero(); STACK_OBSTACLES];
+        let mut heap = Vec::new();
+        let values = if self.obstacles.len() <= STACK_OBSTACLES {
+            &mut stack[..self.obstacles.len()]
+        } else {
+            heap.resize(self.obstacles.len(), D::zero());
+            &mut heap[..]
+        };
         let mut prod = D::one();
-        for o in &self.obstacles {
-            prod *= o.value(x, y);
+        for (v, o) in values.iter_mut().zip(&self.obstacles) {
+            *v = o.value(x, y);
+            prod *= *v;
         }
         // eq 38 times O_i/O_i: s_i = |r|² Π_j O_j / (|r|² Π_j O_j + λ_s O_i²), the same where O_i ≠ 0.
         let num = d2 * prod;
         let (mut sum_s, mut ax, mut ay) = (D::zero(), D::zero(), D::zero());
-        for o in &self.obstacles {
-            let oi = o.value(x, y);
+        for (&oi, o) in values.iter().zip(&self.obstacles) {
             let s = num / (num + oi * oi * self.params.lambda_s);
             let (tx, ty) = o.to_disk(x, y, oi);
             sum_s += s;

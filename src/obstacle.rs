@@ -117,12 +117,14 @@ const INFLATION_SAMPLES: usize = 2880;
 /// limit 0 at `x = 0` where `n > 2` is not (there `powf` would give NaN).
 #[inline]
 pub fn abs_pow<D: Scalar>(x: D, n: f64) -> D {
-    if n.fract() == 0.0 && n <= i32::MAX as f64 {
-        let k = n as i32;
-        if k % 2 == 0 {
-            x.powi(k)
-        } else {
-            x.abs().powi(k)
+    // Integer test without a call to `trunc`.
+    if n.abs() <= i32::MAX as f64 && (n as i32) as f64 == n {
+        // The common exponents as constants, so the `powi` inside `powi` folds away.
+        match n as i32 {
+            2 => x.powi(2),
+            4 => x.powi(4),
+            k if k % 2 == 0 => x.powi(k),
+            k => x.abs().powi(k),
         }
     } else if x.re() == 0.0 {
         x * 0.0
