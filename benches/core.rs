@@ -2,81 +2,19 @@
 //! and scaling with the number of obstacles. `cargo bench --bench core`; with `-- --test` each
 //! benchmark runs once (a smoke test, no timing).
 
+mod common;
+
+use common::{free_poses, grid_world, scenario, world, SCALING};
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use nalgebra::{Point2, Vector3};
-use navfield::control::ControlParams;
 use navfield::critical::critical_points;
-use navfield::escape::EscapeParams;
 use navfield::navigation::NavigationFunction;
-use navfield::simulate::{simulate, Scenario, SimOptions};
+use navfield::simulate::{simulate, SimOptions};
 use navfield::sweep::{random_starts, sweep};
 use navfield::world::World;
 use navfield::State;
-use rand::{Rng, SeedableRng};
-use rand_chacha::ChaCha8Rng;
 use std::hint::black_box;
 use std::time::Duration;
-
-fn world(name: &str) -> World {
-    World::from_file(
-        &std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-            .join("config/worlds")
-            .join(name),
-    )
-    .unwrap()
-}
-
-fn scenario(w: World) -> Scenario {
-    let g = w.goal.unwrap();
-    Scenario::new(w, g, ControlParams::default(), EscapeParams::default()).unwrap()
-}
-
-/// `n` obstacles on a grid, alternating circles and rotated ellipses, in a rounded-square room;
-/// the goal sits between the first four cells.
-fn grid_world(n: usize) -> World {
-    let cols = (n as f64).sqrt().ceil() as usize;
-    let rows = n.div_ceil(cols);
-    let s = 1.6;
-    let cx = |c: usize| (c as f64 - (cols - 1) as f64 / 2.0) * s;
-    let cy = |r: usize| (r as f64 - (rows - 1) as f64 / 2.0) * s;
-    let mut yaml = format!(
-        "name: grid{n}\nnavigation: {{ kappa: 4.0, lambda_s: 1.0e8, k_w: 0.1 }}\n\
-         boundary: {{ shape: superellipse, center: [0.0, 0.0], semi_axes: [{:.3}, {:.3}], exponent: 4 }}\n\
-         obstacles:\n",
-        cx(cols - 1) + 1.5,
-        cy(rows - 1) + 1.5
-    );
-    for k in 0..n {
-        let (x, y) = (cx(k % cols), cy(k / cols));
-        if k % 2 == 0 {
-            yaml += &format!("  - {{ shape: circle, center: [{x:.3}, {y:.3}], radius: 0.3 }}\n");
-        } else {
-            yaml += &format!(
-                "  - {{ shape: ellipse, center: [{x:.3}, {y:.3}], semi_axes: [0.4, 0.25], rotation: 0.6 }}\n"
-            );
-        }
-    }
-    yaml += &format!(
-        "goal: [{:.3}, {:.3}, 0.0]\n",
-        cx(0) + s / 2.0,
-        cy(0) + s / 2.0
-    );
-    World::from_yaml(&yaml).unwrap()
-}
-
-/// `n` poses (x, y, heading error) uniform over the free space.
-fn free_poses(w: &World, n: usize) -> Vec<Vector3<f64>> {
-    let mut rng = ChaCha8Rng::seed_from_u64(7);
-    let (lo, hi) = w.bounds();
-    let mut out = Vec::with_capacity(n);
-    while out.len() < n {
-        let p = Point2::new(rng.random_range(lo.x..hi.x), rng.random_range(lo.y..hi.y));
-        if w.is_free(&p) {
-            out.push(Vector3::new(p.x, p.y, rng.random_range(-3.0..3.0)));
-        }
-    }
-    out
-}
 
 /// Benchmarks `f` over `poses` in turn, one pose an iteration.
 fn per_pose<R>(
@@ -152,8 +90,6 @@ fn heavy(c: &mut Criterion) {
     });
     g.finish();
 }
-
-const SCALING: [usize; 4] = [1, 3, 10, 30];
 
 fn scaling(c: &mut Criterion) {
     let worlds: Vec<World> = SCALING.iter().map(|&n| grid_world(n)).collect();
