@@ -16,6 +16,7 @@ start=$(date +%s)
 scripts/setup_ros_python.sh
 cargo build --release --locked
 cargo test --release --locked
+cargo bench --locked --bench core -- --test  # each benchmark once: a smoke test, no timing
 
 # The rclpy suite. No test collected (pytest's exit 5) is a failure, not a pass.
 status=0
