@@ -125,13 +125,17 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             .x_desc("obstacles (inner, grid world)")
             .y_desc(format!("median, {unit}"))
             .x_label_formatter(&|x| format!("{x:.0}"))
+            .y_label_formatter(&|y| format!("{y}"))
+            .light_line_style(WHITE)
             .draw()?;
         for (k, (name, pts)) in series.iter().enumerate() {
-            let color = Palette99::pick(k * 2).to_rgba();
+            let color = [RGBColor(150, 150, 150), RGBColor(31, 119, 180)][k % 2];
             chart
                 .draw_series(LineSeries::new(pts.clone(), color.stroke_width(2)))?
                 .label(*name)
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color));
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
+                });
             chart.draw_series(pts.iter().map(|p| Circle::new(*p, 4, color.filled())))?;
         }
         chart
