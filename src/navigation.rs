@@ -3,8 +3,8 @@
 use crate::obstacle::{abs_pow, StarObstacle};
 use crate::world::{NavigationParams, World, WorldError};
 use crate::Scalar;
-use nalgebra::{Matrix2, Matrix3, Point2, SVector, Vector2, Vector3};
-use num_dual::{gradient, hessian};
+use nalgebra::{Matrix2, Matrix3, Point2, SVector, Vector2, Vector3, U2, U3};
+use num_dual::{gradient, hessian, Derivative, DualVec};
 
 /// Worlds with at most this many obstacles (boundary included) keep O_i(r) on the stack.
 const STACK_OBSTACLES: usize = 8;
@@ -101,7 +101,15 @@ impl NavigationFunction {
     /// V(x, y, e) of eq 40 (V_n of eq 36 when e = 0), generic over dual numbers.
     #[inline]
     pub fn eval<D: Scalar>(&self, x: D, y: D, e: D) -> D {
+        self.eval_lifted(x, y, e, |h| h)
+    }
+
+    /// [`eval`](Self::eval) with r̂ computed in `P` and lifted into `D`: r̂ does not depend
+    /// on e, so its derivatives need not carry one.
+    #[inline]
+    fn eval_lifted<P: Scalar, D: Scalar>(&self, x: P, y: P, e: D, lift: impl Fn(P) -> D) -> D {
         let (hx, hy) = self.model_point(x, y);
+        let (hx, hy) = (lift(hx), lift(hy));
         let dx = hx - self.goal.x;
         let dy = hy - self.goal.y;
         let n2 = dx * dx + dy * dy;
@@ -143,9 +151,16 @@ impl NavigationFunction {
     }
 
     /// V(q) and ∇V, exact.
-    #[inline]
+    #[inline(never)]
     pub fn v_gradient(&self, q: &Vector3<f64>) -> (f64, Vector3<f64>) {
-        gradient(|v: SVector<_, 3>| self.eval(v[0], v[1], v[2]), q)
+        let seed = |re: f64, d: Vector2<f64>| DualVec::<f64, U2>::new(re, Derivative::some(d));
+        let e = DualVec::<f64, U3>::new(q.z, Derivative::some(Vector3::z()));
+        let lift = |h: DualVec<f64, U2>| {
+            let d = h.eps.0.map(|d| Vector3::new(d[0], d[1], 0.0));
+            DualVec::new(h.re, Derivative::new(d))
+        };
+        let v = self.eval_lifted(seed(q.x, Vector2::x()), seed(q.y, Vector2::y()), e, lift);
+        (v.re, v.eps.0.unwrap_or_else(Vector3::zeros))
     }
 
     /// V(q), ∇V and the Hessian P (Sect. 2.2), exact.
