@@ -3,8 +3,11 @@
 use crate::obstacle::{abs_pow, StarObstacle};
 use crate::world::{NavigationParams, World, WorldError};
 use crate::Scalar;
-use nalgebra::{Matrix2, Matrix3, Point2, SVector, Vector2, Vector3};
-use num_dual::{gradient, hessian};
+use nalgebra::{Matrix2, Matrix3, Point2, SVector, Vector2, Vector3, U2, U3};
+use num_dual::{gradient, hessian, Derivative, DualVec};
+
+/// Worlds with at most this many obstacles (boundary included) keep O_i(r) on the stack.
+const STACK_OBSTACLES: usize = 8;
 
 /// V for one goal position. Arguments are `q = (x, y, e)`: world position and heading error.
 #[derive(Debug, Clone)]
@@ -67,15 +70,24 @@ impl NavigationFunction {
         let rx = x - self.goal.x;
         let ry = y - self.goal.y;
         let d2 = rx * rx + ry * ry;
+        // O_i(r), each once: on the stack for small worlds.
+        let mut stack = [D::zero(); STACK_OBSTACLES];
+        let mut heap = Vec::new();
+        let values = if self.obstacles.len() <= STACK_OBSTACLES {
+            &mut stack[..self.obstacles.len()]
+        } else {
+            heap.resize(self.obstacles.len(), D::zero());
+            &mut heap[..]
+        };
         let mut prod = D::one();
-        for o in &self.obstacles {
-            prod *= o.value(x, y);
+        for (v, o) in values.iter_mut().zip(&self.obstacles) {
+            *v = o.value(x, y);
+            prod *= *v;
         }
         // eq 38 times O_i/O_i: s_i = |r|² Π_j O_j / (|r|² Π_j O_j + λ_s O_i²), the same where O_i ≠ 0.
         let num = d2 * prod;
         let (mut sum_s, mut ax, mut ay) = (D::zero(), D::zero(), D::zero());
-        for o in &self.obstacles {
-            let oi = o.value(x, y);
+        for (&oi, o) in values.iter().zip(&self.obstacles) {
             let s = num / (num + oi * oi * self.params.lambda_s);
             let (tx, ty) = o.to_disk(x, y, oi);
             sum_s += s;
@@ -89,7 +101,15 @@ impl NavigationFunction {
     /// V(x, y, e) of eq 40 (V_n of eq 36 when e = 0), generic over dual numbers.
     #[inline]
     pub fn eval<D: Scalar>(&self, x: D, y: D, e: D) -> D {
+        self.eval_lifted(x, y, e, |h| h)
+    }
+
+    /// [`eval`](Self::eval) with r̂ computed in `P` and lifted into `D`: r̂ does not depend
+    /// on e, so its derivatives need not carry one.
+    #[inline]
+    fn eval_lifted<P: Scalar, D: Scalar>(&self, x: P, y: P, e: D, lift: impl Fn(P) -> D) -> D {
         let (hx, hy) = self.model_point(x, y);
+        let (hx, hy) = (lift(hx), lift(hy));
         let dx = hx - self.goal.x;
         let dy = hy - self.goal.y;
         let n2 = dx * dx + dy * dy;
@@ -131,9 +151,16 @@ impl NavigationFunction {
     }
 
     /// V(q) and ∇V, exact.
-    #[inline]
+    #[inline(never)]
     pub fn v_gradient(&self, q: &Vector3<f64>) -> (f64, Vector3<f64>) {
-        gradient(|v: SVector<_, 3>| self.eval(v[0], v[1], v[2]), q)
+        let seed = |re: f64, d: Vector2<f64>| DualVec::<f64, U2>::new(re, Derivative::some(d));
+        let e = DualVec::<f64, U3>::new(q.z, Derivative::some(Vector3::z()));
+        let lift = |h: DualVec<f64, U2>| {
+            let d = h.eps.0.map(|d| Vector3::new(d[0], d[1], 0.0));
+            DualVec::new(h.re, Derivative::new(d))
+        };
+        let v = self.eval_lifted(seed(q.x, Vector2::x()), seed(q.y, Vector2::y()), e, lift);
+        (v.re, v.eps.0.unwrap_or_else(Vector3::zeros))
     }
 
     /// V(q), ∇V and the Hessian P (Sect. 2.2), exact.
