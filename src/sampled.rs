@@ -4,11 +4,12 @@
 //! [`SampledDesign::Paper`] holds eq 54 as it is. [`SampledDesign::Retimed`] is an extension:
 //! - **Retiming.** It holds s·ũ_L + [0, θ̇_d] (eq 54 with its feedback part scaled),
 //!   s ∈ {1, 1/2, 1/4, …}. The system is driftless, so scaling u retimes the continuous path
-//!   without changing it. s is the largest value for which the held arc stays in the (inflated) free space all along,
-//!   ends where the law's command differs from the held one by at most ρ‖u‖, and ends with Ṽ
-//!   below its maximum over the last `descent_window` seconds. So Ṽ's running maximum over that
-//!   window never rises and falls at least once per window, and no orbit of the loop is
-//!   periodic within the window (a 2-cycle would need Ṽ below itself).
+//!   without changing it. s is the largest value for which the held arc stays in the
+//!   (inflated) free space all along, ends where the law's feedback ũ_L differs from the one
+//!   held (before scaling) by at most ρ‖ũ_L‖, and ends with Ṽ below its maximum over the last
+//!   `descent_window` seconds. Within a step, Ṽ's running maximum over that window never
+//!   rises, and no orbit of the loop is periodic within the window (a 2-cycle would need Ṽ
+//!   below itself).
 //! - **Escape without the skew term.** In steps 2-4 the feedback uses β = 0: the desired
 //!   heading already points down the saddle, and β̂ ~ 1/g is what a held command cannot
 //!   follow. In step 3 it runs at speed k_L (a retiming: the path is the α-term's) and lasts
@@ -245,7 +246,8 @@ impl SampledController {
             .fold(f64::MIN, f64::max);
         // Eq 54: u = ũ_L + [0, θ̇_d]; only the feedback ũ_L is scaled, θ_d keeps its own time.
         let ff = Vector2::new(0.0, self.supervisor.theta_d(t).1);
-        let mut feedback = law.u - ff;
+        let raw = law.u - ff;
+        let mut feedback = raw;
         if matches!(self.supervisor.step, Step::Escape { .. }) && feedback.norm() > 0.0 {
             feedback *= control.k_l / feedback.norm();
         }
@@ -270,9 +272,9 @@ impl SampledController {
                 let after = self
                     .supervisor
                     .command(law_params, nf, t + h, &next, goal_heading);
-                if after.v < bound
-                    && (after.u - law.u).norm() <= self.params.max_command_change * law.u.norm()
-                {
+                let after_ff = Vector2::new(0.0, self.supervisor.theta_d(t + h).1);
+                let change = (after.u - after_ff - raw).norm();
+                if after.v < bound && change <= self.params.max_command_change * raw.norm() {
                     cmd = SampledCommand {
                         u,
                         v: law.v,
