@@ -494,7 +494,8 @@ fn draw_rates(path: &Path, title: &str, series: &[RateSeries], continuous: (f64,
     root.fill(&WHITE)?;
     let root = root.titled(title, (FONT, 24))?;
     let rates = span(series.iter().flat_map(|s| s.1.iter().map(|p| p.0)));
-    let panels: [(&str, fn(&(f64, f64, f64)) -> f64, f64); 2] = [
+    type Panel<'a> = (&'a str, fn(&(f64, f64, f64)) -> f64, f64);
+    let panels: [Panel; 2] = [
         ("arrivals [%]", |p| p.1, continuous.0),
         ("median time to goal [s]", |p| p.2, continuous.1),
     ];
