@@ -323,6 +323,7 @@ fn run(cli: Cli) -> Result<(), Failure> {
                 world: node.world,
                 namespace: node.namespace,
                 node_name: node.node_name.unwrap_or_else(|| "navigator".into()),
+                overrides: Vec::new(),
             };
             ros_runtime()?
                 .block_on(navfield::ros::navigator_node::run(args))
@@ -334,6 +335,7 @@ fn run(cli: Cli) -> Result<(), Failure> {
                 world: node.world,
                 namespace: node.namespace,
                 node_name: node.node_name.unwrap_or_else(|| "sim_robot".into()),
+                overrides: Vec::new(),
             };
             ros_runtime()?
                 .block_on(navfield::ros::sim_robot_node::run(args))

@@ -1,6 +1,7 @@
 //! ROS 2 plumbing over ros2-client: the nodes translate messages and time, nothing more.
 
 pub mod goal;
+
 pub mod msg;
 pub mod navigator_node;
 pub mod params;
@@ -13,7 +14,9 @@ use ros2_client::rosout::RosoutRaw;
 use ros2_client::{Context, Name, Node, NodeName, Publisher, QosProfile, Subscription};
 use rustdds::DomainParticipantBuilder;
 use std::net::Ipv4Addr;
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
+use std::time::Duration;
 
 /// `ROS_AUTOMATIC_DISCOVERY_RANGE`, as this node applies it.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -187,6 +190,113 @@ impl RosClock {
     /// `now` as a message stamp (zero before sim time starts).
     pub fn stamp(&self) -> Time {
         Time::from_secs_f64(self.now().unwrap_or(0.0))
+    }
+}
+
+/// Width of a bin of [`LoopStats`]' lateness histogram.
+pub const LATENESS_BIN: Duration = Duration::from_micros(100);
+/// Bins of the histogram; the last one holds everything from 49.9 ms on.
+pub const LATENESS_BINS: usize = 500;
+
+/// How late the cycles of a periodic loop started against their deadlines: a cycle whose
+/// start is more than `late_after` behind its deadline is late, and so is every deadline the
+/// loop skipped entirely after a stall.
+#[derive(Debug)]
+pub struct LoopStats {
+    late_after: Duration,
+    cycles: AtomicU64,
+    late: AtomicU64,
+    missed: AtomicU64,
+    max_ns: AtomicU64,
+    sum_ns: AtomicU64,
+    hist: Vec<AtomicU64>,
+}
+
+/// A copy of [`LoopStats`]' counters.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct LoopSnapshot {
+    /// Deadlines that passed: cycles run plus deadlines skipped.
+    pub cycles: u64,
+    /// Cycles started more than `late_after` behind their deadline, plus skipped deadlines.
+    pub late: u64,
+    /// Deadlines skipped entirely (no cycle ran for them).
+    pub missed: u64,
+    pub max_lateness: Duration,
+    pub sum_lateness: Duration,
+    /// Cycles run, by lateness in bins of [`LATENESS_BIN`].
+    pub hist: Vec<u64>,
+}
+
+impl LoopStats {
+    pub fn new(late_after: Duration) -> Self {
+        LoopStats {
+            late_after,
+            cycles: AtomicU64::new(0),
+            late: AtomicU64::new(0),
+            missed: AtomicU64::new(0),
+            max_ns: AtomicU64::new(0),
+            sum_ns: AtomicU64::new(0),
+            hist: (0..LATENESS_BINS).map(|_| AtomicU64::new(0)).collect(),
+        }
+    }
+
+    /// A cycle that started `lateness` after its deadline, after `missed` skipped deadlines.
+    pub fn record(&self, lateness: Duration, missed: u64) {
+        let ns = lateness.as_nanos().min(u64::MAX as u128) as u64;
+        let late = u64::from(lateness > self.late_after) + missed;
+        self.cycles.fetch_add(1 + missed, Ordering::Relaxed);
+        self.late.fetch_add(late, Ordering::Relaxed);
+        self.missed.fetch_add(missed, Ordering::Relaxed);
+        self.max_ns.fetch_max(ns, Ordering::Relaxed);
+        self.sum_ns.fetch_add(ns, Ordering::Relaxed);
+        let bin = (ns / LATENESS_BIN.as_nanos() as u64).min(LATENESS_BINS as u64 - 1);
+        self.hist[bin as usize].fetch_add(1, Ordering::Relaxed);
+    }
+
+    pub fn snapshot(&self) -> LoopSnapshot {
+        let ld = |a: &AtomicU64| a.load(Ordering::Relaxed);
+        LoopSnapshot {
+            cycles: ld(&self.cycles),
+            late: ld(&self.late),
+            missed: ld(&self.missed),
+            max_lateness: Duration::from_nanos(ld(&self.max_ns)),
+            sum_lateness: Duration::from_nanos(ld(&self.sum_ns)),
+            hist: self.hist.iter().map(ld).collect(),
+        }
+    }
+}
+
+impl LoopSnapshot {
+    /// Adds another loop's counters.
+    pub fn merge(&mut self, o: &LoopSnapshot) {
+        self.cycles += o.cycles;
+        self.late += o.late;
+        self.missed += o.missed;
+        self.max_lateness = self.max_lateness.max(o.max_lateness);
+        self.sum_lateness += o.sum_lateness;
+        if self.hist.len() < o.hist.len() {
+            self.hist.resize(o.hist.len(), 0);
+        }
+        for (a, b) in self.hist.iter_mut().zip(&o.hist) {
+            *a += b;
+        }
+    }
+
+    /// The lateness below which a fraction `q` of the cycles run started (to a bin's width).
+    pub fn quantile(&self, q: f64) -> Duration {
+        let n: u64 = self.hist.iter().sum();
+        if n == 0 {
+            return Duration::ZERO;
+        }
+        let want = (q * n as f64).ceil().max(1.0) as u64;
+        let mut acc = 0;
+        for (k, c) in self.hist.iter().enumerate() {
+            acc += c;
+            if acc >= want {
+                return LATENESS_BIN * (k as u32 + 1);
+            }
+        }
+        LATENESS_BIN * self.hist.len() as u32
     }
 }
 

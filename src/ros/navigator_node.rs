@@ -10,7 +10,7 @@ use super::msg::std_srvs::{Trigger, TriggerResponse};
 use super::msg::visualization_msgs::{Marker, MarkerArray};
 use super::msg::RosServiceType;
 use super::params::{self, any, non_negative, positive, ParamExt, ParamSpec};
-use super::{best_effort, latched, relative_name, reliable, report, RosClock};
+use super::{best_effort, latched, relative_name, reliable, report, LoopStats, RosClock};
 use crate::control::{ControlParams, Saturation};
 use crate::critical::CriticalKind;
 use crate::escape::EscapeParams;
@@ -19,10 +19,12 @@ use crate::obstacle::Superellipse;
 use crate::world::World;
 use futures::StreamExt;
 use log::Level;
-use ros2_client::{Name, Node, NodeName, NodeOptions, ParameterValue, Publisher, ServiceMapping};
+use ros2_client::{
+    Context, Name, Node, NodeName, NodeOptions, ParameterValue, Publisher, ServiceMapping,
+};
 use std::f64::consts::PI;
 use std::path::PathBuf;
-use std::sync::mpsc;
+use std::sync::{mpsc, Arc};
 use std::time::Duration;
 
 /// The navigator's parameters, with their defaults.
@@ -169,6 +171,8 @@ pub struct NavigatorArgs {
     pub world: Option<PathBuf>,
     pub namespace: String,
     pub node_name: String,
+    /// Parameter values that override the file's (as `-p name:=value` would), checked alike.
+    pub overrides: Vec<(String, ParameterValue)>,
 }
 
 /// The current parameter values, by name.
@@ -250,17 +254,33 @@ impl Outputs {
     }
 }
 
-/// Runs the navigator until Ctrl-C or SIGTERM.
-pub async fn run(args: NavigatorArgs) -> Result<(), String> {
+/// A navigator configured from its arguments (parameter file, world), not yet on DDS.
+pub struct NavigatorSetup {
+    ns: String,
+    node_name: NodeName,
+    base_name: String,
+    fqn: String,
+    specs: Vec<ParamSpec>,
+    values: Values,
+    use_sim_time: bool,
+    world_frame: String,
+    control_rate: f64,
+    nav: Navigator,
+}
+
+/// Reads the parameter file, applies `overrides` and loads the world: every check that needs
+/// no DDS, so bad input is reported before a participant starts.
+pub fn configure(args: &NavigatorArgs) -> Result<NavigatorSetup, String> {
     let ns = super::namespace(&args.namespace)?;
     let node_name = NodeName::new(&ns, &args.node_name)
         .map_err(|e| format!("node name '{}': {e:?}", args.node_name))?;
     let fqn = node_name.fully_qualified_name();
     let specs = specs();
-    let file = match &args.params_file {
+    let mut file = match &args.params_file {
         Some(p) => params::load_file(p, &fqn, &specs)?,
         None => Vec::new(),
     };
+    params::apply_overrides(&mut file, &args.overrides, &specs)?;
     let mut values = Values(
         specs
             .iter()
@@ -286,9 +306,48 @@ pub async fn run(args: NavigatorArgs) -> Result<(), String> {
     );
     let world_frame = values.get("world_frame").string();
     let control_rate = values.get("control_rate").f64();
-    let mut nav = Navigator::new(world, values.navigator_params()?);
+    let nav = Navigator::new(world, values.navigator_params()?);
+    Ok(NavigatorSetup {
+        ns,
+        node_name,
+        base_name: args.node_name.clone(),
+        fqn,
+        specs,
+        values,
+        use_sim_time,
+        world_frame,
+        control_rate,
+        nav,
+    })
+}
 
+/// Runs the navigator until Ctrl-C or SIGTERM.
+pub async fn run(args: NavigatorArgs) -> Result<(), String> {
+    let setup = configure(&args)?;
     let context = super::context()?;
+    serve(setup, context, super::shutdown_signal(), None).await
+}
+
+/// Runs a configured navigator as a node of `context` until `shutdown` resolves. With `stats`,
+/// the start of every control cycle while a goal is active is timed against its deadline.
+pub async fn serve(
+    setup: NavigatorSetup,
+    context: Context,
+    shutdown: impl std::future::Future<Output = ()>,
+    stats: Option<Arc<LoopStats>>,
+) -> Result<(), String> {
+    let NavigatorSetup {
+        ns,
+        node_name,
+        base_name,
+        fqn,
+        specs,
+        mut values,
+        use_sim_time,
+        world_frame,
+        control_rate,
+        mut nav,
+    } = setup;
     let (param_tx, param_rx) = mpsc::channel::<(String, ParameterValue)>();
     let mut options = NodeOptions::new()
         .enable_rosout(true)
@@ -357,7 +416,7 @@ pub async fn run(args: NavigatorArgs) -> Result<(), String> {
     let stamped = values.get("stamped_cmd_vel").bool();
     let cmd_name = relative_name(&ns, "cmd_vel")?;
     let pn = {
-        let (ns, base) = (ns.clone(), args.node_name.clone());
+        let (ns, base) = (ns.clone(), base_name.clone());
         move |t: &str| super::private_topic(&ns, &base, t)
     };
     let out = Outputs {
@@ -421,14 +480,18 @@ pub async fn run(args: NavigatorArgs) -> Result<(), String> {
     let mut goal_stream = Box::pin(goal_sub.async_stream());
     let mut clock_stream = clock_sub.as_ref().map(|s| s.async_stream().boxed());
     let mut cancel_stream = Box::pin(cancel_srv.receive_request_stream());
-    let shutdown = super::shutdown_signal();
     tokio::pin!(shutdown);
 
+    let mut last_deadline: Option<tokio::time::Instant> = None;
     loop {
         let mut tick_now = None;
+        let mut deadline = None;
         tokio::select! {
             _ = &mut shutdown => break,
-            _ = wall_tick.tick(), if !use_sim_time => tick_now = clock.now(),
+            d = wall_tick.tick(), if !use_sim_time => {
+                tick_now = clock.now();
+                deadline = Some(d);
+            }
             Some(m) = async { match clock_stream.as_mut() { Some(s) => s.next().await, None => None } }, if use_sim_time => {
                 if let Ok((c, _)) = m {
                     clock.set_sim(c.clock.as_secs_f64());
@@ -510,6 +573,19 @@ pub async fn run(args: NavigatorArgs) -> Result<(), String> {
                 }
                 Err(e) => log::warn!("~/cancel: {e:?}"),
             },
+        }
+        if let (Some(s), Some(d)) = (&stats, deadline) {
+            // Deadlines the interval skipped after a stall count as late cycles too.
+            let missed = last_deadline.map_or(0, |l| {
+                ((d - l).as_secs_f64() / period).round().max(1.0) as u64 - 1
+            });
+            last_deadline = Some(d);
+            if active {
+                s.record(
+                    tokio::time::Instant::now().saturating_duration_since(d),
+                    missed,
+                );
+            }
         }
         // Parameter changes from `ros2 param set`, already validated.
         let mut changed = false;

@@ -232,6 +232,25 @@ fn known(specs: &[ParamSpec]) -> String {
     v.join(", ")
 }
 
+/// Puts `overrides` over the values from a file (as `-p name:=value` would), each checked
+/// against its spec like a file's value.
+pub fn apply_overrides(
+    values: &mut Vec<(String, ParameterValue)>,
+    overrides: &[(String, ParameterValue)],
+    specs: &[ParamSpec],
+) -> Result<(), String> {
+    for (name, v) in overrides {
+        let spec = specs
+            .iter()
+            .find(|s| s.name == name)
+            .ok_or_else(|| format!("unknown parameter '{name}' (known: {})", known(specs)))?;
+        let v = validate(spec, v)?;
+        values.retain(|(n, _)| n != name);
+        values.push((name.clone(), v));
+    }
+    Ok(())
+}
+
 /// The value of `name` after the file: the file's, else the default.
 pub fn value_of(
     specs: &[ParamSpec],

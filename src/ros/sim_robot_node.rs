@@ -59,7 +59,9 @@ use crate::State;
 use futures::StreamExt;
 use log::Level;
 use nalgebra::Vector2;
-use ros2_client::{Node, NodeName, NodeOptions, ParameterValue, Publisher, ServiceMapping};
+use ros2_client::{
+    Context, Node, NodeName, NodeOptions, ParameterValue, Publisher, ServiceMapping,
+};
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{mpsc, Arc};
@@ -198,6 +200,8 @@ pub struct SimRobotArgs {
     pub namespace: String,
     /// The node's name.
     pub node_name: String,
+    /// Parameter values that override the file's and `--world` (as `-p name:=value` would).
+    pub overrides: Vec<(String, ParameterValue)>,
 }
 
 impl Default for SimRobotArgs {
@@ -207,6 +211,7 @@ impl Default for SimRobotArgs {
             world: None,
             namespace: String::new(),
             node_name: "sim_robot".into(),
+            overrides: Vec::new(),
         }
     }
 }
@@ -538,8 +543,32 @@ fn world_error(path: &str, e: WorldError) -> String {
     }
 }
 
-/// Runs the `sim_robot` node until Ctrl-C / SIGTERM.
-pub async fn run(args: SimRobotArgs) -> Result<(), String> {
+/// A sim robot configured from its arguments (parameter file, world, start), not yet on DDS.
+pub struct SimRobotSetup {
+    specs: Vec<ParamSpec>,
+    ns: String,
+    node_name: NodeName,
+    base_name: String,
+    fqn: String,
+    values: Vec<(String, ParameterValue)>,
+    physics_rate: f64,
+    odom_rate: f64,
+    publish_clock: bool,
+    speed_factor: f64,
+    stamped: bool,
+    world_file: String,
+    world: Option<World>,
+    start: State,
+    robot: SimRobot,
+    started: Arc<AtomicBool>,
+    rx: mpsc::Receiver<(String, ParameterValue)>,
+    options: NodeOptions,
+    use_sim_time: Option<ParameterValue>,
+}
+
+/// Reads the parameter file, applies `--world` and the overrides, loads the world and checks
+/// the start: every check that needs no DDS, so bad input is reported before a participant starts.
+pub fn configure(args: &SimRobotArgs) -> Result<SimRobotSetup, String> {
     let specs = specs();
     let ns = namespace(&args.namespace)?;
     let node_name = NodeName::new(&ns, &args.node_name)
@@ -558,6 +587,7 @@ pub async fn run(args: SimRobotArgs) -> Result<(), String> {
             ParameterValue::String(w.display().to_string()),
         ));
     }
+    params::apply_overrides(&mut values, &args.overrides, &specs)?;
     let value = |name: &str| params::value_of(&specs, &values, name);
 
     let physics_rate = value("physics_rate").f64();
@@ -653,7 +683,64 @@ pub async fn run(args: SimRobotArgs) -> Result<(), String> {
         options = options.declare_parameter("use_sim_time", v.clone());
     }
 
+    Ok(SimRobotSetup {
+        specs,
+        ns,
+        node_name,
+        base_name: args.node_name.clone(),
+        fqn,
+        values,
+        physics_rate,
+        odom_rate,
+        publish_clock,
+        speed_factor,
+        stamped,
+        world_file,
+        world,
+        start,
+        robot,
+        started,
+        rx,
+        options,
+        use_sim_time,
+    })
+}
+
+/// Runs the `sim_robot` node until Ctrl-C / SIGTERM.
+pub async fn run(args: SimRobotArgs) -> Result<(), String> {
+    let setup = configure(&args)?;
     let ctx = context()?;
+    serve(setup, ctx, shutdown_signal()).await
+}
+
+/// Runs a configured sim robot as a node of `ctx` until `shutdown` resolves.
+pub async fn serve(
+    setup: SimRobotSetup,
+    ctx: Context,
+    shutdown: impl std::future::Future<Output = ()>,
+) -> Result<(), String> {
+    let SimRobotSetup {
+        specs,
+        ns,
+        node_name,
+        base_name,
+        fqn,
+        values,
+        physics_rate,
+        odom_rate,
+        publish_clock,
+        speed_factor,
+        stamped,
+        world_file,
+        world,
+        start,
+        robot,
+        started,
+        rx,
+        options,
+        use_sim_time,
+    } = setup;
+    let value = |name: &str| params::value_of(&specs, &values, name);
     let mut node = ctx
         .new_node(node_name, options)
         .map_err(|e| format!("cannot create node {fqn}: {e}"))?;
@@ -688,7 +775,7 @@ pub async fn run(args: SimRobotArgs) -> Result<(), String> {
         tf: publisher::<TFMessage>(&mut node, &relative_name("/", "tf")?, reliable(100))?,
         collision: publisher::<Bool>(
             &mut node,
-            &private_topic(&ns, &args.node_name, "collision"),
+            &private_topic(&ns, &base_name, "collision"),
             latched(),
         )?,
         clock: if publish_clock {
@@ -701,7 +788,7 @@ pub async fn run(args: SimRobotArgs) -> Result<(), String> {
             None
         },
     };
-    let reset_name = private_topic(&ns, &args.node_name, "reset");
+    let reset_name = private_topic(&ns, &base_name, "reset");
     let reset_server = node
         .create_server::<<Empty as RosServiceType>::Request, <Empty as RosServiceType>::Response>(
             ServiceMapping::Enhanced,
@@ -829,7 +916,6 @@ pub async fn run(args: SimRobotArgs) -> Result<(), String> {
         }
     };
 
-    let shutdown = shutdown_signal();
     let mut shutdown = std::pin::pin!(shutdown);
     loop {
         tokio::select! {
