@@ -1,0 +1,601 @@
+//! `navfield fleet`: many robot pairs (navigator + simulated robot) in one process, in one
+//! world, each with its own start and goal.
+//!
+//! Localhost discovery reaches only about 12 participants per domain, and one process per
+//! computer is how a multi-robot deployment runs, so all navigators share one DDS participant
+//! (one [`Context`](ros2_client::Context)), all simulated robots a second one and the
+//! supervisor a third: three participants whatever the number of robots. (Not one: rustdds
+//! 0.15 with localhost-only discovery delivers nothing between a writer and a reader of the
+//! same participant; `examples/same_participant.rs` shows it.) Robot `i` lives in the namespace `/robot_i`: `/robot_i/navigator` and `/robot_i/sim_robot`,
+//! the same nodes `navfield navigator` and `navfield sim-robot` run, talking over DDS
+//! (`/robot_i/odom`, `/robot_i/cmd_vel`). A supervisor node `/fleet` publishes each goal on
+//! `/robot_i/goal_pose` and follows `/robot_i/navigator/state` and
+//! `/robot_i/sim_robot/collision`. The simulated robots do not see each other: each one only
+//! knows the world's obstacles.
+//!
+//! Starts and goals come from `--seed`: uniform in the free space, at least [`CLEARANCE`] m
+//! (beyond the world's inflation) from every obstacle, goals [`MIN_TRIP`]..[`MAX_TRIP`] m from
+//! their start, and a pair is kept only if the sampled closed loop at the control rate
+//! reaches the goal offline within `--trip-limit` s without collision.
+//!
+//! Timing: wall time (no `/clock`, which is global per domain). A control cycle is *late*
+//! when it starts more than `--late-fraction` of the period (default 20 %, 4 ms at 50 Hz)
+//! after its deadline, or when the interval skipped its deadline after a stall; only cycles
+//! while a goal is active count.
+
+use super::msg::geometry_msgs::{Pose, PoseStamped};
+use super::msg::std_msgs::{Bool, Header, String as RosString};
+use super::navigator_node::{self, NavigatorArgs};
+use super::sim_robot_node::{self, SimRobotArgs};
+use super::{latched, relative_name, reliable, LoopSnapshot, LoopStats, RosClock};
+use crate::simulate::{simulate, Mode, Scenario, SimOptions};
+use crate::world::World;
+use crate::State;
+use futures::StreamExt;
+use nalgebra::Point2;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
+use ros2_client::{NodeName, NodeOptions, ParameterValue};
+use serde::Serialize;
+use std::f64::consts::PI;
+use std::path::PathBuf;
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+/// Free space kept around every start and goal beyond the world's inflation, m.
+pub const CLEARANCE: f64 = 0.3;
+/// Shortest and longest straight-line distance from a start to its goal, m.
+pub const MIN_TRIP: f64 = 1.5;
+pub const MAX_TRIP: f64 = 4.0;
+/// Least distance between two starts and between two goals, m.
+pub const SPACING: f64 = 0.5;
+/// Upper bound of `--robots`.
+pub const MAX_ROBOTS: usize = 500;
+
+/// Arguments of `navfield fleet`.
+#[derive(Debug, Clone)]
+pub struct FleetArgs {
+    pub robots: usize,
+    pub world: PathBuf,
+    pub seed: u64,
+    /// Wall-clock limit for all robots to arrive, s.
+    pub timeout: f64,
+    /// Control rate of every navigator, Hz.
+    pub control_rate: f64,
+    /// A cycle starting later than this fraction of the period after its deadline is late.
+    pub late_fraction: f64,
+    /// Longest offline trip (simulated s) a start/goal pair may take.
+    pub trip_limit: f64,
+    /// `plan_horizon` of every navigator, s (None: the parameter file's or the default).
+    pub plan_horizon: Option<f64>,
+    pub navigator_params: Option<PathBuf>,
+    pub sim_robot_params: Option<PathBuf>,
+}
+
+/// One robot's mission and outcome.
+#[derive(Debug, Clone, Serialize)]
+pub struct RobotReport {
+    pub namespace: String,
+    pub start: [f64; 3],
+    pub goal: [f64; 3],
+    /// Offline sampled loop at the control rate: time to goal, s.
+    pub offline_time_s: f64,
+    pub arrived: bool,
+    /// Wall time from publishing the goal to receiving `succeeded`, s.
+    pub arrival_s: Option<f64>,
+    pub final_state: String,
+    pub states: Vec<String>,
+    pub collided: bool,
+    pub cycles: u64,
+    pub late_cycles: u64,
+    pub missed_cycles: u64,
+    pub max_lateness_ms: f64,
+}
+
+/// What `navfield fleet` prints.
+#[derive(Debug, Clone, Serialize)]
+pub struct FleetReport {
+    pub robots: usize,
+    pub arrived: usize,
+    pub collisions: usize,
+    pub world: String,
+    pub seed: u64,
+    pub control_rate_hz: f64,
+    /// Lateness beyond which a cycle is late, ms.
+    pub late_after_ms: f64,
+    pub cycles: u64,
+    pub late_cycles: u64,
+    pub late_percent: f64,
+    pub missed_cycles: u64,
+    pub lateness_median_ms: f64,
+    pub lateness_p99_ms: f64,
+    pub lateness_max_ms: f64,
+    /// Wall time from the first goal to the end (all arrived, or the timeout), s.
+    pub wall_s: f64,
+    /// Process CPU time (user + system) over `wall_s`, s, and as % of one core.
+    pub cpu_s: Option<f64>,
+    pub cpu_percent_of_one_core: Option<f64>,
+    /// Process CPU time from start to the end of the run, including set-up, s.
+    pub cpu_total_s: Option<f64>,
+    /// Peak resident set size of the process (VmHWM), MB, and the resident size at the end.
+    pub peak_rss_mb: Option<f64>,
+    pub rss_mb: Option<f64>,
+    /// Wall time to build the nodes and match every goal subscription, s.
+    pub startup_s: f64,
+    pub arrival_median_s: Option<f64>,
+    pub arrival_max_s: Option<f64>,
+    pub per_robot: Vec<RobotReport>,
+}
+
+/// A start/goal pair and the offline time to goal.
+#[derive(Debug, Clone, Copy)]
+struct Mission {
+    start: State,
+    goal: State,
+    offline_time: f64,
+}
+
+/// Whether the disk of radius `r` around `p` lies in the (inflated) free space.
+fn clear_disk(world: &World, p: &Point2<f64>, r: f64) -> bool {
+    world.is_free(p)
+        && (0..16).all(|k| {
+            let a = 2.0 * PI * k as f64 / 16.0;
+            world.is_free(&Point2::new(p.x + r * a.cos(), p.y + r * a.sin()))
+        })
+}
+
+fn random_free_pose(world: &World, rng: &mut ChaCha8Rng) -> Option<State> {
+    let (lo, hi) = world.bounds();
+    for _ in 0..10_000 {
+        let p = Point2::new(rng.random_range(lo.x..hi.x), rng.random_range(lo.y..hi.y));
+        let th = PI - rng.random_range(0.0..2.0 * PI);
+        if clear_disk(world, &p, CLEARANCE) {
+            return Some(State::new(p.x, p.y, th));
+        }
+    }
+    None
+}
+
+/// `n` missions from `seed`: candidates are drawn in order and checked offline in batches,
+/// the first `n` that pass are kept (so the result depends only on the arguments).
+fn missions(world: &World, a: &FleetArgs) -> Result<Vec<Mission>, String> {
+    let mut rng = ChaCha8Rng::seed_from_u64(a.seed);
+    let cfg = crate::params::ControllerConfig::default();
+    let opts = SimOptions {
+        mode: Mode::Sampled {
+            rate: a.control_rate,
+        },
+        t_max: a.trip_limit,
+        xy_tolerance: 0.01,
+        yaw_tolerance: 0.01,
+        record_dt: None,
+    };
+    let mut out: Vec<Mission> = Vec::new();
+    let mut drawn = 0usize;
+    while out.len() < a.robots {
+        if drawn > 50 * a.robots + 200 {
+            return Err(format!(
+                "--robots = {}: found only {} start/goal pairs in '{}' that are {CLEARANCE} m clear of obstacles, \
+                 {SPACING} m apart and reach their goal within --trip-limit = {} s",
+                a.robots,
+                out.len(),
+                world.name,
+                a.trip_limit
+            ));
+        }
+        // A batch of candidates, drawn in order.
+        let mut batch = Vec::new();
+        let want = (a.robots - out.len()) * 2 + 4;
+        while batch.len() < want {
+            drawn += 1;
+            let (Some(s), Some(g)) = (
+                random_free_pose(world, &mut rng),
+                random_free_pose(world, &mut rng),
+            ) else {
+                return Err(format!(
+                    "world '{}': no free pose {CLEARANCE} m clear of the obstacles",
+                    world.name
+                ));
+            };
+            let d = ((s.x - g.x).powi(2) + (s.y - g.y).powi(2)).sqrt();
+            if (MIN_TRIP..=MAX_TRIP).contains(&d) {
+                batch.push((s, g));
+            }
+        }
+        let checked: Vec<Option<f64>> = batch
+            .par_iter()
+            .map(|(s, g)| {
+                let sc = Scenario::new(world.clone(), *g, cfg.control, cfg.escape).ok()?;
+                let (r, _) = simulate(&sc, s, &opts);
+                (r.reached && !r.collided).then_some(r.time_to_goal_s?)
+            })
+            .collect();
+        for ((s, g), t) in batch.into_iter().zip(checked) {
+            let Some(t) = t else { continue };
+            let apart = |p: &State, q: &State| ((p.x - q.x).powi(2) + (p.y - q.y).powi(2)).sqrt();
+            if out.len() < a.robots
+                && out
+                    .iter()
+                    .all(|m| apart(&m.start, &s) >= SPACING && apart(&m.goal, &g) >= SPACING)
+            {
+                out.push(Mission {
+                    start: s,
+                    goal: g,
+                    offline_time: t,
+                });
+            }
+        }
+    }
+    Ok(out)
+}
+
+fn check_args(a: &FleetArgs) -> Result<(), String> {
+    if a.robots == 0 || a.robots > MAX_ROBOTS {
+        return Err(format!("--robots = {}: must be 1..={MAX_ROBOTS}", a.robots));
+    }
+    for (name, v) in [
+        ("--timeout", a.timeout),
+        ("--control-rate", a.control_rate),
+        ("--late-fraction", a.late_fraction),
+        ("--trip-limit", a.trip_limit),
+    ] {
+        if !(v.is_finite() && v > 0.0) {
+            return Err(format!("{name} = {v}: must be finite and > 0"));
+        }
+    }
+    if let Some(h) = a.plan_horizon {
+        if !(h.is_finite() && h >= 0.0) {
+            return Err(format!("--plan-horizon = {h}: must be finite and >= 0"));
+        }
+    }
+    Ok(())
+}
+
+/// CPU time (user + system) of this process, s, from `/proc/self/stat`.
+pub fn process_cpu_s() -> Option<f64> {
+    let s = std::fs::read_to_string("/proc/self/stat").ok()?;
+    // The fields after the command name, which is in parentheses and may hold spaces.
+    let rest = &s[s.rfind(')')? + 2..];
+    let f: Vec<&str> = rest.split_whitespace().collect();
+    let utime: f64 = f.get(11)?.parse().ok()?;
+    let stime: f64 = f.get(12)?.parse().ok()?;
+    // USER_HZ is 100 on Linux.
+    Some((utime + stime) / 100.0)
+}
+
+/// A field of `/proc/<pid>/status` in kB (VmRSS, VmHWM), as MB.
+pub fn status_mb(pid: &str, field: &str) -> Option<f64> {
+    let s = std::fs::read_to_string(format!("/proc/{pid}/status")).ok()?;
+    let line = s.lines().find(|l| l.starts_with(field))?;
+    let kb: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb / 1024.0)
+}
+
+#[derive(Debug, Default, Clone)]
+struct Seen {
+    states: Vec<String>,
+    succeeded_at: Option<Instant>,
+    collided: bool,
+}
+
+impl Seen {
+    fn finished(&self) -> bool {
+        self.succeeded_at.is_some()
+            || self.collided
+            || self.states.last().is_some_and(|s| s.starts_with("refused"))
+    }
+}
+
+/// Runs the fleet until every robot has arrived (or failed) or the timeout.
+pub async fn run(a: FleetArgs) -> Result<FleetReport, String> {
+    check_args(&a)?;
+    let world = World::from_file(&a.world).map_err(|e| format!("{}: {e}", a.world.display()))?;
+    let t_setup = Instant::now();
+    let missions = missions(&world, &a)?;
+    let period = 1.0 / a.control_rate;
+    let late_after = Duration::from_secs_f64(period * a.late_fraction);
+
+    // Three participants: one for every navigator, one for every simulated robot, one for the
+    // supervisor. rustdds (0.15) with localhost-only discovery does not deliver samples
+    // between a writer and a reader of the same participant (`examples/same_participant.rs`
+    // shows it), so each pair's navigator and robot must sit on different participants.
+    let nav_context = super::context()?;
+    let sim_context = super::context()?;
+    let (stop_tx, stop_rx) = tokio::sync::watch::channel(false);
+    let stopped = |mut rx: tokio::sync::watch::Receiver<bool>| async move {
+        let _ = rx.wait_for(|v| *v).await;
+    };
+    let mut tasks = Vec::new();
+    let mut stats = Vec::new();
+    for (i, m) in missions.iter().enumerate() {
+        let ns = format!("robot_{i}");
+        let mut nav_overrides = vec![(
+            "control_rate".to_string(),
+            ParameterValue::Double(a.control_rate),
+        )];
+        if let Some(h) = a.plan_horizon {
+            nav_overrides.push(("plan_horizon".into(), ParameterValue::Double(h)));
+        }
+        let nav = navigator_node::configure(&NavigatorArgs {
+            params_file: a.navigator_params.clone(),
+            world: Some(a.world.clone()),
+            namespace: ns.clone(),
+            node_name: "navigator".into(),
+            overrides: nav_overrides,
+        })?;
+        let sim = sim_robot_node::configure(&SimRobotArgs {
+            params_file: a.sim_robot_params.clone(),
+            world: Some(a.world.clone()),
+            namespace: ns.clone(),
+            node_name: "sim_robot".into(),
+            overrides: vec![(
+                "initial_pose".into(),
+                ParameterValue::DoubleArray(vec![m.start.x, m.start.y, m.start.z]),
+            )],
+        })?;
+        let s = Arc::new(LoopStats::new(late_after));
+        stats.push(s.clone());
+        let (ctx, rx) = (nav_context.clone(), stop_rx.clone());
+        let label = ns.clone();
+        tasks.push(tokio::spawn(async move {
+            navigator_node::serve(nav, ctx, stopped(rx), Some(s))
+                .await
+                .map_err(|e| format!("{label}/navigator: {e}"))
+        }));
+        let (ctx, rx) = (sim_context.clone(), stop_rx.clone());
+        let label = ns.clone();
+        tasks.push(tokio::spawn(async move {
+            sim_robot_node::serve(sim, ctx, stopped(rx))
+                .await
+                .map_err(|e| format!("{label}/sim_robot: {e}"))
+        }));
+    }
+
+    // The supervisor: goals out, states and collisions in.
+    let sup_context = super::context()?;
+    let mut node = sup_context
+        .new_node(
+            NodeName::new("/", "fleet").map_err(|e| format!("{e:?}"))?,
+            NodeOptions::new()
+                .enable_rosout(false)
+                .start_parameter_services(false),
+        )
+        .map_err(|e| format!("cannot create node /fleet: {e:?}"))?;
+    // The spinner runs before the endpoints exist: a match inside this participant happens
+    // when the second endpoint is created, and the node learns of it only through the spinner.
+    let spinner = node.spinner().map_err(|e| format!("spinner: {e:?}"))?;
+    tokio::spawn(spinner.spin());
+    let seen: Arc<Mutex<Vec<Seen>>> = Arc::new(Mutex::new(vec![Seen::default(); a.robots]));
+    let mut goal_pubs = Vec::new();
+    let mut readers = Vec::new();
+    for i in 0..a.robots {
+        let ns = format!("/robot_{i}");
+        goal_pubs.push(super::publisher::<PoseStamped>(
+            &mut node,
+            &relative_name(&ns, "goal_pose")?,
+            reliable(5),
+        )?);
+        let state_sub = super::subscription::<RosString>(
+            &mut node,
+            &super::private_topic(&ns, "navigator", "state"),
+            latched(),
+        )?;
+        let coll_sub = super::subscription::<Bool>(
+            &mut node,
+            &super::private_topic(&ns, "sim_robot", "collision"),
+            latched(),
+        )?;
+        let seen_s = seen.clone();
+        readers.push(tokio::spawn(async move {
+            let mut s = std::pin::pin!(state_sub.async_stream());
+            while let Some(m) = s.next().await {
+                if let Ok((m, _)) = m {
+                    let mut g = seen_s.lock().unwrap_or_else(|p| p.into_inner());
+                    let r = &mut g[i];
+                    if m.data == "succeeded" && r.succeeded_at.is_none() {
+                        r.succeeded_at = Some(Instant::now());
+                    }
+                    r.states.push(m.data);
+                }
+            }
+        }));
+        let seen_c = seen.clone();
+        readers.push(tokio::spawn(async move {
+            let mut s = std::pin::pin!(coll_sub.async_stream());
+            while let Some(m) = s.next().await {
+                if let Ok((m, _)) = m {
+                    if m.data {
+                        seen_c.lock().unwrap_or_else(|p| p.into_inner())[i].collided = true;
+                    }
+                }
+            }
+        }));
+    }
+    // Every navigator has its goal subscription matched before the first goal goes out.
+    let deadline = Instant::now() + Duration::from_secs_f64(a.timeout);
+    for (i, p) in goal_pubs.iter().enumerate() {
+        let left = deadline.saturating_duration_since(Instant::now());
+
+        tokio::time::timeout(left, p.wait_for_subscription(&node))
+            .await
+            .map_err(|_| format!("/robot_{i}/navigator did not subscribe goal_pose in time"))?;
+    }
+    // Wait for "idle" from every navigator too (its latched state), so that all are serving.
+    while seen
+        .lock()
+        .unwrap_or_else(|p| p.into_inner())
+        .iter()
+        .any(|s| s.states.is_empty())
+    {
+        if Instant::now() > deadline {
+            return Err("not every navigator published its state in time".into());
+        }
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
+    let startup_s = t_setup.elapsed().as_secs_f64();
+
+    let cpu0 = process_cpu_s();
+    let t0 = Instant::now();
+    let mut sent = Vec::new();
+    let clock = RosClock::wall();
+    for (p, m) in goal_pubs.iter().zip(&missions) {
+        let msg = PoseStamped {
+            header: Header::new(clock.stamp(), "odom"),
+            pose: Pose::planar(m.goal.x, m.goal.y, m.goal.z),
+        };
+        sent.push(Instant::now());
+        p.publish(msg).map_err(|e| format!("goal_pose: {e:?}"))?;
+    }
+    let end_by = t0 + Duration::from_secs_f64(a.timeout);
+    loop {
+        let done = seen
+            .lock()
+            .unwrap_or_else(|p| p.into_inner())
+            .iter()
+            .all(Seen::finished);
+        if done || Instant::now() > end_by {
+            break;
+        }
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
+    let wall_s = t0.elapsed().as_secs_f64();
+    let cpu1 = process_cpu_s();
+    let rss_mb = status_mb("self", "VmRSS:");
+    let snaps: Vec<LoopSnapshot> = stats.iter().map(|s| s.snapshot()).collect();
+    let seen = seen.lock().unwrap_or_else(|p| p.into_inner()).clone();
+
+    let _ = stop_tx.send(true);
+    for t in tasks {
+        match tokio::time::timeout(Duration::from_secs(10), t).await {
+            Ok(Ok(Err(e))) => log::warn!("{e}"),
+            Ok(Err(e)) => log::warn!("a robot task failed: {e}"),
+            _ => {}
+        }
+    }
+    for r in readers {
+        r.abort();
+    }
+    let peak_rss_mb = status_mb("self", "VmHWM:");
+
+    let mut all = LoopSnapshot::default();
+    let mut per_robot = Vec::new();
+    for (i, ((m, s), snap)) in missions.iter().zip(&seen).zip(&snaps).enumerate() {
+        all.merge(snap);
+        let arrival = s
+            .succeeded_at
+            .map(|t| t.saturating_duration_since(sent[i]).as_secs_f64());
+        per_robot.push(RobotReport {
+            namespace: format!("/robot_{i}"),
+            start: [m.start.x, m.start.y, m.start.z],
+            goal: [m.goal.x, m.goal.y, m.goal.z],
+            offline_time_s: m.offline_time,
+            arrived: arrival.is_some() && !s.collided,
+            arrival_s: arrival,
+            final_state: s.states.last().cloned().unwrap_or_default(),
+            states: s.states.clone(),
+            collided: s.collided,
+            cycles: snap.cycles,
+            late_cycles: snap.late,
+            missed_cycles: snap.missed,
+            max_lateness_ms: snap.max_lateness.as_secs_f64() * 1e3,
+        });
+    }
+    let mut arrivals: Vec<f64> = per_robot
+        .iter()
+        .filter(|r| r.arrived)
+        .filter_map(|r| r.arrival_s)
+        .collect();
+    arrivals.sort_by(f64::total_cmp);
+    let cpu_s = cpu0.zip(cpu1).map(|(a, b)| b - a);
+    Ok(FleetReport {
+        robots: a.robots,
+        arrived: arrivals.len(),
+        collisions: per_robot.iter().filter(|r| r.collided).count(),
+        world: world.name.clone(),
+        seed: a.seed,
+        control_rate_hz: a.control_rate,
+        late_after_ms: late_after.as_secs_f64() * 1e3,
+        cycles: all.cycles,
+        late_cycles: all.late,
+        late_percent: if all.cycles > 0 {
+            100.0 * all.late as f64 / all.cycles as f64
+        } else {
+            0.0
+        },
+        missed_cycles: all.missed,
+        lateness_median_ms: all.quantile(0.5).as_secs_f64() * 1e3,
+        lateness_p99_ms: all.quantile(0.99).as_secs_f64() * 1e3,
+        lateness_max_ms: all.max_lateness.as_secs_f64() * 1e3,
+        wall_s,
+        cpu_s,
+        cpu_percent_of_one_core: cpu_s.map(|c| 100.0 * c / wall_s),
+        cpu_total_s: cpu1,
+        peak_rss_mb,
+        rss_mb,
+        startup_s,
+        arrival_median_s: arrivals.get(arrivals.len() / 2).copied(),
+        arrival_max_s: arrivals.last().copied(),
+        per_robot,
+    })
+}
+
+/// The report for people.
+pub fn human(r: &FleetReport) -> String {
+    let mut s = String::new();
+    let opt = |v: Option<f64>, unit: &str| match v {
+        Some(v) => format!("{v:.2} {unit}"),
+        None => "n/a".into(),
+    };
+    s.push_str(&format!(
+        "{:<10} {:>22} {:>22} {:>9} {:>9} {:>8} {:>6} {:>8}  state\n",
+        "robot", "start", "goal", "offline", "arrival", "cycles", "late", "max ms"
+    ));
+    for p in &r.per_robot {
+        let pose = |z: &[f64; 3]| format!("({:.2}, {:.2}, {:.2})", z[0], z[1], z[2]);
+        s.push_str(&format!(
+            "{:<10} {:>22} {:>22} {:>8.1}s {:>9} {:>8} {:>6} {:>8.2}  {}{}\n",
+            p.namespace,
+            pose(&p.start),
+            pose(&p.goal),
+            p.offline_time_s,
+            p.arrival_s
+                .map(|t| format!("{t:.1}s"))
+                .unwrap_or_else(|| "-".into()),
+            p.cycles,
+            p.late_cycles,
+            p.max_lateness_ms,
+            p.final_state,
+            if p.collided { " (collided)" } else { "" },
+        ));
+    }
+    s.push_str(&format!(
+        "\nfleet: {}/{} arrived, {} collisions, world '{}', seed {}, {} Hz, wall {:.1} s (start-up {:.1} s)\n",
+        r.arrived, r.robots, r.collisions, r.world, r.seed, r.control_rate_hz, r.wall_s, r.startup_s
+    ));
+    s.push_str(&format!(
+        "control cycles: {} total, {} late ({:.3} %; late = started > {:.1} ms after its deadline, or skipped), {} skipped\n",
+        r.cycles, r.late_cycles, r.late_percent, r.late_after_ms, r.missed_cycles
+    ));
+    s.push_str(&format!(
+        "cycle start lateness: median {:.1} ms, p99 {:.1} ms, max {:.2} ms\n",
+        r.lateness_median_ms, r.lateness_p99_ms, r.lateness_max_ms
+    ));
+    s.push_str(&format!(
+        "arrival: median {}, max {}\n",
+        opt(r.arrival_median_s, "s"),
+        opt(r.arrival_max_s, "s")
+    ));
+    s.push_str(&format!(
+        "CPU (user+sys, whole process) during the run: {} = {} of one core; total {}\n",
+        opt(r.cpu_s, "s"),
+        opt(r.cpu_percent_of_one_core, "%"),
+        opt(r.cpu_total_s, "s")
+    ));
+    s.push_str(&format!(
+        "memory: peak RSS {}, RSS at the end {}\n",
+        opt(r.peak_rss_mb, "MB"),
+        opt(r.rss_mb, "MB")
+    ));
+    s
+}
