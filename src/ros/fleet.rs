@@ -121,8 +121,14 @@ pub struct FleetReport {
     /// Peak resident set size of the process (VmHWM), MB, and the resident size at the end.
     pub peak_rss_mb: Option<f64>,
     pub rss_mb: Option<f64>,
-    /// Wall time to build the nodes and match every goal subscription, s.
+    /// Wall time to choose the missions (offline closed loops), s.
+    pub missions_s: f64,
+    /// Wall time from then to every navigator serving with its goal subscription matched, s.
     pub startup_s: f64,
+    /// /proc/loadavg (1, 5, 15 min) when the goals went out and at the end: the machine's
+    /// load, other processes included.
+    pub loadavg_start: Option<[f64; 3]>,
+    pub loadavg_end: Option<[f64; 3]>,
     pub arrival_median_s: Option<f64>,
     pub arrival_max_s: Option<f64>,
     pub per_robot: Vec<RobotReport>,
@@ -264,6 +270,17 @@ pub fn process_cpu_s() -> Option<f64> {
     Some((utime + stime) / 100.0)
 }
 
+/// The 1, 5 and 15 minute load averages of the machine.
+pub fn loadavg() -> Option<[f64; 3]> {
+    let s = std::fs::read_to_string("/proc/loadavg").ok()?;
+    let v: Vec<f64> = s
+        .split_whitespace()
+        .take(3)
+        .filter_map(|x| x.parse().ok())
+        .collect();
+    (v.len() == 3).then(|| [v[0], v[1], v[2]])
+}
+
 /// A field of `/proc/<pid>/status` in kB (VmRSS, VmHWM), as MB.
 pub fn status_mb(pid: &str, field: &str) -> Option<f64> {
     let s = std::fs::read_to_string(format!("/proc/{pid}/status")).ok()?;
@@ -293,6 +310,7 @@ pub async fn run(a: FleetArgs) -> Result<FleetReport, String> {
     let world = World::from_file(&a.world).map_err(|e| format!("{}: {e}", a.world.display()))?;
     let t_setup = Instant::now();
     let missions = missions(&world, &a)?;
+    let missions_s = t_setup.elapsed().as_secs_f64();
     let period = 1.0 / a.control_rate;
     let late_after = Duration::from_secs_f64(period * a.late_fraction);
 
@@ -308,6 +326,9 @@ pub async fn run(a: FleetArgs) -> Result<FleetReport, String> {
     };
     let mut tasks = Vec::new();
     let mut stats = Vec::new();
+    // Goals are planned one at a time: on 2 cores, 50 concurrent critical-point searches
+    // would starve every control loop for seconds.
+    let planning_gate = Arc::new(std::sync::Mutex::new(()));
     for (i, m) in missions.iter().enumerate() {
         let ns = format!("robot_{i}");
         let mut nav_overrides = vec![(
@@ -336,10 +357,14 @@ pub async fn run(a: FleetArgs) -> Result<FleetReport, String> {
         })?;
         let s = Arc::new(LoopStats::new(late_after));
         stats.push(s.clone());
+        let hooks = navigator_node::Hooks {
+            stats: Some(s),
+            planning_gate: Some(planning_gate.clone()),
+        };
         let (ctx, rx) = (nav_context.clone(), stop_rx.clone());
         let label = ns.clone();
         tasks.push(tokio::spawn(async move {
-            navigator_node::serve(nav, ctx, stopped(rx), Some(s))
+            navigator_node::serve(nav, ctx, stopped(rx), hooks)
                 .await
                 .map_err(|e| format!("{label}/navigator: {e}"))
         }));
@@ -433,8 +458,9 @@ pub async fn run(a: FleetArgs) -> Result<FleetReport, String> {
         }
         tokio::time::sleep(Duration::from_millis(20)).await;
     }
-    let startup_s = t_setup.elapsed().as_secs_f64();
+    let startup_s = t_setup.elapsed().as_secs_f64() - missions_s;
 
+    let load0 = loadavg();
     let cpu0 = process_cpu_s();
     let t0 = Instant::now();
     let mut sent = Vec::new();
@@ -461,6 +487,7 @@ pub async fn run(a: FleetArgs) -> Result<FleetReport, String> {
     }
     let wall_s = t0.elapsed().as_secs_f64();
     let cpu1 = process_cpu_s();
+    let load1 = loadavg();
     let rss_mb = status_mb("self", "VmRSS:");
     let snaps: Vec<LoopSnapshot> = stats.iter().map(|s| s.snapshot()).collect();
     let seen = seen.lock().unwrap_or_else(|p| p.into_inner()).clone();
@@ -533,7 +560,10 @@ pub async fn run(a: FleetArgs) -> Result<FleetReport, String> {
         cpu_total_s: cpu1,
         peak_rss_mb,
         rss_mb,
+        missions_s,
         startup_s,
+        loadavg_start: load0,
+        loadavg_end: load1,
         arrival_median_s: arrivals.get(arrivals.len() / 2).copied(),
         arrival_max_s: arrivals.last().copied(),
         per_robot,
@@ -570,8 +600,8 @@ pub fn human(r: &FleetReport) -> String {
         ));
     }
     s.push_str(&format!(
-        "\nfleet: {}/{} arrived, {} collisions, world '{}', seed {}, {} Hz, wall {:.1} s (start-up {:.1} s)\n",
-        r.arrived, r.robots, r.collisions, r.world, r.seed, r.control_rate_hz, r.wall_s, r.startup_s
+        "\nfleet: {}/{} arrived, {} collisions, world '{}', seed {}, {} Hz, wall {:.1} s (before: missions {:.1} s, nodes up {:.1} s)\n",
+        r.arrived, r.robots, r.collisions, r.world, r.seed, r.control_rate_hz, r.wall_s, r.missions_s, r.startup_s
     ));
     s.push_str(&format!(
         "control cycles: {} total, {} late ({:.3} %; late = started > {:.1} ms after its deadline, or skipped), {} skipped\n",
@@ -597,5 +627,13 @@ pub fn human(r: &FleetReport) -> String {
         opt(r.peak_rss_mb, "MB"),
         opt(r.rss_mb, "MB")
     ));
+    if let (Some(a), Some(b)) = (r.loadavg_start, r.loadavg_end) {
+        s.push_str(&format!(
+            "machine load average (1 min): {:.2} at the start, {:.2} at the end, on {} cores\n",
+            a[0],
+            b[0],
+            std::thread::available_parallelism().map_or(0, |n| n.get())
+        ));
+    }
     s
 }

@@ -325,17 +325,31 @@ pub fn configure(args: &NavigatorArgs) -> Result<NavigatorSetup, String> {
 pub async fn run(args: NavigatorArgs) -> Result<(), String> {
     let setup = configure(&args)?;
     let context = super::context()?;
-    serve(setup, context, super::shutdown_signal(), None).await
+    serve(setup, context, super::shutdown_signal(), Hooks::default()).await
 }
 
-/// Runs a configured navigator as a node of `context` until `shutdown` resolves. With `stats`,
-/// the start of every control cycle while a goal is active is timed against its deadline.
+/// What a process running many navigators may hand each one.
+#[derive(Debug, Clone, Default)]
+pub struct Hooks {
+    /// Times the start of every control cycle while a goal is active against its deadline.
+    pub stats: Option<Arc<LoopStats>>,
+    /// Held while a goal's critical points are computed (a CPU-bound half second or so in a
+    /// four-obstacle world), so that navigators sharing it plan one at a time and leave the
+    /// other cores to the control loops.
+    pub planning_gate: Option<Arc<std::sync::Mutex<()>>>,
+}
+
+/// Runs a configured navigator as a node of `context` until `shutdown` resolves.
 pub async fn serve(
     setup: NavigatorSetup,
     context: Context,
     shutdown: impl std::future::Future<Output = ()>,
-    stats: Option<Arc<LoopStats>>,
+    hooks: Hooks,
 ) -> Result<(), String> {
+    let Hooks {
+        stats,
+        planning_gate,
+    } = hooks;
     let NavigatorSetup {
         ns,
         node_name,
@@ -530,7 +544,13 @@ pub async fn serve(
                     pending = None;
                     match nav.begin_goal(&frame, &world_frame, goal[0], goal[1], goal[2]) {
                         // The critical points take tens of milliseconds: off the loop.
-                        Ok(req) => pending = Some((goal, tokio::task::spawn_blocking(move || req.plan()))),
+                        Ok(req) => {
+                            let gate = planning_gate.clone();
+                            pending = Some((goal, tokio::task::spawn_blocking(move || {
+                                let _turn = gate.as_ref().map(|g| g.lock().unwrap_or_else(|p| p.into_inner()));
+                                req.plan()
+                            })));
+                        }
                         Err(reason) => report(&node, Level::Warn, &format!("goal refused: {reason}")),
                     }
                     active = false;
