@@ -137,6 +137,35 @@ enum Cmd {
         #[arg(long)]
         json: bool,
     },
+    /// Odometry -> cmd_vel latency of a running navigator through DDS: sends a goal, then
+    /// odometry alternately at two poses, and times each pose until its command arrives.
+    Latency {
+        #[arg(long, default_value = "")]
+        namespace: String,
+        #[arg(long, default_value = "navigator")]
+        navigator: String,
+        /// The navigator's world (for the default pose and goal).
+        #[arg(long, default_value = "config/worlds/case2.yaml")]
+        world: PathBuf,
+        /// Pose A x,y,theta (default: the world file's start); B is A turned by --turn.
+        #[arg(long, value_parser = parse_pose, allow_hyphen_values = true)]
+        pose: Option<State>,
+        #[arg(long, default_value_t = 0.05)]
+        turn: f64,
+        /// Goal x,y,theta (default: the world file's goal).
+        #[arg(long, value_parser = parse_pose, allow_hyphen_values = true)]
+        goal: Option<State>,
+        #[arg(long, default_value = "odom")]
+        frame: String,
+        #[arg(long, default_value_t = 1000)]
+        samples: usize,
+        /// Mean pause between samples, ms.
+        #[arg(long, default_value_t = 25.0)]
+        period_ms: f64,
+        /// Seconds to wait for the navigator.
+        #[arg(long, default_value_t = 30.0)]
+        timeout: f64,
+    },
     /// The command (u1, u2) for one pose at the start of a goal, as JSON.
     Control {
         #[command(flatten)]
@@ -482,6 +511,41 @@ fn run(cli: Cli) -> Result<(), Failure> {
                 ));
             }
         }
+        Cmd::Latency {
+            namespace,
+            navigator,
+            world,
+            pose,
+            turn,
+            goal,
+            frame,
+            samples,
+            period_ms,
+            timeout,
+        } => {
+            let w = load_world(&world)?;
+            let pose = pose.or(w.start).ok_or_else(|| {
+                bad("no pose: give --pose X,Y,THETA or a `start` in the world file")
+            })?;
+            w.check_pose("--pose", &pose)
+                .map_err(|e| bad(e.to_string()))?;
+            let goal = goal_of(&w, goal)?;
+            let args = navfield::ros::latency::LatencyArgs {
+                namespace,
+                navigator,
+                samples,
+                pose,
+                turn,
+                goal,
+                frame,
+                period_ms,
+                timeout,
+            };
+            let r = ros_runtime()?
+                .block_on(navfield::ros::latency::run(args))
+                .map_err(|e| Failure(1, e))?;
+            print_json(&r);
+        }
         Cmd::Control { common, pose } => {
             let sc = scenario(&common)?;
             sc.world
@@ -541,6 +605,7 @@ fn main() -> ExitCode {
             | Cmd::Goal { .. }
             | Cmd::Watch { .. }
             | Cmd::Fleet { .. }
+            | Cmd::Latency { .. }
     );
     let filter = if ros {
         navfield::ros::DEFAULT_LOG_FILTER

@@ -2,6 +2,7 @@
 
 pub mod fleet;
 pub mod goal;
+pub mod latency;
 
 pub mod msg;
 pub mod navigator_node;

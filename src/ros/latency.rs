@@ -1,0 +1,254 @@
+//! `navfield latency`: odometry in, `cmd_vel` out, through DDS, timed from outside the navigator.
+//!
+//! The probe stands in for the robot of a running navigator: it sends a goal, then publishes
+//! odometry alternately at two poses A and B whose commands differ, and for each sample
+//! measures the time from publishing the pose to receiving the first `cmd_vel` equal to that
+//! pose's command (learned in a warm-up). So the figure is what a robot sees: DDS both ways
+//! plus however the navigator schedules its work (on its control timer: up to one period).
+
+use super::msg::geometry_msgs::{
+    Pose, PoseStamped, PoseWithCovariance, Twist, TwistWithCovariance,
+};
+use super::msg::nav_msgs::Odometry;
+use super::msg::std_msgs::{Header, String as RosString};
+use super::{latched, private_topic, relative_name, reliable, RosClock};
+use crate::State;
+use futures::StreamExt;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use ros2_client::{NodeName, NodeOptions};
+use serde::Serialize;
+use std::time::{Duration, Instant};
+
+/// Arguments of `navfield latency`.
+#[derive(Debug, Clone)]
+pub struct LatencyArgs {
+    pub namespace: String,
+    pub navigator: String,
+    pub samples: usize,
+    /// Pose A; B is A turned by `turn` rad.
+    pub pose: State,
+    pub turn: f64,
+    pub goal: State,
+    /// Frame of odometry and goal (the navigator's `world_frame`).
+    pub frame: String,
+    /// Mean pause between samples, ms (a random part of ±40 % spreads the phase).
+    pub period_ms: f64,
+    pub timeout: f64,
+}
+
+/// What `navfield latency` prints.
+#[derive(Debug, Clone, Serialize)]
+pub struct LatencyReport {
+    pub samples: usize,
+    /// Samples with no matching `cmd_vel` within 0.5 s.
+    pub lost: usize,
+    pub median_ms: f64,
+    pub p90_ms: f64,
+    pub p99_ms: f64,
+    pub max_ms: f64,
+    pub min_ms: f64,
+    pub cmd_a: [f64; 2],
+    pub cmd_b: [f64; 2],
+}
+
+fn odom(frame: &str, z: &State) -> Odometry {
+    Odometry {
+        header: Header::new(RosClock::wall().stamp(), frame),
+        child_frame_id: "base_link".into(),
+        pose: PoseWithCovariance {
+            pose: Pose::planar(z.x, z.y, z.z),
+            covariance: [0.0; 36],
+        },
+        twist: TwistWithCovariance {
+            twist: Twist::planar(0.0, 0.0),
+            covariance: [0.0; 36],
+        },
+    }
+}
+
+/// The last command received while odometry at `z` goes out at 50 Hz for 0.4 s.
+async fn learn<S, I, E>(
+    publish: &impl Fn(&State) -> Result<(), String>,
+    cmds: &mut S,
+    z: State,
+) -> Result<[f64; 2], String>
+where
+    S: futures::Stream<Item = Result<(Twist, I), E>> + Unpin,
+{
+    let mut last = None;
+    let t0 = Instant::now();
+    let mut next_pub = Instant::now();
+    while t0.elapsed() < Duration::from_millis(400) {
+        if Instant::now() >= next_pub {
+            publish(&z)?;
+            next_pub += Duration::from_millis(20);
+        }
+        if let Ok(Some(Ok((m, _)))) =
+            tokio::time::timeout(Duration::from_millis(5), cmds.next()).await
+        {
+            last = Some([m.linear.x, m.angular.z]);
+        }
+    }
+    last.ok_or_else(|| "no cmd_vel from the navigator".to_string())
+}
+
+/// Equal up to round-off (the heading is unwrapped against the last odometry).
+fn close(a: &[f64; 2], b: &[f64; 2]) -> bool {
+    a.iter()
+        .zip(b)
+        .all(|(x, y)| (x - y).abs() <= 1e-9 * (1.0 + x.abs()))
+}
+
+fn quantile(sorted: &[f64], q: f64) -> f64 {
+    if sorted.is_empty() {
+        return f64::NAN;
+    }
+    let k = ((q * sorted.len() as f64).ceil() as usize).clamp(1, sorted.len());
+    sorted[k - 1]
+}
+
+/// Runs the probe against the navigator in `namespace`.
+pub async fn run(a: LatencyArgs) -> Result<LatencyReport, String> {
+    if a.samples == 0 {
+        return Err("--samples = 0: must be at least 1".into());
+    }
+    for (name, v) in [
+        ("--period-ms", a.period_ms),
+        ("--timeout", a.timeout),
+        ("--turn", a.turn),
+    ] {
+        if !(v.is_finite() && v > 0.0) {
+            return Err(format!("{name} = {v}: must be finite and > 0"));
+        }
+    }
+    let ns = super::namespace(&a.namespace)?;
+    let context = super::context()?;
+    let mut node = context
+        .new_node(
+            NodeName::new(&ns, &format!("latency_probe_{}", std::process::id()))
+                .map_err(|e| format!("{e:?}"))?,
+            NodeOptions::new()
+                .enable_rosout(false)
+                .start_parameter_services(false),
+        )
+        .map_err(|e| format!("cannot create node: {e:?}"))?;
+    let spinner = node.spinner().map_err(|e| format!("spinner: {e:?}"))?;
+    tokio::spawn(spinner.spin());
+    let odom_pub =
+        super::publisher::<Odometry>(&mut node, &relative_name(&ns, "odom")?, reliable(10))?;
+    let goal_pub =
+        super::publisher::<PoseStamped>(&mut node, &relative_name(&ns, "goal_pose")?, reliable(5))?;
+    let cmd_sub =
+        super::subscription::<Twist>(&mut node, &relative_name(&ns, "cmd_vel")?, reliable(10))?;
+    let state_sub = super::subscription::<RosString>(
+        &mut node,
+        &private_topic(&ns, &a.navigator, "state"),
+        latched(),
+    )?;
+    let mut cmds = std::pin::pin!(cmd_sub.async_stream());
+    let mut states = std::pin::pin!(state_sub.async_stream());
+    let deadline = Instant::now() + Duration::from_secs_f64(a.timeout);
+    let left = || deadline.saturating_duration_since(Instant::now());
+
+    tokio::time::timeout(left(), goal_pub.wait_for_subscription(&node))
+        .await
+        .map_err(|_| format!("no navigator subscribes {ns}/goal_pose (namespace '{ns}')"))?;
+    tokio::time::timeout(left(), odom_pub.wait_for_subscription(&node))
+        .await
+        .map_err(|_| format!("no navigator subscribes {ns}/odom"))?;
+    let a_pose = a.pose;
+    let b_pose = State::new(a.pose.x, a.pose.y, a.pose.z + a.turn);
+    let publish = |z: &State| {
+        odom_pub
+            .publish(odom(&a.frame, z))
+            .map_err(|e| format!("odom: {e:?}"))
+    };
+    publish(&a_pose)?;
+    goal_pub
+        .publish(PoseStamped {
+            header: Header::new(RosClock::wall().stamp(), a.frame.clone()),
+            pose: Pose::planar(a.goal.x, a.goal.y, a.goal.z),
+        })
+        .map_err(|e| format!("goal_pose: {e:?}"))?;
+    // Until the navigator drives: odometry at 50 Hz keeps it fresh.
+    loop {
+        if Instant::now() > deadline {
+            return Err("the navigator did not start navigating in time".into());
+        }
+        publish(&a_pose)?;
+        if let Ok(Some(Ok((s, _)))) =
+            tokio::time::timeout(Duration::from_millis(20), states.next()).await
+        {
+            if s.data == "navigating" {
+                break;
+            }
+            if s.data.starts_with("refused") || s.data == "succeeded" {
+                return Err(format!(
+                    "navigator state '{}': choose another --pose or --goal",
+                    s.data
+                ));
+            }
+        }
+    }
+    // Warm-up: the command at each pose, once it is steady.
+    let cmd_a = learn(&publish, &mut cmds, a_pose).await?;
+    let cmd_b = learn(&publish, &mut cmds, b_pose).await?;
+    let cmd_a2 = learn(&publish, &mut cmds, a_pose).await?;
+    if !close(&cmd_a, &cmd_a2) {
+        return Err(format!(
+            "the command at pose A is not steady ({cmd_a:?}, then {cmd_a2:?}): choose a --pose away from saddles"
+        ));
+    }
+    if close(&cmd_a, &cmd_b) || (cmd_a[0] - cmd_b[0]).abs().max((cmd_a[1] - cmd_b[1]).abs()) < 1e-6
+    {
+        return Err(format!(
+            "the commands at A and B are equal ({cmd_a:?}): raise --turn"
+        ));
+    }
+
+    let mut rng = ChaCha8Rng::seed_from_u64(1);
+    let mut lat = Vec::with_capacity(a.samples);
+    let mut lost = 0;
+    for k in 0..a.samples {
+        let (z, want) = if k % 2 == 0 {
+            (b_pose, cmd_b)
+        } else {
+            (a_pose, cmd_a)
+        };
+        // Drop what came before.
+        while let Ok(Some(_)) = tokio::time::timeout(Duration::ZERO, cmds.next()).await {}
+        let t0 = Instant::now();
+        publish(&z)?;
+        let got = tokio::time::timeout(Duration::from_millis(500), async {
+            while let Some(m) = cmds.next().await {
+                if let Ok((m, _)) = m {
+                    if close(&[m.linear.x, m.angular.z], &want) {
+                        return true;
+                    }
+                }
+            }
+            false
+        })
+        .await;
+        match got {
+            Ok(true) => lat.push(t0.elapsed().as_secs_f64() * 1e3),
+            _ => lost += 1,
+        }
+        let pause = a.period_ms * rng.random_range(0.6..1.4);
+        tokio::time::sleep(Duration::from_secs_f64(pause * 1e-3)).await;
+    }
+    // Leave the navigator idle.
+    lat.sort_by(f64::total_cmp);
+    Ok(LatencyReport {
+        samples: a.samples,
+        lost,
+        median_ms: quantile(&lat, 0.5),
+        p90_ms: quantile(&lat, 0.9),
+        p99_ms: quantile(&lat, 0.99),
+        max_ms: lat.last().copied().unwrap_or(f64::NAN),
+        min_ms: lat.first().copied().unwrap_or(f64::NAN),
+        cmd_a,
+        cmd_b,
+    })
+}
