@@ -1,7 +1,7 @@
 //! The ROS 2 nodes end to end: the built `navfield` binary as processes (`sim-robot`,
 //! `navigator`, `goal`, `watch`), talking DDS on loopback only.
 //!
-//! Every test gets a `ROS_DOMAIN_ID` of its own in 100..=139 (leased through lock files in the
+//! Every test gets a `ROS_DOMAIN_ID` of its own in 100..=139 (the fleet smoke test: 140..=149; leased through lock files in the
 //! temp directory, so concurrent test runs do not share a domain either) and runs every process
 //! with `ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`. A guard stops every process it started
 //! (SIGINT, then SIGKILL after a grace period) when the test ends, also when it fails; on a
@@ -88,14 +88,19 @@ struct DomainLease {
 
 impl DomainLease {
     fn claim() -> DomainLease {
+        Self::claim_in(100, 40)
+    }
+
+    /// A lease in `first..first + count`.
+    fn claim_in(first: u16, count: u16) -> DomainLease {
         let dir = std::env::temp_dir().join("navfield-ros-domains");
         fs::create_dir_all(&dir).expect("temp dir for domain leases");
         let me = std::process::id();
         // Start at a pid-dependent id so that two runs rarely even race for the same file.
-        let offset = (me % 40) as u16;
+        let offset = (me % count as u32) as u16;
         for attempt in 0..3 {
-            for k in 0..40u16 {
-                let id = 100 + (offset + k) % 40;
+            for k in 0..count {
+                let id = first + (offset + k) % count;
                 let file = dir.join(format!("domain-{id}.lock"));
                 match fs::OpenOptions::new()
                     .write(true)
@@ -121,7 +126,11 @@ impl DomainLease {
             }
             std::thread::sleep(Duration::from_millis(200 * (attempt + 1)));
         }
-        panic!("no free ROS_DOMAIN_ID in 100..=139 (see {})", dir.display());
+        panic!(
+            "no free ROS_DOMAIN_ID in {first}..={} (see {})",
+            first + count - 1,
+            dir.display()
+        );
     }
 }
 
@@ -208,7 +217,10 @@ struct Ros {
 
 impl Ros {
     fn new(name: &'static str) -> Ros {
-        let lease = DomainLease::claim();
+        Self::with_lease(name, DomainLease::claim())
+    }
+
+    fn with_lease(name: &'static str, lease: DomainLease) -> Ros {
         let nanos = std::time::SystemTime::now()
             .duration_since(std::time::UNIX_EPOCH)
             .map(|d| d.subsec_nanos())
@@ -1156,5 +1168,56 @@ fn two_namespaced_robots_reach_their_own_goals_together() {
             1,
             "{ns} took one goal: {states:?}"
         );
+    }
+}
+
+#[test]
+fn a_small_fleet_in_one_process_arrives() {
+    let mut ros = Ros::with_lease("fleet", DomainLease::claim_in(140, 10));
+    let room = world("room.yaml").display().to_string();
+    let args: Vec<String> = [
+        "fleet",
+        "--robots",
+        "3",
+        "--world",
+        &room,
+        "--seed",
+        "1",
+        "--trip-limit",
+        "35",
+        "--timeout",
+        "60",
+        "--json",
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .collect();
+    let p = ros.spawn("fleet", &args);
+    let (status, r) = ros.watch_result(p, Duration::from_secs(120));
+    eprintln!("[fleet] arrived {} of {}", r["arrived"], r["robots"]);
+    assert!(status.success(), "fleet: {status}: {r}");
+    assert_eq!(r["robots"], 3);
+    assert_eq!(r["arrived"], 3, "{r}");
+    assert_eq!(r["collisions"], 0, "{r}");
+    let per: Vec<&Value> = r["per_robot"].as_array().unwrap().iter().collect();
+    let names: Vec<&str> = per.iter().filter_map(|p| p["namespace"].as_str()).collect();
+    assert_eq!(names, ["/robot_0", "/robot_1", "/robot_2"]);
+    for p in &per {
+        assert!(p["cycles"].as_u64().unwrap() > 50, "{p}");
+        assert_eq!(p["final_state"], "succeeded", "{p}");
+    }
+    let goals: Vec<[f64; 2]> = per
+        .iter()
+        .map(|p| {
+            [
+                p["goal"][0].as_f64().unwrap(),
+                p["goal"][1].as_f64().unwrap(),
+            ]
+        })
+        .collect();
+    for (i, a) in goals.iter().enumerate() {
+        for b in &goals[i + 1..] {
+            assert!((a[0] - b[0]).hypot(a[1] - b[1]) > 0.4, "goals {goals:?}");
+        }
     }
 }

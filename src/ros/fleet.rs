@@ -474,6 +474,9 @@ pub async fn run(a: FleetArgs) -> Result<FleetReport, String> {
         p.publish(msg).map_err(|e| format!("goal_pose: {e:?}"))?;
     }
     let end_by = t0 + Duration::from_secs_f64(a.timeout);
+    // Ctrl-C or SIGTERM ends the run early, with a report.
+    let interrupted = super::shutdown_signal();
+    tokio::pin!(interrupted);
     loop {
         let done = seen
             .lock()
@@ -483,7 +486,10 @@ pub async fn run(a: FleetArgs) -> Result<FleetReport, String> {
         if done || Instant::now() > end_by {
             break;
         }
-        tokio::time::sleep(Duration::from_millis(20)).await;
+        tokio::select! {
+            _ = &mut interrupted => break,
+            _ = tokio::time::sleep(Duration::from_millis(20)) => {}
+        }
     }
     let wall_s = t0.elapsed().as_secs_f64();
     let cpu1 = process_cpu_s();

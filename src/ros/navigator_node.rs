@@ -232,7 +232,7 @@ struct Outputs {
     state: Publisher<RosString>,
     potential: Publisher<Float64>,
     markers: Publisher<MarkerArray>,
-    plan: Publisher<Path>,
+    plan: Arc<Publisher<Path>>,
 }
 
 impl Outputs {
@@ -447,7 +447,7 @@ pub async fn serve(
         state: super::publisher(&mut node, &pn("state"), latched())?,
         potential: super::publisher(&mut node, &pn("potential"), reliable(10))?,
         markers: super::publisher(&mut node, &pn("markers"), latched())?,
-        plan: super::publisher(&mut node, &pn("plan"), reliable(1))?,
+        plan: Arc::new(super::publisher(&mut node, &pn("plan"), reliable(1))?),
     };
     let cancel_srv = node
         .create_server::<<Trigger as RosServiceType>::Request, <Trigger as RosServiceType>::Response>(
@@ -486,6 +486,9 @@ pub async fn serve(
     wall_tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
     let mut next_tick: Option<f64> = None;
     let mut next_plan = f64::NEG_INFINITY;
+    // ~/plan simulates the loop tens of seconds ahead (milliseconds to tens of milliseconds of
+    // CPU): off the control loop, on a snapshot of the navigator, one at a time.
+    let mut plan_job: Option<tokio::task::JoinHandle<()>> = None;
     let mut active = false;
     let mut stop_repeats = 0u32;
     let mut last_odom_warning: Option<std::time::Instant> = None;
@@ -635,17 +638,18 @@ pub async fn serve(
             if let Some(v) = tick.potential {
                 let _ = out.potential.publish(Float64 { data: v });
             }
-            if now >= next_plan {
+            if now >= next_plan && plan_job.as_ref().is_none_or(|j| j.is_finished()) {
                 next_plan = now + 1.0 / values.get("plan_rate").f64();
-                publish_plan(
-                    &out,
-                    &nav,
-                    &clock,
-                    &world_frame,
-                    now,
-                    control_rate,
-                    values.get("plan_horizon").f64(),
+                let (plan, snapshot, clock, frame) = (
+                    out.plan.clone(),
+                    nav.clone(),
+                    clock.clone(),
+                    world_frame.clone(),
                 );
+                let horizon = values.get("plan_horizon").f64();
+                plan_job = Some(tokio::task::spawn_blocking(move || {
+                    publish_plan(&plan, &snapshot, &clock, &frame, now, control_rate, horizon)
+                }));
             }
         } else if stop_repeats > 0 {
             // A stop is sent for a few cycles, so a best-effort subscriber cannot miss it.
@@ -678,7 +682,7 @@ fn publish_state(out: &Outputs, node: &Node, state: &str, last: &mut String) {
 }
 
 fn publish_plan(
-    out: &Outputs,
+    plan: &Publisher<Path>,
     nav: &Navigator,
     clock: &RosClock,
     frame: &str,
@@ -695,7 +699,7 @@ fn publish_plan(
             pose: Pose::planar(z.x, z.y, z.z),
         })
         .collect();
-    let _ = out.plan.publish(Path { header, poses });
+    let _ = plan.publish(Path { header, poses });
 }
 
 fn outline(shape: &Superellipse) -> Vec<Point> {
