@@ -121,6 +121,9 @@ pub struct FleetReport {
     /// Peak resident set size of the process (VmHWM), MB, and the resident size at the end.
     pub peak_rss_mb: Option<f64>,
     pub rss_mb: Option<f64>,
+    /// Goals sent again because a navigator had not taken the first one after 3 s (arrival
+    /// times count from the first).
+    pub goal_resends: usize,
     /// Wall time to choose the missions (offline closed loops), s.
     pub missions_s: f64,
     /// Wall time from then to every navigator serving with its goal subscription matched, s.
@@ -437,14 +440,18 @@ pub async fn run(a: FleetArgs) -> Result<FleetReport, String> {
             }
         }));
     }
-    // Every navigator has its goal subscription matched before the first goal goes out.
+    // Every navigator's goal subscription matched before the first goal goes out, as far as
+    // the node can tell: ros2-client learns of matches from participant status events, which
+    // rustdds drops when thousands of endpoints are discovered at once (its channel holds 2048),
+    // so this waits at most 10 s, and a goal that a navigator does not take is sent again below.
     let deadline = Instant::now() + Duration::from_secs_f64(a.timeout);
-    for (i, p) in goal_pubs.iter().enumerate() {
-        let left = deadline.saturating_duration_since(Instant::now());
-
-        tokio::time::timeout(left, p.wait_for_subscription(&node))
-            .await
-            .map_err(|_| format!("/robot_{i}/navigator did not subscribe goal_pose in time"))?;
+    let matched_by = Instant::now() + Duration::from_secs(10);
+    while goal_pubs
+        .iter()
+        .any(|p| p.get_subscription_count(&node) == 0)
+        && Instant::now() < matched_by
+    {
+        tokio::time::sleep(Duration::from_millis(50)).await;
     }
     // Wait for "idle" from every navigator too (its latched state), so that all are serving.
     while seen
@@ -464,14 +471,18 @@ pub async fn run(a: FleetArgs) -> Result<FleetReport, String> {
     let cpu0 = process_cpu_s();
     let t0 = Instant::now();
     let mut sent = Vec::new();
+    let mut last_sent = Vec::new();
+    let mut resends = 0usize;
     let clock = RosClock::wall();
+    let goal_msg = |m: &Mission| PoseStamped {
+        header: Header::new(clock.stamp(), "odom"),
+        pose: Pose::planar(m.goal.x, m.goal.y, m.goal.z),
+    };
     for (p, m) in goal_pubs.iter().zip(&missions) {
-        let msg = PoseStamped {
-            header: Header::new(clock.stamp(), "odom"),
-            pose: Pose::planar(m.goal.x, m.goal.y, m.goal.z),
-        };
         sent.push(Instant::now());
-        p.publish(msg).map_err(|e| format!("goal_pose: {e:?}"))?;
+        last_sent.push(Instant::now());
+        p.publish(goal_msg(m))
+            .map_err(|e| format!("goal_pose: {e:?}"))?;
     }
     let end_by = t0 + Duration::from_secs_f64(a.timeout);
     // Ctrl-C or SIGTERM ends the run early, with a report.
@@ -485,6 +496,26 @@ pub async fn run(a: FleetArgs) -> Result<FleetReport, String> {
             .all(Seen::finished);
         if done || Instant::now() > end_by {
             break;
+        }
+        // A navigator still idle 3 s after its goal did not get it: send it again.
+        let idle: Vec<usize> = seen
+            .lock()
+            .unwrap_or_else(|p| p.into_inner())
+            .iter()
+            .enumerate()
+            .filter(|(i, s)| {
+                s.states.iter().all(|x| x == "idle")
+                    && last_sent[*i].elapsed() > Duration::from_secs(3)
+            })
+            .map(|(i, _)| i)
+            .collect();
+        for i in idle {
+            log::warn!("/robot_{i}: goal not taken after 3 s, sending it again");
+            resends += 1;
+            last_sent[i] = Instant::now();
+            goal_pubs[i]
+                .publish(goal_msg(&missions[i]))
+                .map_err(|e| format!("goal_pose: {e:?}"))?;
         }
         tokio::select! {
             _ = &mut interrupted => break,
@@ -566,6 +597,7 @@ pub async fn run(a: FleetArgs) -> Result<FleetReport, String> {
         cpu_total_s: cpu1,
         peak_rss_mb,
         rss_mb,
+        goal_resends: resends,
         missions_s,
         startup_s,
         loadavg_start: load0,
