@@ -209,6 +209,7 @@ def main() -> int:
         "cmd_b": cmd_b,
     }))
     ex.shutdown()
+    spinner.join(timeout=2.0)
     node.destroy_node()
     rclpy.shutdown()
     return 0
