@@ -208,7 +208,12 @@ fn missions(world: &World, a: &FleetArgs) -> Result<Vec<Mission>, String> {
                 ));
             };
             let d = ((s.x - g.x).powi(2) + (s.y - g.y).powi(2)).sqrt();
-            if (MIN_TRIP..=MAX_TRIP).contains(&d) {
+            // Too close to a mission already kept: it would be dropped after its check anyway.
+            let crowded = out.iter().any(|m| {
+                (m.start.x - s.x).hypot(m.start.y - s.y) < SPACING
+                    || (m.goal.x - g.x).hypot(m.goal.y - g.y) < SPACING
+            });
+            if (MIN_TRIP..=MAX_TRIP).contains(&d) && !crowded {
                 batch.push((s, g));
             }
         }
