@@ -109,6 +109,71 @@ enum Cmd {
         #[arg(long)]
         plot: Option<PathBuf>,
     },
+    /// Many robot pairs (navigator + simulated robot, /robot_0 .. /robot_{N-1}) in one
+    /// process on one DDS participant, each with its own start and goal from --seed; waits
+    /// until all arrive or --timeout, then prints arrivals, late control cycles, CPU and memory.
+    Fleet {
+        /// Number of robots.
+        #[arg(long, default_value_t = 5)]
+        robots: usize,
+        #[arg(long, default_value = "config/worlds/room.yaml")]
+        world: PathBuf,
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Wall-clock limit for all robots to arrive, s.
+        #[arg(long, default_value_t = 300.0)]
+        timeout: f64,
+        /// Control rate of every navigator, Hz.
+        #[arg(long, default_value_t = 50.0)]
+        control_rate: f64,
+        /// A control cycle starting more than this fraction of the period after its deadline is late.
+        #[arg(long, default_value_t = 0.2)]
+        late_fraction: f64,
+        /// Keep only start/goal pairs the offline sampled loop drives home within this many s.
+        #[arg(long, default_value_t = 60.0)]
+        trip_limit: f64,
+        /// plan_horizon of every navigator, s (default: the parameter file's, else 30).
+        #[arg(long)]
+        plan_horizon: Option<f64>,
+        /// Parameter file for every navigator (`/**` or `navigator:` sections).
+        #[arg(long)]
+        navigator_params: Option<PathBuf>,
+        /// Parameter file for every simulated robot (its initial_pose is set per robot).
+        #[arg(long)]
+        sim_robot_params: Option<PathBuf>,
+        /// Print the report as JSON (one line) instead of a table.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Odometry -> cmd_vel latency of a running navigator through DDS: sends a goal, then
+    /// odometry alternately at two poses, and times each pose until its command arrives.
+    Latency {
+        #[arg(long, default_value = "")]
+        namespace: String,
+        #[arg(long, default_value = "navigator")]
+        navigator: String,
+        /// The navigator's world (for the default pose and goal).
+        #[arg(long, default_value = "config/worlds/case2.yaml")]
+        world: PathBuf,
+        /// Pose A x,y,theta (default: the world file's start); B is A turned by --turn.
+        #[arg(long, value_parser = parse_pose, allow_hyphen_values = true)]
+        pose: Option<State>,
+        #[arg(long, default_value_t = 0.05)]
+        turn: f64,
+        /// Goal x,y,theta (default: the world file's goal).
+        #[arg(long, value_parser = parse_pose, allow_hyphen_values = true)]
+        goal: Option<State>,
+        #[arg(long, default_value = "odom")]
+        frame: String,
+        #[arg(long, default_value_t = 1000)]
+        samples: usize,
+        /// Mean pause between samples, ms.
+        #[arg(long, default_value_t = 25.0)]
+        period_ms: f64,
+        /// Seconds to wait for the navigator.
+        #[arg(long, default_value_t = 30.0)]
+        timeout: f64,
+    },
     /// The command (u1, u2) for one pose at the start of a goal, as JSON.
     Control {
         #[command(flatten)]
@@ -390,6 +455,7 @@ fn run(cli: Cli) -> Result<(), Failure> {
                 world: node.world,
                 namespace: node.namespace,
                 node_name: node.node_name.unwrap_or_else(|| "navigator".into()),
+                overrides: Vec::new(),
             };
             ros_runtime()?
                 .block_on(navfield::ros::navigator_node::run(args))
@@ -401,6 +467,7 @@ fn run(cli: Cli) -> Result<(), Failure> {
                 world: node.world,
                 namespace: node.namespace,
                 node_name: node.node_name.unwrap_or_else(|| "sim_robot".into()),
+                overrides: Vec::new(),
             };
             ros_runtime()?
                 .block_on(navfield::ros::sim_robot_node::run(args))
@@ -467,6 +534,85 @@ fn run(cli: Cli) -> Result<(), Failure> {
                 ));
             }
         }
+        Cmd::Fleet {
+            robots,
+            world,
+            seed,
+            timeout,
+            control_rate,
+            late_fraction,
+            trip_limit,
+            plan_horizon,
+            navigator_params,
+            sim_robot_params,
+            json,
+        } => {
+            let args = navfield::ros::fleet::FleetArgs {
+                robots,
+                world,
+                seed,
+                timeout,
+                control_rate,
+                late_fraction,
+                trip_limit,
+                plan_horizon,
+                navigator_params,
+                sim_robot_params,
+            };
+            let r = ros_runtime()?
+                .block_on(navfield::ros::fleet::run(args))
+                .map_err(bad)?;
+            if json {
+                print_json(&r);
+            } else {
+                print!("{}", navfield::ros::fleet::human(&r));
+            }
+            if r.arrived < r.robots {
+                return Err(Failure(
+                    1,
+                    format!(
+                        "{} of {} robots did not arrive",
+                        r.robots - r.arrived,
+                        r.robots
+                    ),
+                ));
+            }
+        }
+        Cmd::Latency {
+            namespace,
+            navigator,
+            world,
+            pose,
+            turn,
+            goal,
+            frame,
+            samples,
+            period_ms,
+            timeout,
+        } => {
+            let w = load_world(&world)?;
+            let pose = pose.or(w.start).ok_or_else(|| {
+                bad("no pose: give --pose X,Y,THETA or a `start` in the world file")
+            })?;
+            w.check_pose("--pose", &pose)
+                .map_err(|e| bad(e.to_string()))?;
+            let goal = goal_of(&w, goal)?;
+            let args = navfield::ros::latency::LatencyArgs {
+                namespace,
+                navigator,
+                samples,
+                pose,
+                turn,
+                goal,
+                frame,
+                period_ms,
+                timeout,
+            };
+            let r = ros_runtime()?
+                .block_on(navfield::ros::latency::run(args))
+                .map_err(|e| Failure(1, e))?;
+            print_json(&r);
+        }
         Cmd::Control { common, pose } => {
             let sc = scenario(&common)?;
             sc.world
@@ -521,7 +667,12 @@ fn main() -> ExitCode {
     };
     let ros = matches!(
         cli.cmd,
-        Cmd::Navigator { .. } | Cmd::SimRobot { .. } | Cmd::Goal { .. } | Cmd::Watch { .. }
+        Cmd::Navigator { .. }
+            | Cmd::SimRobot { .. }
+            | Cmd::Goal { .. }
+            | Cmd::Watch { .. }
+            | Cmd::Fleet { .. }
+            | Cmd::Latency { .. }
     );
     let filter = if ros {
         navfield::ros::DEFAULT_LOG_FILTER

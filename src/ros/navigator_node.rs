@@ -10,7 +10,7 @@ use super::msg::std_srvs::{Trigger, TriggerResponse};
 use super::msg::visualization_msgs::{Marker, MarkerArray};
 use super::msg::RosServiceType;
 use super::params::{self, any, non_negative, positive, ParamExt, ParamSpec};
-use super::{best_effort, latched, relative_name, reliable, report, RosClock};
+use super::{best_effort, latched, relative_name, reliable, report, LoopStats, RosClock};
 use crate::control::{ControlParams, Saturation};
 use crate::critical::CriticalKind;
 use crate::escape::EscapeParams;
@@ -20,10 +20,12 @@ use crate::sampled::{SampledDesign, SampledParams};
 use crate::world::World;
 use futures::StreamExt;
 use log::Level;
-use ros2_client::{Name, Node, NodeName, NodeOptions, ParameterValue, Publisher, ServiceMapping};
+use ros2_client::{
+    Context, Name, Node, NodeName, NodeOptions, ParameterValue, Publisher, ServiceMapping,
+};
 use std::f64::consts::PI;
 use std::path::PathBuf;
-use std::sync::mpsc;
+use std::sync::{mpsc, Arc};
 use std::time::Duration;
 
 /// The navigator's parameters, with their defaults.
@@ -197,6 +199,8 @@ pub struct NavigatorArgs {
     pub world: Option<PathBuf>,
     pub namespace: String,
     pub node_name: String,
+    /// Parameter values that override the file's (as `-p name:=value` would), checked alike.
+    pub overrides: Vec<(String, ParameterValue)>,
 }
 
 /// The current parameter values, by name.
@@ -263,7 +267,7 @@ struct Outputs {
     state: Publisher<RosString>,
     potential: Publisher<Float64>,
     markers: Publisher<MarkerArray>,
-    plan: Publisher<Path>,
+    plan: Arc<Publisher<Path>>,
 }
 
 impl Outputs {
@@ -285,17 +289,33 @@ impl Outputs {
     }
 }
 
-/// Runs the navigator until Ctrl-C or SIGTERM.
-pub async fn run(args: NavigatorArgs) -> Result<(), String> {
+/// A navigator configured from its arguments (parameter file, world), not yet on DDS.
+pub struct NavigatorSetup {
+    ns: String,
+    node_name: NodeName,
+    base_name: String,
+    fqn: String,
+    specs: Vec<ParamSpec>,
+    values: Values,
+    use_sim_time: bool,
+    world_frame: String,
+    control_rate: f64,
+    nav: Navigator,
+}
+
+/// Reads the parameter file, applies `overrides` and loads the world: every check that needs
+/// no DDS, so bad input is reported before a participant starts.
+pub fn configure(args: &NavigatorArgs) -> Result<NavigatorSetup, String> {
     let ns = super::namespace(&args.namespace)?;
     let node_name = NodeName::new(&ns, &args.node_name)
         .map_err(|e| format!("node name '{}': {e:?}", args.node_name))?;
     let fqn = node_name.fully_qualified_name();
     let specs = specs();
-    let file = match &args.params_file {
+    let mut file = match &args.params_file {
         Some(p) => params::load_file(p, &fqn, &specs)?,
         None => Vec::new(),
     };
+    params::apply_overrides(&mut file, &args.overrides, &specs)?;
     let mut values = Values(
         specs
             .iter()
@@ -321,9 +341,62 @@ pub async fn run(args: NavigatorArgs) -> Result<(), String> {
     );
     let world_frame = values.get("world_frame").string();
     let control_rate = values.get("control_rate").f64();
-    let mut nav = Navigator::new(world, values.navigator_params()?);
+    let nav = Navigator::new(world, values.navigator_params()?);
+    Ok(NavigatorSetup {
+        ns,
+        node_name,
+        base_name: args.node_name.clone(),
+        fqn,
+        specs,
+        values,
+        use_sim_time,
+        world_frame,
+        control_rate,
+        nav,
+    })
+}
 
+/// Runs the navigator until Ctrl-C or SIGTERM.
+pub async fn run(args: NavigatorArgs) -> Result<(), String> {
+    let setup = configure(&args)?;
     let context = super::context()?;
+    serve(setup, context, super::shutdown_signal(), Hooks::default()).await
+}
+
+/// What a process running many navigators may hand each one.
+#[derive(Debug, Clone, Default)]
+pub struct Hooks {
+    /// Times the start of every control cycle while a goal is active against its deadline.
+    pub stats: Option<Arc<LoopStats>>,
+    /// Held while a goal's critical points are computed (a CPU-bound half second or so in a
+    /// four-obstacle world), so that navigators sharing it plan one at a time and leave the
+    /// other cores to the control loops.
+    pub planning_gate: Option<Arc<std::sync::Mutex<()>>>,
+}
+
+/// Runs a configured navigator as a node of `context` until `shutdown` resolves.
+pub async fn serve(
+    setup: NavigatorSetup,
+    context: Context,
+    shutdown: impl std::future::Future<Output = ()>,
+    hooks: Hooks,
+) -> Result<(), String> {
+    let Hooks {
+        stats,
+        planning_gate,
+    } = hooks;
+    let NavigatorSetup {
+        ns,
+        node_name,
+        base_name,
+        fqn,
+        specs,
+        mut values,
+        use_sim_time,
+        world_frame,
+        control_rate,
+        mut nav,
+    } = setup;
     let (param_tx, param_rx) = mpsc::channel::<(String, ParameterValue)>();
     let mut options = NodeOptions::new()
         .enable_rosout(true)
@@ -392,7 +465,7 @@ pub async fn run(args: NavigatorArgs) -> Result<(), String> {
     let stamped = values.get("stamped_cmd_vel").bool();
     let cmd_name = relative_name(&ns, "cmd_vel")?;
     let pn = {
-        let (ns, base) = (ns.clone(), args.node_name.clone());
+        let (ns, base) = (ns.clone(), base_name.clone());
         move |t: &str| super::private_topic(&ns, &base, t)
     };
     let out = Outputs {
@@ -409,7 +482,7 @@ pub async fn run(args: NavigatorArgs) -> Result<(), String> {
         state: super::publisher(&mut node, &pn("state"), latched())?,
         potential: super::publisher(&mut node, &pn("potential"), reliable(10))?,
         markers: super::publisher(&mut node, &pn("markers"), latched())?,
-        plan: super::publisher(&mut node, &pn("plan"), reliable(1))?,
+        plan: Arc::new(super::publisher(&mut node, &pn("plan"), reliable(1))?),
     };
     let cancel_srv = node
         .create_server::<<Trigger as RosServiceType>::Request, <Trigger as RosServiceType>::Response>(
@@ -448,6 +521,9 @@ pub async fn run(args: NavigatorArgs) -> Result<(), String> {
     wall_tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
     let mut next_tick: Option<f64> = None;
     let mut next_plan = f64::NEG_INFINITY;
+    // ~/plan simulates the loop tens of seconds ahead (milliseconds to tens of milliseconds of
+    // CPU): off the control loop, on a snapshot of the navigator, one at a time.
+    let mut plan_job: Option<tokio::task::JoinHandle<()>> = None;
     let mut active = false;
     let mut stop_repeats = 0u32;
     let mut last_odom_warning: Option<std::time::Instant> = None;
@@ -456,14 +532,18 @@ pub async fn run(args: NavigatorArgs) -> Result<(), String> {
     let mut goal_stream = Box::pin(goal_sub.async_stream());
     let mut clock_stream = clock_sub.as_ref().map(|s| s.async_stream().boxed());
     let mut cancel_stream = Box::pin(cancel_srv.receive_request_stream());
-    let shutdown = super::shutdown_signal();
     tokio::pin!(shutdown);
 
+    let mut last_deadline: Option<tokio::time::Instant> = None;
     loop {
         let mut tick_now = None;
+        let mut deadline = None;
         tokio::select! {
             _ = &mut shutdown => break,
-            _ = wall_tick.tick(), if !use_sim_time => tick_now = clock.now(),
+            d = wall_tick.tick(), if !use_sim_time => {
+                tick_now = clock.now();
+                deadline = Some(d);
+            }
             Some(m) = async { match clock_stream.as_mut() { Some(s) => s.next().await, None => None } }, if use_sim_time => {
                 if let Ok((c, _)) = m {
                     clock.set_sim(c.clock.as_secs_f64());
@@ -502,7 +582,13 @@ pub async fn run(args: NavigatorArgs) -> Result<(), String> {
                     pending = None;
                     match nav.begin_goal(&frame, &world_frame, goal[0], goal[1], goal[2]) {
                         // The critical points take tens of milliseconds: off the loop.
-                        Ok(req) => pending = Some((goal, tokio::task::spawn_blocking(move || req.plan()))),
+                        Ok(req) => {
+                            let gate = planning_gate.clone();
+                            pending = Some((goal, tokio::task::spawn_blocking(move || {
+                                let _turn = gate.as_ref().map(|g| g.lock().unwrap_or_else(|p| p.into_inner()));
+                                req.plan()
+                            })));
+                        }
                         Err(reason) => report(&node, Level::Warn, &format!("goal refused: {reason}")),
                     }
                     active = false;
@@ -546,6 +632,19 @@ pub async fn run(args: NavigatorArgs) -> Result<(), String> {
                 Err(e) => log::warn!("~/cancel: {e:?}"),
             },
         }
+        if let (Some(s), Some(d)) = (&stats, deadline) {
+            // Deadlines the interval skipped after a stall count as late cycles too.
+            let missed = last_deadline.map_or(0, |l| {
+                ((d - l).as_secs_f64() / period).round().max(1.0) as u64 - 1
+            });
+            last_deadline = Some(d);
+            if active {
+                s.record(
+                    tokio::time::Instant::now().saturating_duration_since(d),
+                    missed,
+                );
+            }
+        }
         // Parameter changes from `ros2 param set`, already validated.
         let mut changed = false;
         while let Ok((name, v)) = param_rx.try_recv() {
@@ -574,17 +673,18 @@ pub async fn run(args: NavigatorArgs) -> Result<(), String> {
             if let Some(v) = tick.potential {
                 let _ = out.potential.publish(Float64 { data: v });
             }
-            if now >= next_plan {
+            if now >= next_plan && plan_job.as_ref().is_none_or(|j| j.is_finished()) {
                 next_plan = now + 1.0 / values.get("plan_rate").f64();
-                publish_plan(
-                    &out,
-                    &nav,
-                    &clock,
-                    &world_frame,
-                    now,
-                    control_rate,
-                    values.get("plan_horizon").f64(),
+                let (plan, snapshot, clock, frame) = (
+                    out.plan.clone(),
+                    nav.clone(),
+                    clock.clone(),
+                    world_frame.clone(),
                 );
+                let horizon = values.get("plan_horizon").f64();
+                plan_job = Some(tokio::task::spawn_blocking(move || {
+                    publish_plan(&plan, &snapshot, &clock, &frame, now, control_rate, horizon)
+                }));
             }
         } else if stop_repeats > 0 {
             // A stop is sent for a few cycles, so a best-effort subscriber cannot miss it.
@@ -617,7 +717,7 @@ fn publish_state(out: &Outputs, node: &Node, state: &str, last: &mut String) {
 }
 
 fn publish_plan(
-    out: &Outputs,
+    plan: &Publisher<Path>,
     nav: &Navigator,
     clock: &RosClock,
     frame: &str,
@@ -634,7 +734,7 @@ fn publish_plan(
             pose: Pose::planar(z.x, z.y, z.z),
         })
         .collect();
-    let _ = out.plan.publish(Path { header, poses });
+    let _ = plan.publish(Path { header, poses });
 }
 
 fn outline(shape: &Superellipse) -> Vec<Point> {
