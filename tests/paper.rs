@@ -10,14 +10,8 @@ use navfield::world::World;
 use navfield::State;
 use std::f64::consts::PI;
 
-fn world(name: &str) -> World {
-    World::from_file(
-        &std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-            .join("config/worlds")
-            .join(name),
-    )
-    .unwrap()
-}
+mod common;
+use common::world;
 
 fn scenario(name: &str, goal: Option<State>, escape: EscapeParams) -> Scenario {
     let w = world(name);

@@ -6,17 +6,10 @@ use navfield::escape::EscapeParams;
 use navfield::sampled::{SampledDesign, SampledParams};
 use navfield::simulate::{simulate, Mode, RunSummary, Sample, Scenario, SimOptions};
 use navfield::sweep::{random_starts, sweep};
-use navfield::world::World;
 use navfield::State;
 
-fn world(name: &str) -> World {
-    World::from_file(
-        &std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-            .join("config/worlds")
-            .join(name),
-    )
-    .unwrap()
-}
+mod common;
+use common::world;
 
 fn scenario(name: &str, goal: Option<State>, design: SampledDesign) -> Scenario {
     let w = world(name);
