@@ -136,6 +136,14 @@ impl SampledParams {
 /// Points checked for clearance along each held arc, its end included.
 const ARC_CHECKS: usize = 8;
 
+/// Whether holding `u` for `h` from `z` stays in the (inflated) free space, at `ARC_CHECKS` points.
+fn arc_is_free(world: &World, z: &State, u: &Vector2<f64>, h: f64) -> bool {
+    (1..=ARC_CHECKS).all(|k| {
+        let zk = arc(z, u, h * k as f64 / ARC_CHECKS as f64);
+        world.is_free(&Point2::new(zk.x, zk.y))
+    })
+}
+
 /// One sample's result.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SampledCommand {
@@ -263,11 +271,7 @@ impl SampledController {
                 break;
             }
             let u = feedback * s + ff;
-            let free = (1..=ARC_CHECKS).all(|k| {
-                let zk = arc(z, &u, h * k as f64 / ARC_CHECKS as f64);
-                world.is_free(&Point2::new(zk.x, zk.y))
-            });
-            if free {
+            if arc_is_free(world, z, &u, h) {
                 let next = arc(z, &u, h);
                 let after = self
                     .supervisor
@@ -294,11 +298,7 @@ impl SampledController {
                 self.accel_exceeded += 1;
             }
             let u = feedback * s + ff;
-            let free = (1..=ARC_CHECKS).all(|k| {
-                let zk = arc(z, &u, h * k as f64 / ARC_CHECKS as f64);
-                world.is_free(&Point2::new(zk.x, zk.y))
-            });
-            if s < cmd.scale && free {
+            if s < cmd.scale && arc_is_free(world, z, &u, h) {
                 cmd.u = u;
                 cmd.scale = s;
                 cmd.next = arc(z, &u, h);
