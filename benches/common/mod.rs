@@ -12,14 +12,9 @@ use rand_chacha::ChaCha8Rng;
 #[allow(dead_code)]
 pub const SCALING: [usize; 4] = [1, 3, 10, 30];
 
-pub fn world(name: &str) -> World {
-    World::from_file(
-        &std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-            .join("config/worlds")
-            .join(name),
-    )
-    .unwrap()
-}
+#[path = "../../tests/common/mod.rs"]
+mod shared;
+pub use shared::world;
 
 pub fn scenario(w: World) -> Scenario {
     let g = w.goal.unwrap();
