@@ -9,6 +9,7 @@ navigator:
     world_file: ""             # world YAML; --world overrides (read-only)
     world_frame: odom          # frame of odometry, goals and markers (read-only)
     control_rate: 50.0         # Hz (read-only)
+    control_trigger: odometry  # odometry (a command per odometry message) | timer (one per 1/control_rate) (read-only)
     stamped_cmd_vel: false     # publish TwistStamped instead of Twist (read-only)
     xy_goal_tolerance: 0.01    # m
     yaw_goal_tolerance: 0.01   # rad

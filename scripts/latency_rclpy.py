@@ -75,7 +75,7 @@ def main() -> int:
     ap.add_argument("--turn", type=float, default=0.05)
     ap.add_argument("--frame", default="odom")
     ap.add_argument("--samples", type=int, default=1000)
-    ap.add_argument("--period-ms", type=float, default=25.0)
+    ap.add_argument("--period-ms", type=float, default=30.0)
     ap.add_argument("--timeout", type=float, default=30.0)
     a = ap.parse_args()
     if a.samples < 1:

@@ -126,6 +126,9 @@ enum Cmd {
         /// Control rate of every navigator, Hz.
         #[arg(long, default_value_t = 50.0)]
         control_rate: f64,
+        /// What starts a navigator's control cycle: odometry | timer.
+        #[arg(long, default_value = "odometry")]
+        control_trigger: String,
         /// A control cycle starting more than this fraction of the period after its deadline is late.
         #[arg(long, default_value_t = 0.2)]
         late_fraction: f64,
@@ -167,8 +170,9 @@ enum Cmd {
         frame: String,
         #[arg(long, default_value_t = 1000)]
         samples: usize,
-        /// Mean pause between samples, ms.
-        #[arg(long, default_value_t = 25.0)]
+        /// Mean pause between samples, ms (at least 0.6 of it: above the navigator's
+        /// shortest time between commands, 15 ms at 50 Hz).
+        #[arg(long, default_value_t = 30.0)]
         period_ms: f64,
         /// Seconds to wait for the navigator.
         #[arg(long, default_value_t = 30.0)]
@@ -540,6 +544,7 @@ fn run(cli: Cli) -> Result<(), Failure> {
             seed,
             timeout,
             control_rate,
+            control_trigger,
             late_fraction,
             trip_limit,
             plan_horizon,
@@ -553,6 +558,7 @@ fn run(cli: Cli) -> Result<(), Failure> {
                 seed,
                 timeout,
                 control_rate,
+                control_trigger,
                 late_fraction,
                 trip_limit,
                 plan_horizon,

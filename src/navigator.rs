@@ -21,9 +21,24 @@ pub struct NavigatorParams {
     pub control: ControlParams,
     pub escape: EscapeParams,
     pub sampled: SampledParams,
-    /// Rate of [`Navigator::tick`], Hz: each command is held for 1/`control_rate` s.
+    /// Command rate, Hz (with [`ControlTrigger::Odometry`], at most 1/([`MIN_INTERVAL`]/`control_rate`)).
     pub control_rate: f64,
+    pub trigger: ControlTrigger,
 }
+
+/// What starts a control cycle.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ControlTrigger {
+    /// Each odometry message, at most one every [`MIN_INTERVAL`]/`control_rate` s; the command
+    /// is held until the next one. A timer at `control_rate` only stops a robot gone stale.
+    Odometry,
+    /// A timer at `control_rate`, on the latest odometry; each command is held 1/`control_rate` s.
+    Timer,
+}
+
+/// With [`ControlTrigger::Odometry`]: the shortest time between commands, in periods of
+/// `control_rate`, below 1 so that odometry at `control_rate` with jitter is not thinned out.
+pub const MIN_INTERVAL: f64 = 0.75;
 
 impl Default for NavigatorParams {
     fn default() -> Self {
@@ -35,6 +50,7 @@ impl Default for NavigatorParams {
             escape: EscapeParams::default(),
             sampled: SampledParams::default(),
             control_rate: 50.0,
+            trigger: ControlTrigger::Odometry,
         }
     }
 }
@@ -124,6 +140,10 @@ pub struct Navigator {
     params: NavigatorParams,
     goal: Option<ActiveGoal>,
     odom: Option<Odom>,
+    /// Mean time between odometry messages (exponential average), s.
+    odom_period: Option<f64>,
+    /// When the last command was computed.
+    last_command: Option<f64>,
     state: NavState,
 }
 
@@ -134,6 +154,8 @@ impl Navigator {
             params,
             goal: None,
             odom: None,
+            odom_period: None,
+            last_command: None,
             state: NavState::Idle,
         }
     }
@@ -201,6 +223,12 @@ impl Navigator {
             Some(o) => o.z.z + wrap_angle(yaw - o.z.z),
             None => yaw,
         };
+        if let Some(o) = self.odom {
+            let dt = now - o.t;
+            if dt > 0.0 && dt <= self.params.odom_timeout {
+                self.odom_period = Some(self.odom_period.map_or(dt, |p| 0.9 * p + 0.1 * dt));
+            }
+        }
         self.odom = Some(Odom {
             t: now,
             z: State::new(x, y, theta),
@@ -288,8 +316,44 @@ impl Navigator {
         }
     }
 
+    /// With [`ControlTrigger::Odometry`]: whether odometry taken at `now` starts a control cycle.
+    pub fn command_due(&self, now: f64) -> bool {
+        self.params.trigger == ControlTrigger::Odometry
+            && self
+                .last_command
+                .is_none_or(|t| now - t >= MIN_INTERVAL / self.params.control_rate)
+    }
+
+    /// How long the next command will be held, s: 1/`control_rate` on the timer; with
+    /// odometry, until the first odometry message (period P) at least
+    /// [`MIN_INTERVAL`]/`control_rate` later, P ⌈MIN_INTERVAL/(P control_rate)⌉.
+    pub fn hold_time(&self) -> f64 {
+        let period = 1.0 / self.params.control_rate;
+        match (self.params.trigger, self.odom_period) {
+            (ControlTrigger::Odometry, Some(p)) => {
+                let h = p * (MIN_INTERVAL * period / p).ceil().max(1.0);
+                h.min(self.params.odom_timeout)
+            }
+            _ => period,
+        }
+    }
+
+    /// The timer's cycle at `now`: a control cycle with [`ControlTrigger::Timer`]; with
+    /// [`ControlTrigger::Odometry`] only the stop (or the state) when no odometry-driven command is
+    /// due: no goal, or odometry older than `odom_timeout`.
+    pub fn watchdog(&mut self, now: f64) -> Option<Tick> {
+        let fresh = self
+            .odom
+            .is_some_and(|o| now - o.t <= self.params.odom_timeout);
+        if self.params.trigger == ControlTrigger::Odometry && self.goal.is_some() && fresh {
+            return None;
+        }
+        Some(self.tick(now))
+    }
+
     /// One control cycle at time `now`.
     pub fn tick(&mut self, now: f64) -> Tick {
+        let h = self.hold_time();
         let stop = |state: NavState, potential| Tick {
             u: Vector2::zeros(),
             state,
@@ -323,8 +387,8 @@ impl Navigator {
             self.state = NavState::Succeeded;
             return stop(NavState::Succeeded, Some(v));
         }
+        self.last_command = Some(now);
         let sc = &g.sc;
-        let h = 1.0 / self.params.control_rate;
         let cmd = g
             .ctl
             .sample(&sc.control, &sc.nf, &sc.world, &z, heading, h, |_| {});
@@ -431,6 +495,69 @@ mod tests {
         assert!(!n.plan(10.0, 5.0).is_empty());
         n.cancel();
         assert_eq!(n.tick(t).state, NavState::Canceled);
+    }
+
+    /// Odometry at `rate` Hz drives the commands; returns (commands, odometry messages, arrived).
+    fn odometry_driven(rate: f64) -> (Navigator, usize, usize) {
+        let mut n = nav();
+        let mut z = State::new(3.5, 3.5, 0.0);
+        n.on_goal("odom", "odom", 0.0, 0.0, 0.0).unwrap();
+        let (mut u, mut commands, mut messages) = (Vector2::zeros(), 0, 0);
+        let dt = 1.0 / rate;
+        let mut t = 0.0;
+        while t < 200.0 && n.scenario().is_some() {
+            n.on_odom(t, z.x, z.y, z.z).unwrap();
+            messages += 1;
+            // The timer has nothing to do while odometry is fresh.
+            assert!(n.watchdog(t + 0.001).is_none());
+            if n.command_due(t) {
+                u = n.tick(t).u;
+                commands += 1;
+            }
+            z = arc(&z, &u, dt);
+            t += dt;
+        }
+        assert_eq!(n.state(), &NavState::Succeeded, "{rate} Hz, t = {t}: {z:?}");
+        (n, commands, messages)
+    }
+
+    #[test]
+    fn odometry_triggers_the_command_and_sets_its_hold_time() {
+        // Slower than control_rate (50 Hz): a command per message, held one odometry period.
+        let (n, commands, messages) = odometry_driven(30.0);
+        assert_eq!(commands, messages);
+        assert!(
+            (n.hold_time() - 1.0 / 30.0).abs() < 1e-9,
+            "{}",
+            n.hold_time()
+        );
+        // Faster: the first message at least 15 ms (MIN_INTERVAL / 50 Hz) after the last
+        // command, every third at 160 Hz, is held three periods.
+        let (n, commands, messages) = odometry_driven(160.0);
+        assert!(
+            commands.abs_diff(messages / 3) <= 1,
+            "{commands} of {messages}"
+        );
+        assert!(
+            (n.hold_time() - 3.0 / 160.0).abs() < 1e-9,
+            "{}",
+            n.hold_time()
+        );
+        // Stale odometry: the timer stops the robot.
+        let mut n = nav();
+        n.on_goal("odom", "odom", 0.0, 0.0, 0.0).unwrap();
+        n.on_odom(0.0, 3.5, 3.5, 0.0).unwrap();
+        assert!(n.tick(0.0).u.norm() > 0.0);
+        let t = n.watchdog(0.51).expect("stale odometry is the timer's job");
+        assert_eq!((t.u, t.state), (Vector2::zeros(), NavState::StaleOdom));
+        // On the timer, every timer cycle is a control cycle, held 1/control_rate.
+        let mut p = *n.params();
+        p.trigger = ControlTrigger::Timer;
+        n.set_params(p).unwrap();
+        n.on_odom(0.6, 3.5, 3.5, 0.0).unwrap();
+        assert!(!n.command_due(0.6));
+        assert!(n.watchdog(0.6).unwrap().u.norm() > 0.0);
+        assert_eq!(n.hold_time(), 0.02);
     }
 
     #[test]

@@ -20,8 +20,10 @@
 //!
 //! Timing: wall time (no `/clock`, which is global per domain). A control cycle is *late*
 //! when it starts more than `--late-fraction` of the period (default 20 %, 4 ms at 50 Hz)
-//! after its deadline, or when the interval skipped its deadline after a stall; only cycles
-//! while a goal is active count.
+//! after its deadline; only cycles while a goal is active count. The deadline of a cycle
+//! started by odometry (`--control-trigger odometry`, the default) is the odometry's stamp,
+//! so its lateness includes the DDS delivery; on the timer it is the tick, and a tick the
+//! interval skipped after a stall is late too.
 
 use super::msg::geometry_msgs::{Pose, PoseStamped};
 use super::msg::std_msgs::{Bool, Header, String as RosString};
@@ -63,6 +65,8 @@ pub struct FleetArgs {
     pub timeout: f64,
     /// Control rate of every navigator, Hz.
     pub control_rate: f64,
+    /// `control_trigger` of every navigator: odometry | timer.
+    pub control_trigger: String,
     /// A cycle starting later than this fraction of the period after its deadline is late.
     pub late_fraction: f64,
     /// Longest offline trip (simulated s) a start/goal pair may take.
@@ -102,6 +106,7 @@ pub struct FleetReport {
     pub world: String,
     pub seed: u64,
     pub control_rate_hz: f64,
+    pub control_trigger: String,
     /// Lateness beyond which a cycle is late, ms.
     pub late_after_ms: f64,
     pub cycles: u64,
@@ -339,10 +344,16 @@ pub async fn run(a: FleetArgs) -> Result<FleetReport, String> {
     let planning_gate = Arc::new(std::sync::Mutex::new(()));
     for (i, m) in missions.iter().enumerate() {
         let ns = format!("robot_{i}");
-        let mut nav_overrides = vec![(
-            "control_rate".to_string(),
-            ParameterValue::Double(a.control_rate),
-        )];
+        let mut nav_overrides = vec![
+            (
+                "control_rate".to_string(),
+                ParameterValue::Double(a.control_rate),
+            ),
+            (
+                "control_trigger".to_string(),
+                ParameterValue::String(a.control_trigger.clone()),
+            ),
+        ];
         if let Some(h) = a.plan_horizon {
             nav_overrides.push(("plan_horizon".into(), ParameterValue::Double(h)));
         }
@@ -584,6 +595,7 @@ pub async fn run(a: FleetArgs) -> Result<FleetReport, String> {
         world: world.name.clone(),
         seed: a.seed,
         control_rate_hz: a.control_rate,
+        control_trigger: a.control_trigger.clone(),
         late_after_ms: late_after.as_secs_f64() * 1e3,
         cycles: all.cycles,
         late_cycles: all.late,
@@ -643,11 +655,11 @@ pub fn human(r: &FleetReport) -> String {
         ));
     }
     s.push_str(&format!(
-        "\nfleet: {}/{} arrived, {} collisions, world '{}', seed {}, {} Hz, wall {:.1} s (before: missions {:.1} s, nodes up {:.1} s)\n",
-        r.arrived, r.robots, r.collisions, r.world, r.seed, r.control_rate_hz, r.wall_s, r.missions_s, r.startup_s
+        "\nfleet: {}/{} arrived, {} collisions, world '{}', seed {}, {} Hz ({} trigger), wall {:.1} s (before: missions {:.1} s, nodes up {:.1} s)\n",
+        r.arrived, r.robots, r.collisions, r.world, r.seed, r.control_rate_hz, r.control_trigger, r.wall_s, r.missions_s, r.startup_s
     ));
     s.push_str(&format!(
-        "control cycles: {} total, {} late ({:.3} %; late = started > {:.1} ms after its deadline, or skipped), {} skipped\n",
+        "control cycles: {} total, {} late ({:.3} %; late = started > {:.1} ms after its deadline or odometry stamp, or skipped), {} skipped\n",
         r.cycles, r.late_cycles, r.late_percent, r.late_after_ms, r.missed_cycles
     ));
     s.push_str(&format!(

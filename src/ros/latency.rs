@@ -4,7 +4,8 @@
 //! odometry alternately at two poses A and B whose commands differ, and for each sample
 //! measures the time from publishing the pose to receiving the first `cmd_vel` equal to that
 //! pose's command (learned in a warm-up). So the figure is what a robot sees: DDS both ways
-//! plus however the navigator schedules its work (on its control timer: up to one period).
+//! plus however the navigator schedules its work (with `control_trigger: timer`, the wait for
+//! its next tick; by default the command is computed when the odometry arrives).
 
 use super::msg::geometry_msgs::{
     Pose, PoseStamped, PoseWithCovariance, Twist, TwistWithCovariance,
@@ -35,6 +36,11 @@ pub struct LatencyArgs {
     /// Mean pause between samples, ms (a random part of ±40 % spreads the phase).
     pub period_ms: f64,
     pub timeout: f64,
+}
+
+/// `name` in namespace `ns` ("/" or "/a/b") as `ros2 topic list` shows it.
+fn topic(ns: &str, name: &str) -> String {
+    format!("{}/{name}", ns.trim_end_matches('/'))
 }
 
 /// What `navfield latency` prints.
@@ -153,10 +159,10 @@ pub async fn run(a: LatencyArgs) -> Result<LatencyReport, String> {
 
     tokio::time::timeout(left(), goal_pub.wait_for_subscription(&node))
         .await
-        .map_err(|_| format!("no navigator subscribes {ns}/goal_pose (namespace '{ns}')"))?;
+        .map_err(|_| format!("no navigator subscribes {}", topic(&ns, "goal_pose")))?;
     tokio::time::timeout(left(), odom_pub.wait_for_subscription(&node))
         .await
-        .map_err(|_| format!("no navigator subscribes {ns}/odom"))?;
+        .map_err(|_| format!("no navigator subscribes {}", topic(&ns, "odom")))?;
     let a_pose = a.pose;
     let b_pose = State::new(a.pose.x, a.pose.y, a.pose.z + a.turn);
     let publish = |z: &State| {

@@ -14,7 +14,7 @@ use super::{best_effort, latched, relative_name, reliable, report, LoopStats, Ro
 use crate::control::{ControlParams, Saturation};
 use crate::critical::CriticalKind;
 use crate::escape::EscapeParams;
-use crate::navigator::{NavState, Navigator, NavigatorParams};
+use crate::navigator::{ControlTrigger, NavState, Navigator, NavigatorParams};
 use crate::obstacle::Superellipse;
 use crate::sampled::{SampledDesign, SampledParams};
 use crate::world::World;
@@ -67,6 +67,13 @@ pub fn specs() -> Vec<ParamSpec> {
             true,
             positive,
             "control loop rate, Hz",
+        ),
+        p(
+            "control_trigger",
+            S("odometry".into()),
+            true,
+            trigger_check,
+            "odometry (a command per odometry message, at most 1/(0.75/control_rate) Hz; the timer stops a stale robot) | timer (a command per control_rate tick)",
         ),
         p(
             "stamped_cmd_vel",
@@ -175,6 +182,18 @@ fn sampled_design_check(v: &ParameterValue) -> Result<(), String> {
     parse_sampled_design(&v.string()).map(|_| ())
 }
 
+fn trigger_check(v: &ParameterValue) -> Result<(), String> {
+    parse_trigger(&v.string()).map(|_| ())
+}
+
+fn parse_trigger(s: &str) -> Result<ControlTrigger, String> {
+    match s {
+        "odometry" => Ok(ControlTrigger::Odometry),
+        "timer" => Ok(ControlTrigger::Timer),
+        other => Err(format!("'{other}' is not one of odometry, timer")),
+    }
+}
+
 fn parse_sampled_design(s: &str) -> Result<SampledDesign, String> {
     match s {
         "retimed" => Ok(SampledDesign::Retimed),
@@ -247,6 +266,7 @@ impl Values {
                 ..SampledParams::default()
             },
             control_rate: f("control_rate"),
+            trigger: parse_trigger(&self.get("control_trigger").string())?,
         })
     }
 }
@@ -535,14 +555,19 @@ pub async fn serve(
     tokio::pin!(shutdown);
 
     let mut last_deadline: Option<tokio::time::Instant> = None;
+    let trigger = nav.params().trigger;
     loop {
         let mut tick_now = None;
+        // The timer's deadline, or (odometry trigger, wall time) the odometry's stamp.
         let mut deadline = None;
+        let mut odom_lateness = None;
+        let mut from_timer = false;
         tokio::select! {
             _ = &mut shutdown => break,
             d = wall_tick.tick(), if !use_sim_time => {
                 tick_now = clock.now();
                 deadline = Some(d);
+                from_timer = true;
             }
             Some(m) = async { match clock_stream.as_mut() { Some(s) => s.next().await, None => None } }, if use_sim_time => {
                 if let Ok((c, _)) = m {
@@ -553,6 +578,7 @@ pub async fn serve(
                             // Keep the grid; skip missed ticks rather than bursting.
                             *due += period * ((t - *due) / period).floor().max(0.0) + period;
                             tick_now = Some(t);
+                            from_timer = true;
                         }
                     }
                 }
@@ -561,11 +587,21 @@ pub async fn serve(
                 Ok((o, _)) => {
                     let p = &o.pose.pose;
                     if let Some(now) = clock.now() {
-                        if let Err(e) = nav.on_odom(now, p.position.x, p.position.y, p.orientation.yaw()) {
-                            // One warning every few seconds, not one per message.
-                            if last_odom_warning.is_none_or(|t: std::time::Instant| t.elapsed() > Duration::from_secs(2)) {
-                                report(&node, Level::Warn, &e);
-                                last_odom_warning = Some(std::time::Instant::now());
+                        match nav.on_odom(now, p.position.x, p.position.y, p.orientation.yaw()) {
+                            Ok(()) if nav.command_due(now) => {
+                                tick_now = Some(now);
+                                if !use_sim_time {
+                                    let late = now - o.header.stamp.as_secs_f64();
+                                    odom_lateness = Some(Duration::from_secs_f64(late.max(0.0)));
+                                }
+                            }
+                            Ok(()) => {}
+                            Err(e) => {
+                                // One warning every few seconds, not one per message.
+                                if last_odom_warning.is_none_or(|t: std::time::Instant| t.elapsed() > Duration::from_secs(2)) {
+                                    report(&node, Level::Warn, &e);
+                                    last_odom_warning = Some(std::time::Instant::now());
+                                }
                             }
                         }
                     }
@@ -632,7 +668,10 @@ pub async fn serve(
                 Err(e) => log::warn!("~/cancel: {e:?}"),
             },
         }
-        if let (Some(s), Some(d)) = (&stats, deadline) {
+        if let (Some(s), Some(late), true) = (&stats, odom_lateness, active) {
+            s.record(late, 0);
+        }
+        if let (Some(s), Some(d), ControlTrigger::Timer) = (&stats, deadline, trigger) {
             // Deadlines the interval skipped after a stall count as late cycles too.
             let missed = last_deadline.map_or(0, |l| {
                 ((d - l).as_secs_f64() / period).round().max(1.0) as u64 - 1
@@ -662,7 +701,14 @@ pub async fn serve(
             }
         }
         let Some(now) = tick_now else { continue };
-        let tick = nav.tick(now);
+        let tick = if from_timer {
+            match nav.watchdog(now) {
+                Some(t) => t,
+                None => continue,
+            }
+        } else {
+            nav.tick(now)
+        };
         if matches!(tick.state, NavState::StaleOdom) && !matches!(last_state.as_str(), "stale_odom")
         {
             report(&node, Level::Warn, "odometry is stale or missing: stopping");
