@@ -1,6 +1,6 @@
 //! The navigation function V_n (eqs 36-39) and the potential V with the heading term (eqs 40-41).
 
-use crate::obstacle::{abs_pow, StarObstacle};
+use crate::obstacle::{abs_pow, root, StarObstacle};
 use crate::world::{NavigationParams, World, WorldError};
 use crate::Scalar;
 use nalgebra::{Matrix2, Matrix3, Point2, SVector, Vector2, Vector3, U2, U3};
@@ -121,7 +121,7 @@ impl NavigationFunction {
         let w = (n2 + k_w).recip() * k_w;
         let a = n2 + w * e * e;
         let kappa = self.params.kappa;
-        a / (abs_pow(a, kappa) + prod_hat).powf(1.0 / kappa)
+        a / root(abs_pow(a, kappa) + prod_hat, kappa)
     }
 
     /// V_n(r) (eq 36).

@@ -113,9 +113,22 @@ impl Superellipse {
 /// Points on the offset curve used to size an inflation.
 const INFLATION_SAMPLES: usize = 2880;
 
+/// `x^(1/n)` for `x > 0` with exact derivatives: square roots for n = 2 and 4, where `powf`
+/// would cost a call to `pow`.
+#[inline]
+pub fn root<D: Scalar>(x: D, n: f64) -> D {
+    if n == 2.0 {
+        x.sqrt()
+    } else if n == 4.0 {
+        x.sqrt().sqrt()
+    } else {
+        x.powf(1.0 / n)
+    }
+}
+
 /// `|x|^n` with exact derivatives: integer powers where `n` is an integer, and the
 /// limit 0 at `x = 0` where `n > 2` is not (there `powf` would give NaN).
-#[inline]
+#[inline(always)]
 pub fn abs_pow<D: Scalar>(x: D, n: f64) -> D {
     // Integer test without a call to `trunc`.
     if n.abs() <= i32::MAX as f64 && (n as i32) as f64 == n {
