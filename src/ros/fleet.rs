@@ -21,9 +21,9 @@
 //! Timing: wall time (no `/clock`, which is global per domain). A control cycle is *late*
 //! when it starts more than `--late-fraction` of the period (default 20 %, 4 ms at 50 Hz)
 //! after its deadline; only cycles while a goal is active count. The deadline of a cycle
-//! started by odometry (`--control-trigger odometry`, the default) is the odometry's stamp,
-//! so its lateness includes the DDS delivery; on the timer it is the tick, and a tick the
-//! interval skipped after a stall is late too.
+//! started by odometry (`--control-trigger odometry`, the default) is the odometry's reception
+//! by the navigators' DDS participant (rustdds' receive stamp); on the timer it is the tick, and
+//! a tick the interval skipped after a stall is late too.
 
 use super::msg::geometry_msgs::{Pose, PoseStamped};
 use super::msg::std_msgs::{Bool, Header, String as RosString};
@@ -659,7 +659,7 @@ pub fn human(r: &FleetReport) -> String {
         r.arrived, r.robots, r.collisions, r.world, r.seed, r.control_rate_hz, r.control_trigger, r.wall_s, r.missions_s, r.startup_s
     ));
     s.push_str(&format!(
-        "control cycles: {} total, {} late ({:.3} %; late = started > {:.1} ms after its deadline or odometry stamp, or skipped), {} skipped\n",
+        "control cycles: {} total, {} late ({:.3} %; late = started > {:.1} ms after its deadline or its odometry's reception, or skipped), {} skipped\n",
         r.cycles, r.late_cycles, r.late_percent, r.late_after_ms, r.missed_cycles
     ));
     s.push_str(&format!(

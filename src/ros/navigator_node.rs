@@ -558,7 +558,7 @@ pub async fn serve(
     let trigger = nav.params().trigger;
     loop {
         let mut tick_now = None;
-        // The timer's deadline, or (odometry trigger, wall time) the odometry's stamp.
+        // The timer's deadline; with the odometry trigger (wall time), the odometry's reception.
         let mut deadline = None;
         let mut odom_lateness = None;
         let mut from_timer = false;
@@ -584,15 +584,16 @@ pub async fn serve(
                 }
             }
             Some(m) = odom_stream.next() => match m {
-                Ok((o, _)) => {
+                Ok((o, info)) => {
                     let p = &o.pose.pose;
                     if let Some(now) = clock.now() {
                         match nav.on_odom(now, p.position.x, p.position.y, p.orientation.yaw()) {
                             Ok(()) if nav.command_due(now) => {
                                 tick_now = Some(now);
                                 if !use_sim_time {
-                                    let late = now - o.header.stamp.as_secs_f64();
-                                    odom_lateness = Some(Duration::from_secs_f64(late.max(0.0)));
+                                    // From DDS reception (rustdds' stamp), else from the message's stamp.
+                                    let since = info.received_timestamp().map_or(o.header.stamp.as_secs_f64(), |t| t.to_nanos() as f64 * 1e-9);
+                                    odom_lateness = Some(Duration::from_secs_f64((now - since).max(0.0)));
                                 }
                             }
                             Ok(()) => {}
