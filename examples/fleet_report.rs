@@ -78,6 +78,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             .configure_mesh()
             .x_desc("robot pairs N (50 Hz each)")
             .y_desc(unit)
+            .x_label_formatter(&|x| format!("{x:.0}"))
+            .y_label_formatter(&|y| format!("{y}"))
             .light_line_style(WHITE)
             .draw()?;
         if key == "late_percent" {

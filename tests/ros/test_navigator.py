@@ -267,15 +267,15 @@ def test_parameters_list_get_set_refuse(nodes, peer, tmp_path):
     peer.wait_for(client.services_are_ready, 20, "the navigator's parameter services are not there")
 
     names = peer.wait_future(client.list_parameters(), 10, "list_parameters").result.names
-    for n in ("alpha", "beta", "k_l", "control_rate", "saturation", "odom_timeout", "use_sim_time",
-              "xy_goal_tolerance", "yaw_goal_tolerance", "world_frame", "plan_rate"):
+    for n in ("alpha", "beta", "k_l", "control_rate", "control_trigger", "saturation", "odom_timeout",
+              "use_sim_time", "xy_goal_tolerance", "yaw_goal_tolerance", "world_frame", "plan_rate"):
         assert n in names, f"{n} not in the navigator's parameters {sorted(names)}"
 
     def get(*ns):
         r = peer.wait_future(client.get_parameters(list(ns)), 10, f"get_parameters {ns}")
         return [_value(v) for v in r.values]
 
-    assert get("k_l", "alpha", "control_rate", "saturation") == [1.0, 10.0, 50.0, "bounded"]
+    assert get("k_l", "alpha", "control_rate", "control_trigger", "saturation") == [1.0, 10.0, 50.0, "odometry", "bounded"]
 
     def set_(name, value):
         r = peer.wait_future(client.set_parameters([Parameter(name, value=value)]), 10, f"set_parameters {name}")
@@ -343,13 +343,13 @@ def test_describe_all_navigator_parameters(nodes, peer):
     client = AsyncParameterClient(peer.node, "/navigator")
     peer.wait_for(client.services_are_ready, 20, "the navigator's parameter services are not there")
     names = peer.wait_future(client.list_parameters(), 10, "list_parameters").result.names
-    assert len(names) == 22, names
+    assert len(names) == 23, names
     # 16 at a time work ...
     for i in range(0, len(names), 10):
         part = peer.wait_future(client.describe_parameters(names[i:i + 10]), 10, "describe_parameters (10)")
         assert [d.name for d in part.descriptors] == names[i:i + 10]
-    # ... all 22 at once must too.
-    r = peer.wait_future(client.describe_parameters(names), 5, "describe_parameters for all 22 parameters")
+    # ... all 23 at once must too.
+    r = peer.wait_future(client.describe_parameters(names), 5, "describe_parameters for all 23 parameters")
     assert [d.name for d in r.descriptors] == names
 
 
