@@ -77,6 +77,10 @@ impl CriticalReport {
 const GRID: usize = 160;
 /// Newton iterations per seed.
 const NEWTON_ITERS: usize = 60;
+/// Distances of the seed layers from each obstacle surface, m.
+const LAYERS: [f64; 1] = [1e-3];
+/// Seeds per layer.
+const LAYER_POINTS: usize = 360;
 
 /// Finds every critical point of V_n in free space.
 ///
@@ -148,17 +152,19 @@ pub fn critical_points(
             }
         }
     }
-    // Layers around obstacle surfaces: saddles can lie within about 1 mm of one.
+    // A layer around each obstacle surface: saddles can lie within about 1 mm of one.
     for o in world.obstacles.iter() {
-        for k in 0..360 {
-            let b = o.shape.boundary_point(2.0 * PI * k as f64 / 360.0);
+        for k in 0..LAYER_POINTS {
+            let b = o
+                .shape
+                .boundary_point(2.0 * PI * k as f64 / LAYER_POINTS as f64);
             let n = o.shape.normal(&b);
             let out = if o.side == crate::obstacle::Side::Inner {
                 1.0
             } else {
                 -1.0
             };
-            for d in [1e-3, 1e-2, 5e-2] {
+            for d in LAYERS {
                 let p = b + n * (out * d);
                 if world.is_free(&p) {
                     seeds.push(p);
