@@ -403,10 +403,14 @@ pub fn simulate(sc: &Scenario, start: &State, opts: &SimOptions) -> (RunSummary,
                 let t_stop = sup
                     .next_time_event()
                     .map_or(opts.t_max, |te| te.min(opts.t_max));
+                // The law at the last stage evaluated: the accepted step's end (FSAL).
+                let mut last: Option<(f64, State, Feedback)> = None;
                 let step = {
                     let sup = &sup;
                     let mut rhs = |t: f64, y: &State| {
-                        velocity(y, &sup.command(&sc.control, &sc.nf, t, y, goal_heading).u)
+                        let fb = sup.command(&sc.control, &sc.nf, t, y, goal_heading);
+                        last = Some((t, *y, fb));
+                        velocity(y, &fb.u)
                     };
                     match solver.step(&mut rhs, t_stop) {
                         Ok(s) => s,
@@ -446,11 +450,18 @@ pub fn simulate(sc: &Scenario, start: &State, opts: &SimOptions) -> (RunSummary,
                     sup.advance(t, &z, &sc.nf, goal_heading, |tr| rec.transition(tr));
                     solver.restart(t, z);
                 }
-                let fb = sup.command(&sc.control, &sc.nf, t, &z, goal_heading);
+                let fb = match last {
+                    Some((tl, zl, fb)) if !switched && tl == t && zl == z => fb,
+                    _ => sup.command(&sc.control, &sc.nf, t, &z, goal_heading),
+                };
                 if !rec.visit(t, &z, &sup, t, &fb, switched) {
                     break;
                 }
-                g0 = sup.switch_function(t, &z, &sc.nf, goal_heading);
+                g0 = if !switched && t == step.t1 && z == step.y1 {
+                    g1
+                } else {
+                    sup.switch_function(t, &z, &sc.nf, goal_heading)
+                };
             }
         }
     }
