@@ -446,20 +446,28 @@ def test_node_topic_service_lists(peer_factory):
     peer.node.create_service(Trigger, '~/cancel', lambda req, resp: resp)
     peer.start()
 
-    rc, out, err, _ = run_ros2(['node', 'list'], domain)
-    assert rc == 0, err
-    assert out.splitlines() == ['/navigator']  # the CLI's own node is hidden
+    def listed(args, wanted):
+        # Each call is a fresh participant: on a loaded machine one spin time may end before
+        # it has learnt the peer's endpoints, so ask again (as a user would) for up to 20 s.
+        end = time.monotonic() + 20
+        while True:
+            rc, out, err, _ = run_ros2(args, domain)
+            assert rc == 0, err
+            lines = out.splitlines()
+            if all(w in lines for w in wanted) or time.monotonic() > end:
+                return out, lines
 
-    rc, out, err, _ = run_ros2(['topic', 'list', '-t'], domain)
-    assert rc == 0, err
-    lines = out.splitlines()
+    out, lines = listed(['node', 'list'], ['/navigator'])
+    assert lines == ['/navigator'], out  # the CLI's own node is hidden
+
+    out, lines = listed(['topic', 'list', '-t'], ['/goal_pose [geometry_msgs/msg/PoseStamped]',
+                                                  '/navigator/state [std_msgs/msg/String]'])
     assert '/goal_pose [geometry_msgs/msg/PoseStamped]' in lines, out
     assert '/navigator/state [std_msgs/msg/String]' in lines, out
     assert lines == sorted(lines)
 
-    rc, out, err, _ = run_ros2(['service', 'list'], domain)
-    assert rc == 0, err
-    assert '/navigator/cancel' in out.splitlines()
+    out, lines = listed(['service', 'list'], ['/navigator/cancel'])
+    assert '/navigator/cancel' in lines, out
 
 
 # ---------------------------------------------------------------------------
