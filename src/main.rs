@@ -235,6 +235,49 @@ struct NodeArgs {
     /// Node name (default: navigator / sim_robot).
     #[arg(long)]
     node_name: Option<String>,
+    /// ROS 2 arguments, last: -p NAME:=VALUE, --params-file FILE, -r __ns:=NS, -r __node:=NAME.
+    #[arg(long = "ros-args", num_args = 0.., allow_hyphen_values = true, value_name = "ARG")]
+    ros_args: Option<Vec<String>>,
+}
+
+/// What a node is started with: the plain options and `--ros-args` together.
+struct NodeStart {
+    params_file: Option<PathBuf>,
+    world: Option<PathBuf>,
+    namespace: String,
+    node_name: String,
+    overrides: Vec<(String, ros2_client::ParameterValue)>,
+}
+
+impl NodeArgs {
+    fn start(
+        self,
+        default_name: &str,
+        specs: &[navfield::ros::params::ParamSpec],
+    ) -> Result<NodeStart, String> {
+        let r = navfield::ros::params::RosArgs::parse(self.ros_args.as_deref().unwrap_or(&[]))?;
+        let both = |what: &str| format!("{what} given twice: as an option and in --ros-args");
+        let params_file = match (self.params_file, r.params_file.clone()) {
+            (Some(_), Some(_)) => return Err(both("--params-file")),
+            (a, b) => a.or(b),
+        };
+        let namespace = match (self.namespace.is_empty(), r.namespace.clone()) {
+            (false, Some(_)) => return Err(both("the namespace (--namespace, __ns)")),
+            (_, Some(ns)) => ns,
+            (_, None) => self.namespace,
+        };
+        let node_name = match (self.node_name, r.node_name.clone()) {
+            (Some(_), Some(_)) => return Err(both("the node name (--node-name, __node)")),
+            (a, b) => a.or(b).unwrap_or_else(|| default_name.into()),
+        };
+        Ok(NodeStart {
+            params_file,
+            world: self.world,
+            namespace,
+            node_name,
+            overrides: r.overrides(specs)?,
+        })
+    }
 }
 
 #[derive(Args)]
@@ -454,24 +497,30 @@ fn run(cli: Cli) -> Result<(), Failure> {
             }
         }
         Cmd::Navigator { node } => {
+            let n = node
+                .start("navigator", &navfield::ros::navigator_node::specs())
+                .map_err(bad)?;
             let args = navfield::ros::navigator_node::NavigatorArgs {
-                params_file: node.params_file,
-                world: node.world,
-                namespace: node.namespace,
-                node_name: node.node_name.unwrap_or_else(|| "navigator".into()),
-                overrides: Vec::new(),
+                params_file: n.params_file,
+                world: n.world,
+                namespace: n.namespace,
+                node_name: n.node_name,
+                overrides: n.overrides,
             };
             ros_runtime()?
                 .block_on(navfield::ros::navigator_node::run(args))
                 .map_err(bad)?;
         }
         Cmd::SimRobot { node } => {
+            let n = node
+                .start("sim_robot", &navfield::ros::sim_robot_node::specs())
+                .map_err(bad)?;
             let args = navfield::ros::sim_robot_node::SimRobotArgs {
-                params_file: node.params_file,
-                world: node.world,
-                namespace: node.namespace,
-                node_name: node.node_name.unwrap_or_else(|| "sim_robot".into()),
-                overrides: Vec::new(),
+                params_file: n.params_file,
+                world: n.world,
+                namespace: n.namespace,
+                node_name: n.node_name,
+                overrides: n.overrides,
             };
             ros_runtime()?
                 .block_on(navfield::ros::sim_robot_node::run(args))

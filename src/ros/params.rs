@@ -2,7 +2,7 @@
 
 use ros2_client::ParameterValue;
 use serde_yaml::Value;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 /// One declared parameter.
 #[derive(Debug, Clone)]
@@ -240,6 +240,11 @@ pub fn apply_overrides(
     specs: &[ParamSpec],
 ) -> Result<(), String> {
     for (name, v) in overrides {
+        if name == "use_sim_time" {
+            values.retain(|(n, _)| n != name);
+            values.push((name.clone(), v.clone()));
+            continue;
+        }
         let spec = specs
             .iter()
             .find(|s| s.name == name)
@@ -249,6 +254,91 @@ pub fn apply_overrides(
         values.push((name.clone(), v));
     }
     Ok(())
+}
+
+/// What the ROS 2 command line's `--ros-args` section gives a node.
+#[derive(Debug, Default, Clone, PartialEq)]
+pub struct RosArgs {
+    /// `-p name:=value` in order; each value is YAML, as rcl reads it.
+    pub params: Vec<(String, String)>,
+    pub params_file: Option<PathBuf>,
+    /// `-r __ns:=/ns`.
+    pub namespace: Option<String>,
+    /// `-r __node:=name`.
+    pub node_name: Option<String>,
+}
+
+impl RosArgs {
+    /// Parses the words after `--ros-args`: `-p`/`--param NAME:=VALUE`, `--params-file FILE`,
+    /// `-r`/`--remap __ns:=NS` and `__node:=NAME`; anything else is refused by name.
+    pub fn parse(words: &[String]) -> Result<Self, String> {
+        let mut r = RosArgs::default();
+        let mut it = words.iter();
+        while let Some(w) = it.next() {
+            let mut value = |what: &str| {
+                it.next()
+                    .cloned()
+                    .ok_or_else(|| format!("--ros-args {w}: expected {what} after it"))
+            };
+            match w.as_str() {
+                "-p" | "--param" => {
+                    let a = value("NAME:=VALUE")?;
+                    let (n, v) = a
+                        .split_once(":=")
+                        .ok_or_else(|| format!("--ros-args {w} {a}: expected NAME:=VALUE"))?;
+                    r.params.push((n.to_string(), v.to_string()));
+                }
+                "--params-file" => {
+                    if r.params_file.is_some() {
+                        return Err("--ros-args: only one --params-file is supported".into());
+                    }
+                    r.params_file = Some(PathBuf::from(value("FILE")?));
+                }
+                "-r" | "--remap" => {
+                    let a = value("FROM:=TO")?;
+                    match a.split_once(":=") {
+                        Some(("__ns", ns)) => r.namespace = Some(ns.to_string()),
+                        Some(("__node" | "__name", n)) => r.node_name = Some(n.to_string()),
+                        _ => {
+                            return Err(format!(
+                                "--ros-args {w} {a}: only __ns:=NAMESPACE and __node:=NAME are supported \
+                                 (topic names are fixed; use --namespace for a robot's topics)"
+                            ))
+                        }
+                    }
+                }
+                other => {
+                    return Err(format!(
+                        "--ros-args {other}: not supported (supported: -p NAME:=VALUE, \
+                         --params-file FILE, -r __ns:=NAMESPACE, -r __node:=NAME)"
+                    ))
+                }
+            }
+        }
+        Ok(r)
+    }
+
+    /// The `-p` values, checked against `specs` like a parameter file's.
+    pub fn overrides(&self, specs: &[ParamSpec]) -> Result<Vec<(String, ParameterValue)>, String> {
+        let mut out = Vec::new();
+        for (name, text) in &self.params {
+            let v: Value = serde_yaml::from_str(text)
+                .map_err(|e| format!("-p {name}:={text}: not a YAML value: {e}"))?;
+            if name == "use_sim_time" {
+                match v {
+                    Value::Bool(b) => out.push((name.clone(), ParameterValue::Boolean(b))),
+                    _ => return Err(format!("parameter use_sim_time = {text}: expected bool")),
+                }
+                continue;
+            }
+            let spec = specs
+                .iter()
+                .find(|s| s.name == name)
+                .ok_or_else(|| format!("unknown parameter '{name}' (known: {})", known(specs)))?;
+            out.push((name.clone(), validate(spec, &to_param(name, &v)?)?));
+        }
+        Ok(out)
+    }
 }
 
 /// The value of `name` after the file: the file's, else the default.
@@ -363,5 +453,51 @@ mod tests {
         let e = parse_file("/**:\n  params:\n    alpha: 1\n", "/navigator", &specs()).unwrap_err();
         assert!(e.contains("ros__parameters"), "{e}");
         assert!(parse_file("- 1\n", "/navigator", &specs()).is_err());
+    }
+
+    #[test]
+    fn ros_args_give_parameters_namespace_and_node_name() {
+        let w = |s: &str| s.split(' ').map(String::from).collect::<Vec<_>>();
+        let r = RosArgs::parse(&w(
+            "-p alpha:=2 --param world_frame:=map -r __ns:=/robot1 --remap __node:=nav --params-file f.yaml -p use_sim_time:=true",
+        ))
+        .unwrap();
+        assert_eq!(r.namespace.as_deref(), Some("/robot1"));
+        assert_eq!(r.node_name.as_deref(), Some("nav"));
+        assert_eq!(r.params_file, Some(PathBuf::from("f.yaml")));
+        assert_eq!(
+            r.overrides(&specs()).unwrap(),
+            vec![
+                ("alpha".to_string(), ParameterValue::Double(2.0)),
+                (
+                    "world_frame".to_string(),
+                    ParameterValue::String("map".into())
+                ),
+                ("use_sim_time".to_string(), ParameterValue::Boolean(true)),
+            ]
+        );
+        // Refused by name and value.
+        for (args, needle) in [
+            ("-p alpha:=-1", "alpha = -1"),
+            ("-p alpha:=abc", "expected double"),
+            ("-p beta:=1", "unknown parameter 'beta'"),
+            ("-p use_sim_time:=1", "use_sim_time = 1"),
+        ] {
+            let e = RosArgs::parse(&w(args))
+                .unwrap()
+                .overrides(&specs())
+                .unwrap_err();
+            assert!(e.contains(needle), "{args}: {e}");
+        }
+        for (args, needle) in [
+            ("-p alpha", "NAME:=VALUE"),
+            ("-p", "expected NAME:=VALUE after it"),
+            ("-r cmd_vel:=x", "only __ns"),
+            ("--log-level debug", "--log-level: not supported"),
+            ("--params-file a --params-file b", "only one --params-file"),
+        ] {
+            let e = RosArgs::parse(&w(args)).unwrap_err();
+            assert!(e.contains(needle), "{args}: {e}");
+        }
     }
 }
