@@ -353,6 +353,17 @@ def test_describe_all_navigator_parameters(nodes, peer):
     assert [d.name for d in r.descriptors] == names
 
 
+@pytest.mark.time_limit(60)
+def test_ros_args_set_parameters_namespace_and_node_name(nodes, peer):
+    """`navfield navigator ... --ros-args -p NAME:=VALUE -r __ns:=... -r __node:=...`, as with any ROS 2 node."""
+    nodes.navigator(CASE2, "--ros-args", "-p", "control_trigger:=timer", "-p", "k_l:=0.5",
+                    "-r", "__ns:=/robot7", "-r", "__node:=nav")
+    client = AsyncParameterClient(peer.node, "/robot7/nav")
+    peer.wait_for(client.services_are_ready, 20, "/robot7/nav's parameter services are not there")
+    r = peer.wait_future(client.get_parameters(["control_trigger", "k_l", "world_frame"]), 10, "get_parameters")
+    assert [_value(v) for v in r.values] == ["timer", 0.5, "odom"]
+
+
 # ------------------------------------------------------------------------------------------
 # 4. Feedback topics: markers, plan, potential.
 
