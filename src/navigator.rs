@@ -5,6 +5,7 @@ use crate::critical::CriticalReport;
 use crate::escape::{EscapeParams, Step};
 use crate::sampled::{SampledController, SampledParams};
 use crate::simulate::{predict, Scenario};
+use crate::unicycle::arc;
 use crate::world::World;
 use crate::State;
 use nalgebra::{Point2, Vector2};
@@ -379,9 +380,13 @@ impl Navigator {
             }
         };
         let z = odom.z;
-        let pos_err = (Point2::new(z.x, z.y) - g.sc.nf.goal()).norm();
-        let yaw_err = (z.z - heading).abs();
-        if pos_err < self.params.xy_goal_tolerance && yaw_err < self.params.yaw_goal_tolerance {
+        let within = |z: &State| {
+            (Point2::new(z.x, z.y) - g.sc.nf.goal()).norm() < self.params.xy_goal_tolerance
+                && (z.z - heading).abs() < self.params.yaw_goal_tolerance
+        };
+        // Arrived only if the held command, run until the stop takes effect (at most one hold
+        // time), does not carry the robot out of the tolerances again.
+        if within(&z) && within(&arc(&z, &g.ctl.held(), h)) {
             let v = g.sc.nf.v(&nalgebra::Vector3::new(z.x, z.y, z.z - heading));
             self.goal = None;
             self.state = NavState::Succeeded;
@@ -558,6 +563,26 @@ mod tests {
         assert!(!n.command_due(0.6));
         assert!(n.watchdog(0.6).unwrap().u.norm() > 0.0);
         assert_eq!(n.hold_time(), 0.02);
+    }
+
+    #[test]
+    fn no_success_while_the_held_command_carries_the_robot_out_of_the_tolerances() {
+        let mut n = nav();
+        n.on_goal("odom", "odom", 0.0, 0.0, 0.0).unwrap();
+        n.on_odom(0.0, 0.3, 0.0, 0.0).unwrap();
+        let u = n.tick(0.0).u;
+        // Premise: the held command turns faster than 0.2 rad/s.
+        assert!(u.y.abs() > 0.2, "{u:?}");
+        // At the goal, 9 mrad off in the direction of the turn: inside the tolerances, but
+        // after 20 ms of that turn more than 10 mrad off.
+        let yaw = 0.009 * u.y.signum();
+        n.on_odom(0.02, 0.0, 0.0, yaw).unwrap();
+        assert_ne!(n.tick(0.02).state, NavState::Succeeded);
+        // The same pose with the robot at rest succeeds.
+        let mut m = nav();
+        m.on_goal("odom", "odom", 0.0, 0.0, 0.0).unwrap();
+        m.on_odom(0.0, 0.0, 0.0, yaw).unwrap();
+        assert_eq!(m.tick(0.0).state, NavState::Succeeded);
     }
 
     #[test]

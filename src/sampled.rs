@@ -197,6 +197,11 @@ impl SampledController {
         &self.params
     }
 
+    /// The command being held: the last one [`sample`](Self::sample) returned.
+    pub fn held(&self) -> Vector2<f64> {
+        self.last_u
+    }
+
     /// Whether the supervisor is escaping a stall (not a saddle).
     pub fn escaping_stall(&self) -> bool {
         self.supervisor.target().is_some_and(|t| t.stall)
