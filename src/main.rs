@@ -113,37 +113,8 @@ enum Cmd {
     /// process on one DDS participant, each with its own start and goal from --seed; waits
     /// until all arrive or --timeout, then prints arrivals, late control cycles, CPU and memory.
     Fleet {
-        /// Number of robots.
-        #[arg(long, default_value_t = 5)]
-        robots: usize,
-        #[arg(long, default_value = "config/worlds/room.yaml")]
-        world: PathBuf,
-        #[arg(long, default_value_t = 1)]
-        seed: u64,
-        /// Wall-clock limit for all robots to arrive, s.
-        #[arg(long, default_value_t = 300.0)]
-        timeout: f64,
-        /// Control rate of every navigator, Hz.
-        #[arg(long, default_value_t = 50.0)]
-        control_rate: f64,
-        /// What starts a navigator's control cycle: odometry | timer.
-        #[arg(long, default_value = "odometry")]
-        control_trigger: String,
-        /// A control cycle starting more than this fraction of the period after its deadline is late.
-        #[arg(long, default_value_t = 0.2)]
-        late_fraction: f64,
-        /// Keep only start/goal pairs the offline sampled loop drives home within this many s.
-        #[arg(long, default_value_t = 60.0)]
-        trip_limit: f64,
-        /// plan_horizon of every navigator, s (default: the parameter file's, else 30).
-        #[arg(long)]
-        plan_horizon: Option<f64>,
-        /// Parameter file for every navigator (`/**` or `navigator:` sections).
-        #[arg(long)]
-        navigator_params: Option<PathBuf>,
-        /// Parameter file for every simulated robot (its initial_pose is set per robot).
-        #[arg(long)]
-        sim_robot_params: Option<PathBuf>,
+        #[command(flatten)]
+        args: navfield::ros::fleet::FleetArgs,
         /// Print the report as JSON (one line) instead of a table.
         #[arg(long)]
         json: bool,
@@ -587,33 +558,7 @@ fn run(cli: Cli) -> Result<(), Failure> {
                 ));
             }
         }
-        Cmd::Fleet {
-            robots,
-            world,
-            seed,
-            timeout,
-            control_rate,
-            control_trigger,
-            late_fraction,
-            trip_limit,
-            plan_horizon,
-            navigator_params,
-            sim_robot_params,
-            json,
-        } => {
-            let args = navfield::ros::fleet::FleetArgs {
-                robots,
-                world,
-                seed,
-                timeout,
-                control_rate,
-                control_trigger,
-                late_fraction,
-                trip_limit,
-                plan_horizon,
-                navigator_params,
-                sim_robot_params,
-            };
+        Cmd::Fleet { args, json } => {
             let r = ros_runtime()?
                 .block_on(navfield::ros::fleet::run(args))
                 .map_err(bad)?;

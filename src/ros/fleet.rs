@@ -55,25 +55,39 @@ pub const SPACING: f64 = 0.5;
 /// Upper bound of `--robots`.
 pub const MAX_ROBOTS: usize = 500;
 
-/// Arguments of `navfield fleet`.
-#[derive(Debug, Clone)]
+/// Arguments of `navfield fleet` (its command line, too).
+#[derive(Debug, Clone, clap::Args)]
 pub struct FleetArgs {
+    /// Number of robots.
+    #[arg(long, default_value_t = 5)]
     pub robots: usize,
+    #[arg(long, default_value = "config/worlds/room.yaml")]
     pub world: PathBuf,
+    #[arg(long, default_value_t = 1)]
     pub seed: u64,
     /// Wall-clock limit for all robots to arrive, s.
+    #[arg(long, default_value_t = 300.0)]
     pub timeout: f64,
     /// Control rate of every navigator, Hz.
+    #[arg(long, default_value_t = 50.0)]
     pub control_rate: f64,
-    /// `control_trigger` of every navigator: odometry | timer.
+    /// What starts a navigator's control cycle: odometry | timer.
+    #[arg(long, default_value = "odometry")]
     pub control_trigger: String,
-    /// A cycle starting later than this fraction of the period after its deadline is late.
+    /// A control cycle starting more than this fraction of the period after its deadline is late.
+    #[arg(long, default_value_t = 0.2)]
     pub late_fraction: f64,
-    /// Longest offline trip (simulated s) a start/goal pair may take.
+    /// Keep only start/goal pairs the offline sampled loop drives home within this many s.
+    #[arg(long, default_value_t = 60.0)]
     pub trip_limit: f64,
-    /// `plan_horizon` of every navigator, s (None: the parameter file's or the default).
+    /// plan_horizon of every navigator, s (default: the parameter file's, else 30).
+    #[arg(long)]
     pub plan_horizon: Option<f64>,
+    /// Parameter file for every navigator (`/**` or `navigator:` sections).
+    #[arg(long)]
     pub navigator_params: Option<PathBuf>,
+    /// Parameter file for every simulated robot (its initial_pose is set per robot).
+    #[arg(long)]
     pub sim_robot_params: Option<PathBuf>,
 }
 
