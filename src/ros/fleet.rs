@@ -38,7 +38,7 @@ use nalgebra::Point2;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
-use ros2_client::{NodeName, NodeOptions, ParameterValue};
+use ros2_client::ParameterValue;
 use serde::Serialize;
 use std::f64::consts::PI;
 use std::path::PathBuf;
@@ -412,14 +412,7 @@ pub async fn run(a: FleetArgs) -> Result<FleetReport, String> {
 
     // The supervisor: goals out, states and collisions in.
     let sup_context = super::context()?;
-    let mut node = sup_context
-        .new_node(
-            NodeName::new("/", "fleet").map_err(|e| format!("{e:?}"))?,
-            NodeOptions::new()
-                .enable_rosout(false)
-                .start_parameter_services(false),
-        )
-        .map_err(|e| format!("cannot create node /fleet: {e:?}"))?;
+    let mut node = super::tool_node(&sup_context, "/", "fleet")?;
     // The spinner runs before the endpoints exist: a match inside this participant happens
     // when the second endpoint is created, and the node learns of it only through the spinner.
     let spinner = node.spinner().map_err(|e| format!("spinner: {e:?}"))?;

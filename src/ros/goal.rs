@@ -3,7 +3,6 @@
 use super::msg::geometry_msgs::{Pose, PoseStamped};
 use super::msg::std_msgs::Header;
 use super::{relative_name, reliable, RosClock};
-use ros2_client::{NodeName, NodeOptions};
 use std::time::Duration;
 
 /// Arguments of `navfield goal`.
@@ -28,14 +27,7 @@ pub async fn run(a: GoalArgs) -> Result<(), String> {
     let ns = super::namespace(&a.namespace)?;
     let context = super::context()?;
     let name = format!("goal_{}", std::process::id());
-    let mut node = context
-        .new_node(
-            NodeName::new(&ns, &name).map_err(|e| format!("{e:?}"))?,
-            NodeOptions::new()
-                .enable_rosout(false)
-                .start_parameter_services(false),
-        )
-        .map_err(|e| format!("cannot create node: {e:?}"))?;
+    let mut node = super::tool_node(&context, &ns, &name)?;
     let topic = relative_name(&ns, "goal_pose")?;
     let publisher = super::publisher::<PoseStamped>(&mut node, &topic, reliable(5))?;
     let spinner = node.spinner().map_err(|e| format!("spinner: {e:?}"))?;

@@ -17,7 +17,6 @@ use crate::State;
 use futures::StreamExt;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use ros2_client::{NodeName, NodeOptions};
 use serde::Serialize;
 use std::time::{Duration, Instant};
 
@@ -130,15 +129,11 @@ pub async fn run(a: LatencyArgs) -> Result<LatencyReport, String> {
     }
     let ns = super::namespace(&a.namespace)?;
     let context = super::context()?;
-    let mut node = context
-        .new_node(
-            NodeName::new(&ns, &format!("latency_probe_{}", std::process::id()))
-                .map_err(|e| format!("{e:?}"))?,
-            NodeOptions::new()
-                .enable_rosout(false)
-                .start_parameter_services(false),
-        )
-        .map_err(|e| format!("cannot create node: {e:?}"))?;
+    let mut node = super::tool_node(
+        &context,
+        &ns,
+        &format!("latency_probe_{}", std::process::id()),
+    )?;
     let spinner = node.spinner().map_err(|e| format!("spinner: {e:?}"))?;
     tokio::spawn(spinner.spin());
     let odom_pub =

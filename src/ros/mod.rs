@@ -71,6 +71,21 @@ pub fn context() -> Result<Context, String> {
     Context::from_domain_participant(dp).map_err(|e| format!("cannot start ROS context: {e}"))
 }
 
+/// A node for a command-line tool (probe, watcher, goal sender, fleet supervisor): no
+/// `/rosout`, no parameter services.
+pub fn tool_node(context: &Context, ns: &str, name: &str) -> Result<Node, String> {
+    let node_name = NodeName::new(ns, name).map_err(|e| format!("node {ns} {name}: {e:?}"))?;
+    let fqn = node_name.fully_qualified_name();
+    context
+        .new_node(
+            node_name,
+            ros2_client::NodeOptions::new()
+                .enable_rosout(false)
+                .start_parameter_services(false),
+        )
+        .map_err(|e| format!("cannot create node {fqn}: {e:?}"))
+}
+
 /// Validates a namespace option: `""`, `"robot1"` or `"/robot1"` become `"/"` or `"/robot1"`.
 pub fn namespace(ns: &str) -> Result<String, String> {
     let ns = ns.trim().trim_end_matches('/');

@@ -6,7 +6,6 @@ use super::msg::std_msgs::{Bool, Float64, String as RosString};
 use super::{best_effort, latched, private_topic, relative_name, reliable};
 use crate::simulate::Sample;
 use futures::StreamExt;
-use ros2_client::{NodeName, NodeOptions};
 use serde::Serialize;
 use std::time::{Duration, Instant};
 
@@ -47,15 +46,7 @@ pub struct WatchResult {
 pub async fn run(a: WatchArgs) -> Result<WatchResult, String> {
     let ns = super::namespace(&a.namespace)?;
     let context = super::context()?;
-    let mut node = context
-        .new_node(
-            NodeName::new(&ns, &format!("watch_{}", std::process::id()))
-                .map_err(|e| format!("{e:?}"))?,
-            NodeOptions::new()
-                .enable_rosout(false)
-                .start_parameter_services(false),
-        )
-        .map_err(|e| format!("cannot create node: {e:?}"))?;
+    let mut node = super::tool_node(&context, &ns, &format!("watch_{}", std::process::id()))?;
     let odom =
         super::subscription::<Odometry>(&mut node, &relative_name(&ns, "odom")?, best_effort(50))?;
     let state = super::subscription::<RosString>(
