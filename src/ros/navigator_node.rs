@@ -558,7 +558,8 @@ pub async fn serve(
     let trigger = nav.params().trigger;
     loop {
         let mut tick_now = None;
-        // The timer's deadline; with the odometry trigger (wall time), the odometry's reception.
+        // The timer's tick; and (odometry trigger, wall time) how long after its reception an
+        // odometry message starts its cycle.
         let mut deadline = None;
         let mut odom_lateness = None;
         let mut from_timer = false;
