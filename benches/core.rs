@@ -56,7 +56,7 @@ fn evaluation(c: &mut Criterion) {
         &poses,
         |q| {
             let z = State::new(q.x, q.y, q.z + goal_heading);
-            sup.command(&sc.control, &sc.nf, 0.0, &z, goal_heading)
+            sup.command(&sc.control, &sc.nf, 0.0, &z)
         },
     );
     g.finish();

@@ -51,7 +51,7 @@ fn main() {
             for k in 0..n {
                 let q = poses[k % 256];
                 let z = State::new(q.x, q.y, q.z + sc.goal.z);
-                acc += sup.command(&sc.control, &sc.nf, 0.0, &z, sc.goal.z).u.x;
+                acc += sup.command(&sc.control, &sc.nf, 0.0, &z).u.x;
             }
         }
         "simulate" => {

@@ -15,6 +15,8 @@ fi
 start=$(date +%s)
 scripts/setup_ros_python.sh
 cargo build --release --locked
+# The core alone (model, control, sim): no ros2-client, rustdds, tokio, plotters or clap.
+cargo test --release --locked --no-default-features --lib
 cargo test --release --locked
 cargo bench --locked --bench core -- --test  # each benchmark once: a smoke test, no timing
 

@@ -1,22 +1,28 @@
 //! navfield: pose-stabilizing potential-field navigation for a unicycle among star-shaped
 //! obstacles, after Urakubo, Nonlinear Dynamics 81 (2015).
+//!
+//! The layers, each naming only those below it:
+//! - [`model`]: the world, V and its critical points, the unicycle's kinematics.
+//! - [`control`]: the law, the saddle escape, the sampled controller, a goal's [`Scenario`],
+//!   the navigator's decisions.
+//! - [`sim`]: the integrator, closed loops offline, sweeps, the simulated robot.
+//! - `ros` (feature `ros`): the two nodes and the tools over DDS; `plot` (feature `plot`).
+//!
+//! The paper's concepts are also at the crate root by name: [`world`], [`obstacle`],
+//! [`navigation`], [`critical`], [`unicycle`], [`escape`], [`sampled`], [`navigator`],
+//! [`ode`], [`simulate`], [`sweep`], [`robot`].
 
 pub mod control;
-pub mod critical;
-pub mod escape;
-pub mod navigation;
-pub mod navigator;
-pub mod obstacle;
-pub mod ode;
-pub mod params;
+pub mod model;
+#[cfg(feature = "plot")]
 pub mod plot;
-pub mod robot;
+#[cfg(feature = "ros")]
 pub mod ros;
-pub mod sampled;
-pub mod simulate;
-pub mod sweep;
-pub mod unicycle;
-pub mod world;
+pub mod sim;
+
+pub use control::{escape, navigator, sampled, Scenario};
+pub use model::{critical, navigation, obstacle, unicycle, world};
+pub use sim::{ode, robot, simulate, sweep};
 
 /// A unicycle state z = (z1, z2, θ) (eq 31), θ continuous (not wrapped).
 pub type State = nalgebra::Vector3<f64>;

@@ -1,8 +1,7 @@
 //! The sampled-data controller (src/sampled.rs): what the paper's held law fails at, and what
 //! the retimed design guarantees instead.
 
-use navfield::control::ControlParams;
-use navfield::escape::EscapeParams;
+use navfield::control::ControllerConfig;
 use navfield::sampled::{SampledDesign, SampledParams};
 use navfield::simulate::{simulate, Mode, RunSummary, Sample, Scenario, SimOptions};
 use navfield::sweep::{random_starts, sweep};
@@ -12,11 +11,24 @@ mod common;
 use common::world;
 
 fn scenario(name: &str, goal: Option<State>, design: SampledDesign) -> Scenario {
+    with_sampled(
+        name,
+        goal,
+        SampledParams {
+            design,
+            ..SampledParams::default()
+        },
+    )
+}
+
+fn with_sampled(name: &str, goal: Option<State>, sampled: SampledParams) -> Scenario {
     let w = world(name);
     let g = goal.unwrap_or(w.goal.unwrap());
-    let mut sc = Scenario::new(w, g, ControlParams::default(), EscapeParams::default()).unwrap();
-    sc.sampled.design = design;
-    sc
+    let cfg = ControllerConfig {
+        sampled,
+        ..ControllerConfig::default()
+    };
+    Scenario::from_config(w, g, cfg).unwrap()
 }
 
 fn run(sc: &Scenario, start: State, rate: f64, record: bool) -> (RunSummary, Vec<Sample>) {
@@ -205,9 +217,12 @@ fn a_goal_with_spurious_minima_gets_a_larger_kappa() {
 
 #[test]
 fn acceleration_limits_hold_except_where_counted_and_keep_arrival() {
-    let mut sc = scenario("case2.yaml", None, SampledDesign::Retimed);
-    sc.sampled.max_linear_accel = 1.0;
-    sc.sampled.max_angular_accel = 2.0;
+    let limits = SampledParams {
+        max_linear_accel: 1.0,
+        max_angular_accel: 2.0,
+        ..SampledParams::default()
+    };
+    let sc = with_sampled("case2.yaml", None, limits);
     let (r, s) = run(&sc, State::new(3.5, 3.5, 0.0), 20.0, true);
     assert!(r.reached && !r.collided, "{r:?}");
     let exceeded = s

@@ -30,8 +30,8 @@ use super::msg::std_msgs::{Bool, Header, String as RosString};
 use super::navigator_node::{self, NavigatorArgs};
 use super::sim_robot_node::{self, SimRobotArgs};
 use super::{latched, relative_name, reliable, LoopSnapshot, LoopStats, RosClock};
-use crate::simulate::{simulate, Mode, Scenario, SimOptions};
-use crate::world::World;
+use crate::model::world::World;
+use crate::sim::simulate::{simulate, Mode, Scenario, SimOptions};
 use crate::State;
 use futures::StreamExt;
 use nalgebra::Point2;
@@ -56,38 +56,39 @@ pub const SPACING: f64 = 0.5;
 pub const MAX_ROBOTS: usize = 500;
 
 /// Arguments of `navfield fleet` (its command line, too).
-#[derive(Debug, Clone, clap::Args)]
+#[derive(Debug, Clone)]
+#[cfg_attr(feature = "cli", derive(clap::Args))]
 pub struct FleetArgs {
     /// Number of robots.
-    #[arg(long, default_value_t = 5)]
+    #[cfg_attr(feature = "cli", arg(long, default_value_t = 5))]
     pub robots: usize,
-    #[arg(long, default_value = "config/worlds/room.yaml")]
+    #[cfg_attr(feature = "cli", arg(long, default_value = "config/worlds/room.yaml"))]
     pub world: PathBuf,
-    #[arg(long, default_value_t = 1)]
+    #[cfg_attr(feature = "cli", arg(long, default_value_t = 1))]
     pub seed: u64,
     /// Wall-clock limit for all robots to arrive, s.
-    #[arg(long, default_value_t = 300.0)]
+    #[cfg_attr(feature = "cli", arg(long, default_value_t = 300.0))]
     pub timeout: f64,
     /// Control rate of every navigator, Hz.
-    #[arg(long, default_value_t = 50.0)]
+    #[cfg_attr(feature = "cli", arg(long, default_value_t = 50.0))]
     pub control_rate: f64,
     /// What starts a navigator's control cycle: odometry | timer.
-    #[arg(long, default_value = "odometry")]
+    #[cfg_attr(feature = "cli", arg(long, default_value = "odometry"))]
     pub control_trigger: String,
     /// A control cycle starting more than this fraction of the period after its deadline is late.
-    #[arg(long, default_value_t = 0.2)]
+    #[cfg_attr(feature = "cli", arg(long, default_value_t = 0.2))]
     pub late_fraction: f64,
     /// Keep only start/goal pairs the offline sampled loop drives home within this many s.
-    #[arg(long, default_value_t = 60.0)]
+    #[cfg_attr(feature = "cli", arg(long, default_value_t = 60.0))]
     pub trip_limit: f64,
     /// plan_horizon of every navigator, s (default: the parameter file's, else 30).
-    #[arg(long)]
+    #[cfg_attr(feature = "cli", arg(long))]
     pub plan_horizon: Option<f64>,
     /// Parameter file for every navigator (`/**` or `navigator:` sections).
-    #[arg(long)]
+    #[cfg_attr(feature = "cli", arg(long))]
     pub navigator_params: Option<PathBuf>,
     /// Parameter file for every simulated robot (its initial_pose is set per robot).
-    #[arg(long)]
+    #[cfg_attr(feature = "cli", arg(long))]
     pub sim_robot_params: Option<PathBuf>,
 }
 
@@ -189,7 +190,7 @@ fn random_free_pose(world: &World, rng: &mut ChaCha8Rng) -> Option<State> {
 /// the first `n` that pass are kept (so the result depends only on the arguments).
 fn missions(world: &World, a: &FleetArgs) -> Result<Vec<Mission>, String> {
     let mut rng = ChaCha8Rng::seed_from_u64(a.seed);
-    let cfg = crate::params::ControllerConfig::default();
+    let cfg = crate::control::config::ControllerConfig::default();
     let opts = SimOptions {
         mode: Mode::Sampled {
             rate: a.control_rate,
@@ -239,7 +240,7 @@ fn missions(world: &World, a: &FleetArgs) -> Result<Vec<Mission>, String> {
         let checked: Vec<Option<f64>> = batch
             .par_iter()
             .map(|(s, g)| {
-                let sc = Scenario::new(world.clone(), *g, cfg.control, cfg.escape).ok()?;
+                let sc = Scenario::from_config(world.clone(), *g, cfg).ok()?;
                 let (r, _) = simulate(&sc, s, &opts);
                 (r.reached && !r.collided).then_some(r.time_to_goal_s?)
             })

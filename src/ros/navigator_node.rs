@@ -1,5 +1,5 @@
 //! The navigator node: odometry and goals in, `cmd_vel` and feedback out. All decisions are
-//! [`Navigator`](crate::navigator::Navigator)'s; this file only translates messages and time.
+//! [`Navigator`](crate::control::navigator::Navigator)'s; this file only translates messages and time.
 
 use super::msg::builtin_interfaces::TimeExt;
 use super::msg::geometry_msgs::{Point, Pose, PoseStamped, Twist, TwistStamped};
@@ -11,13 +11,13 @@ use super::msg::visualization_msgs::{Marker, MarkerArray};
 use super::msg::RosServiceType;
 use super::params::{self, any, non_negative, positive, ParamExt, ParamSpec};
 use super::{best_effort, latched, relative_name, reliable, report, LoopStats, RosClock};
+use crate::control::escape::EscapeParams;
+use crate::control::navigator::{ControlTrigger, NavState, Navigator, NavigatorParams};
+use crate::control::sampled::{SampledDesign, SampledParams};
 use crate::control::{ControlParams, Saturation};
-use crate::critical::CriticalKind;
-use crate::escape::EscapeParams;
-use crate::navigator::{ControlTrigger, NavState, Navigator, NavigatorParams};
-use crate::obstacle::Superellipse;
-use crate::sampled::{SampledDesign, SampledParams};
-use crate::world::World;
+use crate::model::critical::CriticalKind;
+use crate::model::obstacle::Superellipse;
+use crate::model::world::World;
 use futures::StreamExt;
 use log::Level;
 use ros2_client::{
@@ -277,7 +277,7 @@ const STOP_REPEATS: u32 = 5;
 /// A goal being planned off the control loop, with its pose.
 type PendingGoal = (
     [f64; 3],
-    tokio::task::JoinHandle<Result<crate::simulate::Scenario, String>>,
+    tokio::task::JoinHandle<Result<crate::sim::simulate::Scenario, String>>,
 );
 
 /// Publishers of the navigator.

@@ -37,7 +37,7 @@
 //! the next physics tick reaches its stamp (at most one tick late); after a stall only the
 //! latest due sample is sent.
 
-use crate::robot::{Contact, RobotParams, SimRobot};
+use crate::model::world::{World, WorldError};
 use crate::ros::msg::builtin_interfaces::Time;
 use crate::ros::msg::geometry_msgs::{
     Pose, PoseWithCovariance, PoseWithCovarianceStamped, Quaternion, Transform, TransformStamped,
@@ -54,7 +54,7 @@ use crate::ros::{
     best_effort, context, latched, namespace, private_topic, publisher, relative_name, reliable,
     report, shutdown_signal, subscription, RosClock,
 };
-use crate::world::{World, WorldError};
+use crate::sim::robot::{Contact, RobotParams, SimRobot};
 use crate::State;
 use futures::StreamExt;
 use log::Level;
@@ -1023,7 +1023,7 @@ pub async fn serve(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::unicycle::arc;
+    use crate::model::unicycle::arc;
 
     fn phys(physics_rate: f64, odom_rate: f64, skip: bool) -> Physics {
         Physics::new(

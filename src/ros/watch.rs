@@ -4,7 +4,7 @@ use super::msg::builtin_interfaces::TimeExt;
 use super::msg::nav_msgs::Odometry;
 use super::msg::std_msgs::{Bool, Float64, String as RosString};
 use super::{best_effort, latched, private_topic, relative_name, reliable};
-use crate::simulate::Sample;
+use crate::sim::simulate::Sample;
 use futures::StreamExt;
 use serde::Serialize;
 use std::time::{Duration, Instant};

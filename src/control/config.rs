@@ -1,8 +1,8 @@
 //! Controller parameter files (`--params`): the control law and the saddle-escape supervisor.
 
+use crate::control::escape::EscapeParams;
+use crate::control::sampled::SampledParams;
 use crate::control::ControlParams;
-use crate::escape::EscapeParams;
-use crate::sampled::SampledParams;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -74,7 +74,7 @@ mod tests {
 
     #[test]
     fn the_shipped_file_is_the_defaults() {
-        let c = ControllerConfig::from_yaml(include_str!("../config/controller.yaml")).unwrap();
+        let c = ControllerConfig::from_yaml(include_str!("../../config/controller.yaml")).unwrap();
         assert_eq!(c, ControllerConfig::default());
     }
 }

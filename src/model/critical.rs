@@ -1,8 +1,7 @@
 //! Critical points of V_n for one goal: found, classified, and checked against the Morse count.
 
-use crate::escape::SaddleTarget;
-use crate::navigation::NavigationFunction;
-use crate::world::World;
+use crate::model::navigation::NavigationFunction;
+use crate::model::world::World;
 use nalgebra::{Point2, SymmetricEigen, Vector2, Vector3};
 use rayon::prelude::*;
 use serde::Serialize;
@@ -56,13 +55,6 @@ impl CriticalReport {
         self.points
             .iter()
             .filter(|p| p.kind == CriticalKind::Saddle)
-    }
-
-    /// The saddles as the escape supervisor takes them.
-    pub fn saddle_targets(&self, goal_heading: f64) -> Vec<SaddleTarget> {
-        self.saddles()
-            .map(|p| SaddleTarget::new(p.position(), p.v, p.theta_s.unwrap_or(0.0), goal_heading))
-            .collect()
     }
 
     pub fn spurious_minima(&self) -> usize {
@@ -159,7 +151,7 @@ pub fn critical_points(
                 .shape
                 .boundary_point(2.0 * PI * k as f64 / LAYER_POINTS as f64);
             let n = o.shape.normal(&b);
-            let out = if o.side == crate::obstacle::Side::Inner {
+            let out = if o.side == crate::model::obstacle::Side::Inner {
                 1.0
             } else {
                 -1.0

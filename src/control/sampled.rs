@@ -27,11 +27,11 @@
 //!   limits (the law's direction turned too far between samples), the path and free space win:
 //!   s' exceeds them least, and the sample is counted. The descent check applies before limiting.
 
-use crate::control::{wrap_angle, ControlParams};
-use crate::escape::{SaddleEscape, SaddleTarget, Step, Transition};
-use crate::navigation::NavigationFunction;
-use crate::unicycle::arc;
-use crate::world::World;
+use crate::control::escape::{EscapePoint, SaddleEscape, Step, Target, Transition};
+use crate::control::law::{wrap_angle, ControlParams};
+use crate::control::scenario::Scenario;
+use crate::model::unicycle::arc;
+use crate::model::world::World;
 use crate::State;
 use nalgebra::{Point2, Vector2};
 use serde::{Deserialize, Serialize};
@@ -134,14 +134,21 @@ impl SampledParams {
 }
 
 /// Points checked for clearance along each held arc, its end included.
-const ARC_CHECKS: usize = 8;
+pub const ARC_CHECKS: usize = 8;
 
-/// Whether holding `u` for `h` from `z` stays in the (inflated) free space, at `ARC_CHECKS` points.
-fn arc_is_free(world: &World, z: &State, u: &Vector2<f64>, h: f64) -> bool {
-    (1..=ARC_CHECKS).all(|k| {
-        let zk = arc(z, u, h * k as f64 / ARC_CHECKS as f64);
-        world.is_free(&Point2::new(zk.x, zk.y))
+/// The [`ARC_CHECKS`] points at which holding `u` for `h` from `z` is checked for clearance,
+/// evenly spaced in time, the arc's end last.
+pub fn arc_checkpoints(z: &State, u: &Vector2<f64>, h: f64) -> impl Iterator<Item = Point2<f64>> {
+    let (z, u) = (*z, *u);
+    (1..=ARC_CHECKS).map(move |k| {
+        let zk = arc(&z, &u, h * k as f64 / ARC_CHECKS as f64);
+        Point2::new(zk.x, zk.y)
     })
+}
+
+/// Whether holding `u` for `h` from `z` stays in the (inflated) free space, at [`ARC_CHECKS`] points.
+fn arc_is_free(world: &World, z: &State, u: &Vector2<f64>, h: f64) -> bool {
+    arc_checkpoints(z, u, h).all(|p| world.is_free(&p))
 }
 
 /// One sample's result.
@@ -177,9 +184,10 @@ pub struct SampledController {
 }
 
 impl SampledController {
+    /// The controller around `supervisor` (whose step 3 gets `exit_radius` in the retimed design).
     pub fn new(params: SampledParams, mut supervisor: SaddleEscape) -> Self {
         if params.design == SampledDesign::Retimed {
-            supervisor.params.exit_radius = params.exit_radius;
+            supervisor.exit_radius = params.exit_radius;
         }
         SampledController {
             params,
@@ -202,31 +210,23 @@ impl SampledController {
         self.last_u
     }
 
-    /// Whether the supervisor is escaping a stall (not a saddle).
-    pub fn escaping_stall(&self) -> bool {
-        self.supervisor.target().is_some_and(|t| t.stall)
-    }
-
-    /// The command at the sampled state `z`, to be held for `h` s.
-    #[allow(clippy::too_many_arguments)]
+    /// The command at the sampled state `z` of the goal `sc`, to be held for `h` s.
     pub fn sample(
         &mut self,
-        control: &ControlParams,
-        nf: &NavigationFunction,
-        world: &World,
+        sc: &Scenario,
         z: &State,
-        goal_heading: f64,
         h: f64,
         mut on: impl FnMut(Transition),
     ) -> SampledCommand {
+        let (control, nf, world) = (&sc.control, &sc.nf, &sc.world);
         let t = self.clock;
         let before = std::mem::discriminant(&self.supervisor.step);
-        self.supervisor.advance(t, z, nf, goal_heading, &mut on);
+        self.supervisor.advance(t, z, nf, &mut on);
         if std::mem::discriminant(&self.supervisor.step) != before {
             self.recent.clear();
         }
         if self.params.design == SampledDesign::Paper {
-            let law = self.supervisor.command(control, nf, t, z, goal_heading);
+            let law = self.supervisor.command(control, nf, t, z);
             self.clock += h;
             return SampledCommand {
                 u: law.u,
@@ -243,7 +243,7 @@ impl SampledController {
             Step::Descend => control,
             _ => &alpha_only,
         };
-        let law = self.supervisor.command(law_params, nf, t, z, goal_heading);
+        let law = self.supervisor.command(law_params, nf, t, z);
         let window = |secs: f64| ((secs / h).ceil() as usize).max(1);
         let keep = window(self.params.descent_window).max(window(self.params.stall_time) + 1);
         self.recent.push_back(law.v);
@@ -278,9 +278,7 @@ impl SampledController {
             let u = feedback * s + ff;
             if arc_is_free(world, z, &u, h) {
                 let next = arc(z, &u, h);
-                let after = self
-                    .supervisor
-                    .command(law_params, nf, t + h, &next, goal_heading);
+                let after = self.supervisor.command(law_params, nf, t + h, &next);
                 let after_ff = Vector2::new(0.0, self.supervisor.theta_d(t + h).1);
                 let change = (after.u - after_ff - raw).norm();
                 if after.v < bound && change <= self.params.max_command_change * raw.norm() {
@@ -324,7 +322,7 @@ impl SampledController {
                 self.slow >= n || (no_progress && self.saddle_near(z, law.v).is_some())
             }
             // Given at least T (eqs 56-57) to get going.
-            Step::Escape { t0, .. } if self.escaping_stall() => {
+            Step::Escape { t0, .. } if self.supervisor.escaping_stall() => {
                 no_progress && t - t0 >= self.supervisor.params.turn_time
             }
             _ => false,
@@ -332,7 +330,7 @@ impl SampledController {
         if stalled {
             self.recent.clear();
             self.slow = 0;
-            self.on_stall(nf, z, goal_heading, law.v, &mut on);
+            self.on_stall(sc, z, law.v, &mut on);
         }
         cmd
     }
@@ -375,50 +373,72 @@ impl SampledController {
     }
 
     /// A saddle within `exit_radius` of `z` whose value Ṽ = `v` exceeds.
-    fn saddle_near(&self, z: &State, v: f64) -> Option<SaddleTarget> {
+    fn saddle_near(&self, z: &State, v: f64) -> Option<EscapePoint> {
         let r = Point2::new(z.x, z.y);
         self.supervisor
             .saddles
             .iter()
             .copied()
-            .find(|s| !s.stall && (r - s.position).norm() < self.params.exit_radius && v > s.value)
+            .find(|s| (r - s.position).norm() < self.params.exit_radius && v > s.value)
     }
 
     /// The watchdog's recovery: step 1 starts steps 2-4 at `z` (for the saddle there, if any);
     /// step 3 moves on to step 4 (its descent along θ_s is used up).
-    fn on_stall(
-        &mut self,
-        nf: &NavigationFunction,
-        z: &State,
-        goal_heading: f64,
-        v: f64,
-        on: impl FnMut(Transition),
-    ) {
+    fn on_stall(&mut self, sc: &Scenario, z: &State, v: f64, on: impl FnMut(Transition)) {
+        let goal_heading = self.supervisor.goal_heading;
         match self.supervisor.step {
             Step::Descend => {}
             Step::Escape { .. } => return self.supervisor.end_escape(self.clock, on),
             _ => return,
         }
         let r = Point2::new(z.x, z.y);
-        let mut target = match self.saddle_near(z, v) {
+        let point = match self.saddle_near(z, v) {
             Some(s) => s,
             None => {
-                let (_, grad) = nf.vn_gradient(&r);
+                let (_, grad) = sc.nf.vn_gradient(&r);
                 // Down the gradient; a heading axis, so either way along it.
                 let theta_s = if grad.norm() > 0.0 {
                     (-grad.y).atan2(-grad.x)
                 } else {
                     z.z
                 };
-                let mut t = SaddleTarget::new(r, v, theta_s, goal_heading);
+                let mut t = EscapePoint::new(r, v, theta_s, goal_heading);
                 // The axis direction nearest the current heading.
                 let e = wrap_angle(z.z - goal_heading);
                 t.theta_d = e + wrap_angle(2.0 * (t.theta_d - e)) / 2.0;
                 t
             }
         };
-        target.stall = true;
         self.stalls += 1;
-        self.supervisor.begin_escape(self.clock, target, on);
+        self.supervisor
+            .begin_escape(self.clock, Target::Stall(point), on);
+    }
+
+    /// The closed loop predicted from `z` by this controller (continued on a copy): poses
+    /// every 1/`rate` s for up to `horizon` s, ending early within `tol` (m, rad) of the goal.
+    pub fn predict(
+        &self,
+        sc: &Scenario,
+        z: &State,
+        rate: f64,
+        horizon: f64,
+        tol: (f64, f64),
+    ) -> Vec<State> {
+        let mut ctl = self.clone();
+        let h = 1.0 / rate;
+        let n = (horizon * rate).ceil() as usize;
+        let mut out = Vec::with_capacity(n + 1);
+        let mut z = *z;
+        out.push(z);
+        for _ in 0..n {
+            let near = (Point2::new(z.x, z.y) - sc.nf.goal()).norm() < tol.0
+                && (z.z - self.supervisor.goal_heading).abs() < tol.1;
+            if near || !sc.world.is_free(&Point2::new(z.x, z.y)) {
+                break;
+            }
+            z = ctl.sample(sc, &z, h, |_| {}).next;
+            out.push(z);
+        }
+        out
     }
 }

@@ -1,7 +1,7 @@
 //! The navigation function V_n (eqs 36-39) and the potential V with the heading term (eqs 40-41).
 
-use crate::obstacle::{abs_pow, root, StarObstacle};
-use crate::world::{NavigationParams, World, WorldError};
+use crate::model::obstacle::{abs_pow, root, StarObstacle};
+use crate::model::world::{NavigationParams, World, WorldError};
 use crate::Scalar;
 use nalgebra::{Matrix2, Matrix3, Point2, SVector, Vector2, Vector3, U2, U3};
 use num_dual::{gradient, hessian, Derivative, DualVec};
@@ -192,7 +192,7 @@ mod tests {
     use super::*;
 
     fn case1() -> World {
-        World::from_yaml(include_str!("../config/worlds/case1.yaml")).unwrap()
+        World::from_yaml(include_str!("../../config/worlds/case1.yaml")).unwrap()
     }
 
     #[test]

@@ -1,6 +1,6 @@
 //! The world: YAML schema, validation, and the validated obstacle set (index 0 is the boundary).
 
-use crate::obstacle::{Side, StarObstacle, Superellipse};
+use crate::model::obstacle::{Side, StarObstacle, Superellipse};
 use crate::State;
 use nalgebra::{Point2, UnitComplex, Vector2};
 use serde::Deserialize;

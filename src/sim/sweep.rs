@@ -1,6 +1,6 @@
 //! Many closed loops from random starts, in parallel.
 
-use crate::simulate::{simulate, RunSummary, Scenario, SimOptions};
+use crate::sim::simulate::{simulate, RunSummary, Scenario, SimOptions};
 use crate::State;
 use nalgebra::Point2;
 use rand::{Rng, SeedableRng};

@@ -1,7 +1,8 @@
 //! Saddle escape by a time-varying desired heading (Sect. 3.3, eqs 52-57).
 
-use crate::control::{feedback, wrap_angle, ControlParams, Feedback};
-use crate::navigation::NavigationFunction;
+use crate::control::law::{feedback, wrap_angle, ControlParams, Feedback};
+use crate::model::critical::CriticalReport;
+use crate::model::navigation::NavigationFunction;
 use crate::State;
 use nalgebra::{Point2, Vector3};
 use serde::{Deserialize, Serialize};
@@ -16,8 +17,6 @@ pub struct EscapeParams {
     pub tau: f64,
     /// T: duration of the turns of eqs 56-57.
     pub turn_time: f64,
-    /// Extension for sampled loops: step 3 also waits until z is this far from S_i (0: the paper).
-    pub exit_radius: f64,
 }
 
 impl Default for EscapeParams {
@@ -27,50 +26,85 @@ impl Default for EscapeParams {
             enabled: true,
             tau: 0.01,
             turn_time: 3.0,
-            exit_radius: 0.0,
         }
     }
 }
 
-/// A saddle S_i as the supervisor needs it.
+/// A point the supervisor escapes from: a saddle S_i, or a stall of a sampled loop.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct SaddleTarget {
+pub struct EscapePoint {
     pub position: Point2<f64>,
-    /// V(z_si) = V_n at the saddle.
+    /// V(z_si) = V_n at the point.
     pub value: f64,
     /// θ_si - θ_goal wrapped into (-π/2, π/2]: the θ_d of step 3.
     pub theta_d: f64,
-    /// Not a critical point: a stall of a sampled loop, escaped the same way (steps 2-4) once.
-    pub stall: bool,
 }
 
-impl SaddleTarget {
-    /// From the saddle's negative-curvature direction `theta_s` (either sign) and the goal heading.
+impl EscapePoint {
+    /// From the negative-curvature direction `theta_s` (either sign) and the goal heading.
     pub fn new(position: Point2<f64>, value: f64, theta_s: f64, goal_heading: f64) -> Self {
         let mut d = wrap_angle(2.0 * (theta_s - goal_heading)) / 2.0;
         if d <= -PI / 2.0 {
             d += PI;
         }
-        SaddleTarget {
+        EscapePoint {
             position,
             value,
             theta_d: d,
-            stall: false,
         }
+    }
+
+    /// The saddles of a critical-point report, for a run whose goal heading is `goal_heading`.
+    pub fn saddles(report: &CriticalReport, goal_heading: f64) -> Vec<EscapePoint> {
+        report
+            .saddles()
+            .map(|p| EscapePoint::new(p.position(), p.v, p.theta_s.unwrap_or(0.0), goal_heading))
+            .collect()
     }
 }
 
-/// The step of the algorithm in Sect. 3.3; `i` indexes the saddle, `t0` is as in the paper.
+/// What steps 2-4 escape from.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Target {
+    /// The saddle S_i, by its index in [`SaddleEscape::saddles`].
+    Saddle(usize),
+    /// Not a critical point: a stall of a sampled loop, escaped the same way once.
+    Stall(EscapePoint),
+}
+
+/// The step of the algorithm in Sect. 3.3; `t0` is as in the paper.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Step {
     /// Step 1: θ_d = 0.
     Descend,
     /// Step 2: θ_d rises to θ_si (eq 56).
-    TurnIn { i: usize, t0: f64 },
+    TurnIn { target: Target, t0: f64 },
     /// Step 3: θ_d = θ_si.
-    Escape { i: usize, t0: f64 },
+    Escape { target: Target, t0: f64 },
     /// Step 4: θ_d returns to 0 (eq 57).
-    TurnOut { i: usize, t0: f64 },
+    TurnOut { target: Target, t0: f64 },
+}
+
+impl Step {
+    /// The step's number in Sect. 3.3, 1-4.
+    pub fn number(&self) -> u8 {
+        match self {
+            Step::Descend => 1,
+            Step::TurnIn { .. } => 2,
+            Step::Escape { .. } => 3,
+            Step::TurnOut { .. } => 4,
+        }
+    }
+
+    /// The target of steps 2-4.
+    pub fn target(&self) -> Option<Target> {
+        match *self {
+            Step::Descend => None,
+            Step::TurnIn { target, .. }
+            | Step::Escape { target, .. }
+            | Step::TurnOut { target, .. } => Some(target),
+        }
+    }
 }
 
 /// A change of step, at time `t`.
@@ -85,16 +119,32 @@ pub struct Transition {
 #[derive(Debug, Clone)]
 pub struct SaddleEscape {
     pub params: EscapeParams,
-    pub saddles: Vec<SaddleTarget>,
+    pub saddles: Vec<EscapePoint>,
     pub step: Step,
+    /// Extension for sampled loops: step 3 also waits until z is this far from its point
+    /// (0: the paper's step 3).
+    pub exit_radius: f64,
+    /// The run's goal heading θ_g (unwrapped against its start): θ_d is relative to it.
+    pub goal_heading: f64,
 }
 
 impl SaddleEscape {
-    pub fn new(params: EscapeParams, saddles: Vec<SaddleTarget>) -> Self {
+    /// The supervisor of a run with goal heading `goal_heading`, in step 1.
+    pub fn new(params: EscapeParams, saddles: Vec<EscapePoint>, goal_heading: f64) -> Self {
         SaddleEscape {
             params,
             saddles,
             step: Step::Descend,
+            exit_radius: 0.0,
+            goal_heading,
+        }
+    }
+
+    /// The point of `target`.
+    pub fn point(&self, target: Target) -> EscapePoint {
+        match target {
+            Target::Saddle(i) => self.saddles[i],
+            Target::Stall(p) => p,
         }
     }
 
@@ -103,9 +153,9 @@ impl SaddleEscape {
         let tt = self.params.turn_time;
         match self.step {
             Step::Descend => (0.0, 0.0),
-            Step::Escape { i, .. } => (self.saddles[i].theta_d, 0.0),
-            Step::TurnIn { i, t0 } => {
-                let th = self.saddles[i].theta_d;
+            Step::Escape { target, .. } => (self.point(target).theta_d, 0.0),
+            Step::TurnIn { target, t0 } => {
+                let th = self.point(target).theta_d;
                 let a = PI * ((t - t0) / tt).clamp(0.0, 1.0);
                 let rate = if t - t0 < tt {
                     th / 2.0 * PI / tt * a.sin()
@@ -114,8 +164,8 @@ impl SaddleEscape {
                 };
                 (th / 2.0 * (1.0 - a.cos()), rate)
             }
-            Step::TurnOut { i, t0 } => {
-                let th = self.saddles[i].theta_d;
+            Step::TurnOut { target, t0 } => {
+                let th = self.point(target).theta_d;
                 let a = PI * ((t - t0) / tt).clamp(0.0, 1.0);
                 let rate = if t - t0 < tt {
                     -th / 2.0 * PI / tt * a.sin()
@@ -137,13 +187,8 @@ impl SaddleEscape {
 
     /// Signed distance to leaving the current step: the step ends where it is <= 0.
     /// Continuous along a run, so an integrator can locate the switch on its dense output.
-    pub fn switch_function(
-        &self,
-        t: f64,
-        z: &State,
-        nf: &NavigationFunction,
-        goal_heading: f64,
-    ) -> f64 {
+    pub fn switch_function(&self, t: f64, z: &State, nf: &NavigationFunction) -> f64 {
+        let goal_heading = self.goal_heading;
         if !self.params.enabled {
             return f64::INFINITY;
         }
@@ -159,15 +204,15 @@ impl SaddleEscape {
                     .fold(f64::INFINITY, f64::min)
             }
             Step::TurnIn { t0, .. } | Step::TurnOut { t0, .. } => t0 + self.params.turn_time - t,
-            Step::Escape { i, .. } => {
-                let s = &self.saddles[i];
+            Step::Escape { target, .. } => {
+                let s = self.point(target);
                 let v = nf.v(&Vector3::new(z.x, z.y, z.z - goal_heading - s.theta_d));
-                let away = self.params.exit_radius - (r - s.position).norm();
+                let away = self.exit_radius - (r - s.position).norm();
                 // Ṽ(z, θ_si) <= V(z_si) (and z has left the exit disk), or z ∈ R_j (j ≠ i)
                 self.saddles
                     .iter()
                     .enumerate()
-                    .filter(|(j, _)| *j != i)
+                    .filter(|(j, _)| target != Target::Saddle(*j))
                     .map(|(_, sj)| (r - sj.position).norm() - tau)
                     .fold((v - s.value).max(away), f64::min)
             }
@@ -180,17 +225,16 @@ impl SaddleEscape {
         t: f64,
         z: &State,
         nf: &NavigationFunction,
-        goal_heading: f64,
         mut on: impl FnMut(Transition),
     ) {
         for _ in 0..4 {
-            if self.switch_function(t, z, nf, goal_heading) > 0.0 {
+            if self.switch_function(t, z, nf) > 0.0 {
                 return;
             }
             let from = self.step;
             self.step = match from {
                 Step::Descend => {
-                    let v = nf.v(&Vector3::new(z.x, z.y, z.z - goal_heading));
+                    let v = nf.v(&Vector3::new(z.x, z.y, z.z - self.goal_heading));
                     let r = Point2::new(z.x, z.y);
                     let i = (0..self.saddles.len())
                         .find(|&i| {
@@ -198,14 +242,14 @@ impl SaddleEscape {
                             (r - s.position).norm() < self.params.tau && v > s.value
                         })
                         .unwrap_or(0);
-                    Step::TurnIn { i, t0: t }
+                    Step::TurnIn {
+                        target: Target::Saddle(i),
+                        t0: t,
+                    }
                 }
-                Step::TurnIn { i, .. } => Step::Escape { i, t0: t },
-                Step::Escape { i, .. } => Step::TurnOut { i, t0: t },
-                Step::TurnOut { .. } => {
-                    self.saddles.retain(|s| !s.stall);
-                    Step::Descend
-                }
+                Step::TurnIn { target, .. } => Step::Escape { target, t0: t },
+                Step::Escape { target, .. } => Step::TurnOut { target, t0: t },
+                Step::TurnOut { .. } => Step::Descend,
             };
             on(Transition {
                 t,
@@ -215,14 +259,10 @@ impl SaddleEscape {
         }
     }
 
-    /// Starts steps 2-4 at time `t` for `target` (a stall, not one of the saddles).
-    pub fn begin_escape(&mut self, t: f64, target: SaddleTarget, mut on: impl FnMut(Transition)) {
-        self.saddles.push(target);
+    /// Starts steps 2-4 at time `t` for `target`.
+    pub fn begin_escape(&mut self, t: f64, target: Target, mut on: impl FnMut(Transition)) {
         let from = self.step;
-        self.step = Step::TurnIn {
-            i: self.saddles.len() - 1,
-            t0: t,
-        };
+        self.step = Step::TurnIn { target, t0: t };
         on(Transition {
             t,
             from,
@@ -232,9 +272,9 @@ impl SaddleEscape {
 
     /// Ends step 3 at time `t` (to step 4), as if its exit condition held.
     pub fn end_escape(&mut self, t: f64, mut on: impl FnMut(Transition)) {
-        if let Step::Escape { i, .. } = self.step {
+        if let Step::Escape { target, .. } = self.step {
             let from = self.step;
-            self.step = Step::TurnOut { i, t0: t };
+            self.step = Step::TurnOut { target, t0: t };
             on(Transition {
                 t,
                 from,
@@ -243,14 +283,9 @@ impl SaddleEscape {
         }
     }
 
-    /// The target of the current step 2-4, if any.
-    pub fn target(&self) -> Option<&SaddleTarget> {
-        match self.step {
-            Step::Descend => None,
-            Step::TurnIn { i, .. } | Step::Escape { i, .. } | Step::TurnOut { i, .. } => {
-                self.saddles.get(i)
-            }
-        }
+    /// Whether steps 2-4 are escaping a stall (not a saddle).
+    pub fn escaping_stall(&self) -> bool {
+        matches!(self.step.target(), Some(Target::Stall(_)))
     }
 
     /// One sample of the loop as a node runs it: steps 1-4 at `t`, then the command of eq 54.
@@ -260,11 +295,10 @@ impl SaddleEscape {
         nf: &NavigationFunction,
         t: f64,
         z: &State,
-        goal_heading: f64,
         on: impl FnMut(Transition),
     ) -> Feedback {
-        self.advance(t, z, nf, goal_heading, on);
-        self.command(control, nf, t, z, goal_heading)
+        self.advance(t, z, nf, on);
+        self.command(control, nf, t, z)
     }
 
     /// The command of eq 54, u = ũ_L + [0, θ̇_d], at time `t`.
@@ -274,10 +308,9 @@ impl SaddleEscape {
         nf: &NavigationFunction,
         t: f64,
         z: &State,
-        goal_heading: f64,
     ) -> Feedback {
         let (th_d, rate) = self.theta_d(t);
-        let mut fb = feedback(control, nf, z, goal_heading + th_d);
+        let mut fb = feedback(control, nf, z, self.goal_heading + th_d);
         fb.u.y += rate;
         fb
     }
@@ -289,9 +322,9 @@ mod tests {
 
     #[test]
     fn theta_d_target_is_the_nearest_axis_direction() {
-        let s = SaddleTarget::new(Point2::origin(), 0.5, PI / 2.0, 0.0);
+        let s = EscapePoint::new(Point2::origin(), 0.5, PI / 2.0, 0.0);
         assert!((s.theta_d - PI / 2.0).abs() < 1e-12);
-        let s = SaddleTarget::new(Point2::origin(), 0.5, 0.1, 3.0);
+        let s = EscapePoint::new(Point2::origin(), 0.5, 0.1, 3.0);
         // Directions 0.1 and 0.1 + π; from heading 3.0 the nearer is 0.1 + π.
         assert!((s.theta_d - (0.1 + PI - 3.0)).abs() < 1e-12);
     }
@@ -300,14 +333,21 @@ mod tests {
     fn turns_are_smooth_and_reach_their_targets() {
         let mut e = SaddleEscape::new(
             EscapeParams::default(),
-            vec![SaddleTarget::new(Point2::origin(), 0.5, PI / 2.0, 0.0)],
+            vec![EscapePoint::new(Point2::origin(), 0.5, PI / 2.0, 0.0)],
+            0.0,
         );
-        e.step = Step::TurnIn { i: 0, t0: 1.0 };
+        e.step = Step::TurnIn {
+            target: Target::Saddle(0),
+            t0: 1.0,
+        };
         assert_eq!(e.theta_d(1.0), (0.0, 0.0));
         let (th, rate) = e.theta_d(2.5);
         assert!((th - PI / 4.0).abs() < 1e-12 && (rate - PI / 4.0 * PI / 3.0).abs() < 1e-12);
         assert!((e.theta_d(4.0).0 - PI / 2.0).abs() < 1e-12);
-        e.step = Step::TurnOut { i: 0, t0: 0.0 };
+        e.step = Step::TurnOut {
+            target: Target::Saddle(0),
+            t0: 0.0,
+        };
         assert!((e.theta_d(0.0).0 - PI / 2.0).abs() < 1e-12);
         assert!(e.theta_d(3.0).0.abs() < 1e-12);
     }

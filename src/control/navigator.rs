@@ -1,12 +1,13 @@
 //! The navigator's logic without ROS: goals, odometry, staleness, success, and the command.
 
-use crate::control::{unwrap_goal_heading, wrap_angle, ControlParams};
-use crate::critical::CriticalReport;
-use crate::escape::{EscapeParams, Step};
-use crate::sampled::{SampledController, SampledParams};
-use crate::simulate::{predict, Scenario};
-use crate::unicycle::arc;
-use crate::world::World;
+use crate::control::config::ControllerConfig;
+use crate::control::escape::{EscapeParams, Step};
+use crate::control::law::{wrap_angle, ControlParams};
+use crate::control::sampled::{SampledController, SampledParams};
+use crate::control::scenario::Scenario;
+use crate::model::critical::CriticalReport;
+use crate::model::unicycle::arc;
+use crate::model::world::World;
 use crate::State;
 use nalgebra::{Point2, Vector2};
 use std::fmt;
@@ -40,6 +41,17 @@ pub enum ControlTrigger {
 /// With [`ControlTrigger::Odometry`]: the shortest time between commands, in periods of
 /// `control_rate`, below 1 so that odometry at `control_rate` with jitter is not thinned out.
 pub const MIN_INTERVAL: f64 = 0.75;
+
+impl NavigatorParams {
+    /// The controller part.
+    pub fn controller(&self) -> ControllerConfig {
+        ControllerConfig {
+            control: self.control,
+            escape: self.escape,
+            sampled: self.sampled,
+        }
+    }
+}
 
 impl Default for NavigatorParams {
     fn default() -> Self {
@@ -94,18 +106,13 @@ impl fmt::Display for NavState {
 pub struct GoalRequest {
     world: World,
     goal: State,
-    control: ControlParams,
-    escape: EscapeParams,
-    sampled: SampledParams,
+    config: ControllerConfig,
 }
 
 impl GoalRequest {
     /// Builds V and finds its critical points for the goal (tens of milliseconds).
     pub fn plan(self) -> Result<Scenario, String> {
-        let mut sc = Scenario::new(self.world, self.goal, self.control, self.escape)
-            .map_err(|e| e.to_string())?;
-        sc.sampled = self.sampled;
-        Ok(sc)
+        Scenario::from_config(self.world, self.goal, self.config).map_err(|e| e.to_string())
     }
 }
 
@@ -195,18 +202,14 @@ impl Navigator {
         p.control.validate()?;
         p.sampled.validate()?;
         if let Some(g) = &mut self.goal {
-            if p.control != g.sc.control || p.escape != g.sc.escape || p.sampled != g.sc.sampled {
-                let mut sc = (*g.sc).clone();
-                sc.control = p.control;
-                sc.escape = p.escape;
-                sc.sampled = p.sampled;
-                let (t, step) = (g.ctl.clock, g.ctl.supervisor.step);
+            let config = p.controller();
+            if config != g.sc.config() {
+                let t = g.ctl.clock;
                 let mut sup = g.ctl.supervisor.clone();
                 sup.params = p.escape;
-                sup.step = step;
                 g.ctl = SampledController::new(p.sampled, sup);
                 g.ctl.clock = t;
-                g.sc = Arc::new(sc);
+                g.sc = Arc::new(g.sc.with_config(config));
             }
         }
         self.params = p;
@@ -283,9 +286,7 @@ impl Navigator {
         Ok(GoalRequest {
             world: self.world.clone(),
             goal: State::new(x, y, yaw),
-            control: self.params.control,
-            escape: self.params.escape,
-            sampled: self.params.sampled,
+            config: self.params.controller(),
         })
     }
 
@@ -373,7 +374,7 @@ impl Navigator {
         let heading = match g.heading {
             Some(h) => h,
             None => {
-                let h = unwrap_goal_heading(g.sc.goal.z, odom.z.z);
+                let h = g.sc.goal_heading(odom.z.z);
                 g.ctl = g.sc.sampled_controller(h);
                 g.heading = Some(h);
                 h
@@ -394,12 +395,10 @@ impl Navigator {
         }
         self.last_command = Some(now);
         let sc = &g.sc;
-        let cmd = g
-            .ctl
-            .sample(&sc.control, &sc.nf, &sc.world, &z, heading, h, |_| {});
+        let cmd = g.ctl.sample(sc, &z, h, |_| {});
         self.state = match g.ctl.supervisor.step {
             Step::Descend => NavState::Navigating,
-            _ if g.ctl.escaping_stall() => NavState::EscapingStall,
+            _ if g.ctl.supervisor.escaping_stall() => NavState::EscapingStall,
             _ => NavState::EscapingSaddle,
         };
         Tick {
@@ -413,14 +412,15 @@ impl Navigator {
     pub fn plan(&self, rate: f64, horizon: f64) -> Vec<State> {
         match (&self.goal, self.odom) {
             (Some(g), Some(o)) => {
-                let heading = g
-                    .heading
-                    .unwrap_or_else(|| unwrap_goal_heading(g.sc.goal.z, o.z.z));
                 let tol = (
                     self.params.xy_goal_tolerance,
                     self.params.yaw_goal_tolerance,
                 );
-                predict(&g.sc, g.ctl.clone(), &o.z, heading, rate, horizon, tol)
+                let ctl = match g.heading {
+                    Some(_) => g.ctl.clone(),
+                    None => g.sc.sampled_controller(g.sc.goal_heading(o.z.z)),
+                };
+                ctl.predict(&g.sc, &o.z, rate, horizon, tol)
             }
             _ => Vec::new(),
         }
@@ -430,10 +430,10 @@ impl Navigator {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::unicycle::arc;
+    use crate::model::unicycle::arc;
 
     fn nav() -> Navigator {
-        let w = World::from_yaml(include_str!("../config/worlds/case2.yaml")).unwrap();
+        let w = World::from_yaml(include_str!("../../config/worlds/case2.yaml")).unwrap();
         Navigator::new(w, NavigatorParams::default())
     }
 

@@ -1,11 +1,11 @@
 //! PNG figures in the manner of the paper: the world with contours of V_n and paths (Figs 4, 6),
 //! and time histories of a run (Fig 5).
 
-use crate::critical::{CriticalKind as K, CriticalPoint};
-use crate::navigation::NavigationFunction;
-use crate::obstacle::Superellipse;
-use crate::simulate::Sample;
-use crate::world::World;
+use crate::model::critical::{CriticalKind as K, CriticalPoint};
+use crate::model::navigation::NavigationFunction;
+use crate::model::obstacle::Superellipse;
+use crate::model::world::World;
+use crate::sim::simulate::Sample;
 use crate::State;
 use nalgebra::{Point2, Vector2};
 use plotters::prelude::*;
@@ -564,7 +564,7 @@ mod tests {
     use super::*;
 
     fn case1() -> (World, NavigationFunction) {
-        let w = World::from_yaml(include_str!("../config/worlds/case1.yaml")).unwrap();
+        let w = World::from_yaml(include_str!("../../config/worlds/case1.yaml")).unwrap();
         let nf = NavigationFunction::new(&w, Point2::origin()).unwrap();
         (w, nf)
     }
@@ -578,7 +578,7 @@ mod tests {
     #[test]
     fn writes_both_plots_for_a_tiny_run() {
         let (w, nf) = case1();
-        let critical = crate::critical::critical_points(&w, &nf, 0.0).points;
+        let critical = crate::model::critical::critical_points(&w, &nf, 0.0).points;
         let run: Vec<Sample> = (0..50)
             .map(|k| {
                 let (t, a) = (k as f64 * 0.2, PI * (1.0 - k as f64 / 50.0));

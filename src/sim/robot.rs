@@ -1,9 +1,9 @@
 //! The simulated robot's logic without ROS: a unicycle with speed limits, a command timeout,
 //! teleports, and contact with obstacles.
 
-use crate::obstacle::{Side, Superellipse};
-use crate::unicycle::arc;
-use crate::world::World;
+use crate::model::obstacle::{Side, Superellipse};
+use crate::model::unicycle::arc;
+use crate::model::world::World;
 use crate::State;
 use nalgebra::{Point2, Vector2};
 
@@ -168,7 +168,7 @@ mod tests {
     use super::*;
 
     fn world() -> World {
-        World::from_yaml(include_str!("../config/worlds/case1.yaml")).unwrap()
+        World::from_yaml(include_str!("../../config/worlds/case1.yaml")).unwrap()
     }
 
     #[test]

@@ -1,97 +1,14 @@
 //! Closed-loop runs without ROS: adaptive (reference) and sampled with the command held.
 
-use crate::control::{unwrap_goal_heading, ControlParams, Feedback};
-use crate::critical::{critical_points, CriticalKind, CriticalReport};
-use crate::escape::{EscapeParams, SaddleEscape, Step, Transition};
-use crate::navigation::NavigationFunction;
-use crate::ode::{locate_crossing, Dopri5, Tolerances};
-use crate::sampled::{SampledController, SampledParams};
-use crate::unicycle::{arc, velocity};
-use crate::world::{World, WorldError};
+use crate::control::escape::{SaddleEscape, Step, Target, Transition};
+use crate::control::sampled::{arc_checkpoints, SampledController, ARC_CHECKS};
+use crate::control::Feedback;
+pub use crate::control::Scenario;
+use crate::model::unicycle::{arc, velocity};
+use crate::sim::ode::{locate_crossing, Dopri5, Tolerances};
 use crate::State;
-use nalgebra::{Point2, Vector2, Vector3};
+use nalgebra::{Point2, Vector2};
 use serde::Serialize;
-
-/// The largest κ the per-goal check raises it to.
-pub const KAPPA_MAX: f64 = 8.0;
-
-/// A world, a goal, and the controller that drives to it.
-#[derive(Debug, Clone)]
-pub struct Scenario {
-    pub world: World,
-    pub nf: NavigationFunction,
-    pub critical: CriticalReport,
-    pub control: ControlParams,
-    pub escape: EscapeParams,
-    /// How the sampled loop chooses its commands (defaults to the retimed design).
-    pub sampled: SampledParams,
-    /// Goal pose as given; its heading is unwrapped against each run's start.
-    pub goal: State,
-}
-
-impl Scenario {
-    /// Builds V and its critical points for `goal`. While V_n has a local minimum other than
-    /// the goal, κ is raised by 1, up to [`KAPPA_MAX`]; past that the goal is refused.
-    pub fn new(
-        world: World,
-        goal: State,
-        control: ControlParams,
-        escape: EscapeParams,
-    ) -> Result<Self, WorldError> {
-        world.check_pose("goal", &goal)?;
-        let mut params = world.nav;
-        let (nf, mut critical) = loop {
-            let nf = NavigationFunction::with_params(&world, Point2::new(goal.x, goal.y), params)?;
-            let critical = critical_points(&world, &nf, goal.z);
-            if critical.spurious_minima() == 0 {
-                break (nf, critical);
-            }
-            if params.kappa + 1.0 > KAPPA_MAX {
-                let p = critical
-                    .points
-                    .iter()
-                    .find(|p| p.kind == CriticalKind::LocalMinimum)
-                    .map_or([f64::NAN; 2], |p| [p.x, p.y]);
-                return Err(WorldError::invalid(
-                    "goal",
-                    [goal.x, goal.y],
-                    format!(
-                        "V_n keeps {} local minima besides the goal (one at ({:.3}, {:.3})) for every κ up to {KAPPA_MAX}; move the goal or the obstacles",
-                        critical.spurious_minima(),
-                        p[0],
-                        p[1]
-                    ),
-                ));
-            }
-            params.kappa += 1.0;
-        };
-        if params.kappa != world.nav.kappa {
-            critical.warnings.push(format!(
-                "κ raised from {} to {} for this goal: with {} V_n had local minima besides the goal",
-                world.nav.kappa, params.kappa, world.nav.kappa
-            ));
-        }
-        Ok(Scenario {
-            world,
-            nf,
-            critical,
-            control,
-            escape,
-            sampled: SampledParams::default(),
-            goal,
-        })
-    }
-
-    /// The supervisor for a run whose goal heading is `goal_heading` (already unwrapped).
-    pub fn supervisor(&self, goal_heading: f64) -> SaddleEscape {
-        SaddleEscape::new(self.escape, self.critical.saddle_targets(goal_heading))
-    }
-
-    /// The sampled-loop controller for a run whose goal heading is `goal_heading`.
-    pub fn sampled_controller(&self, goal_heading: f64) -> SampledController {
-        SampledController::new(self.sampled, self.supervisor(goal_heading))
-    }
-}
 
 /// How the loop is closed.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -174,15 +91,6 @@ pub struct RunSummary {
 /// An increase of Ṽ beyond this (relative) is counted as a violation of eq 55.
 pub const V_TILDE_ROUNDOFF: f64 = 1e-9;
 
-fn step_number(s: &Step) -> u8 {
-    match s {
-        Step::Descend => 1,
-        Step::TurnIn { .. } => 2,
-        Step::Escape { .. } => 3,
-        Step::TurnOut { .. } => 4,
-    }
-}
-
 /// Book-keeping shared by both modes.
 struct Recorder<'a> {
     sc: &'a Scenario,
@@ -248,17 +156,11 @@ impl<'a> Recorder<'a> {
         p < 0.1 * self.opts.xy_tolerance && h < 0.1 * self.opts.yaw_tolerance
     }
 
-    /// Stall targets come after the saddles (see `SaddleEscape::begin_escape`).
-    fn stall_target(&self, i: usize) -> bool {
-        i >= self.sc.critical.saddles().count()
-    }
-
     fn transition(&mut self, tr: Transition) {
+        let saddle = matches!(tr.to.target(), Some(Target::Saddle(_)));
         match (tr.from, tr.to) {
-            (Step::Descend, Step::TurnIn { i, .. }) if !self.stall_target(i) => {
-                self.s.saddle_entries += 1
-            }
-            (_, Step::Escape { i, .. }) if !self.stall_target(i) => self.escape_open = Some(tr.t),
+            (Step::Descend, Step::TurnIn { .. }) if saddle => self.s.saddle_entries += 1,
+            (_, Step::Escape { .. }) if saddle => self.escape_open = Some(tr.t),
             (Step::Escape { .. }, _) => {
                 if let Some(t0) = self.escape_open.take() {
                     self.s.escape_intervals.push([t0, tr.t]);
@@ -304,7 +206,7 @@ impl<'a> Recorder<'a> {
                 u2: fb.u.y,
                 v_tilde: fb.v,
                 theta_d: th_d,
-                step: step_number(&sup.step),
+                step: sup.step.number(),
                 scale: self.scale,
             });
         }
@@ -342,12 +244,12 @@ impl<'a> Recorder<'a> {
 /// Runs one closed loop from `start`.
 pub fn simulate(sc: &Scenario, start: &State, opts: &SimOptions) -> (RunSummary, Vec<Sample>) {
     let started = std::time::Instant::now();
-    let goal_heading = unwrap_goal_heading(sc.goal.z, start.z);
+    let goal_heading = sc.goal_heading(start.z);
     let mut rec = Recorder::new(sc, opts, goal_heading);
     let mut sup = sc.supervisor(goal_heading);
     let mut z = *start;
     let mut t = 0.0;
-    sup.advance(t, &z, &sc.nf, goal_heading, |tr| rec.transition(tr));
+    sup.advance(t, &z, &sc.nf, |tr| rec.transition(tr));
     let mut steps = 0;
     match opts.mode {
         Mode::Sampled { rate } => {
@@ -355,9 +257,7 @@ pub fn simulate(sc: &Scenario, start: &State, opts: &SimOptions) -> (RunSummary,
             let mut ctl = SampledController::new(sc.sampled, sup);
             let mut last_u: Vector2<f64> = Vector2::zeros();
             loop {
-                let cmd = ctl.sample(&sc.control, &sc.nf, &sc.world, &z, goal_heading, dt, |tr| {
-                    rec.transition(Transition { t, ..tr })
-                });
+                let cmd = ctl.sample(sc, &z, dt, |tr| rec.transition(Transition { t, ..tr }));
                 let fb = Feedback {
                     u: cmd.u,
                     v: cmd.v,
@@ -376,10 +276,9 @@ pub fn simulate(sc: &Scenario, start: &State, opts: &SimOptions) -> (RunSummary,
                 if t >= opts.t_max - 0.5 * dt || rec.settled(&z) {
                     break;
                 }
-                // Clearance along the arc, not only at its ends.
-                for k in 1..8 {
-                    let zk = arc(&z, &fb.u, dt * k as f64 / 8.0);
-                    let c = sc.world.clearance(&Point2::new(zk.x, zk.y));
+                // Clearance along the arc, not only at its ends (the end is visited next).
+                for p in arc_checkpoints(&z, &fb.u, dt).take(ARC_CHECKS - 1) {
+                    let c = sc.world.clearance(&p);
                     rec.s.min_obstacle_value = rec.s.min_obstacle_value.min(c);
                 }
                 if rec.s.min_obstacle_value <= 0.0 {
@@ -392,13 +291,13 @@ pub fn simulate(sc: &Scenario, start: &State, opts: &SimOptions) -> (RunSummary,
             }
         }
         Mode::Adaptive(tol) => {
-            let fb = sup.command(&sc.control, &sc.nf, t, &z, goal_heading);
+            let fb = sup.command(&sc.control, &sc.nf, t, &z);
             if !rec.visit(t, &z, &sup, t, &fb, true) {
                 return rec.finish(t, &z, steps, started);
             }
             let mut solver = Dopri5::new(t, z, tol);
             solver.set_max_step(0.05);
-            let mut g0 = sup.switch_function(t, &z, &sc.nf, goal_heading);
+            let mut g0 = sup.switch_function(t, &z, &sc.nf);
             while t < opts.t_max && !rec.settled(&z) {
                 let t_stop = sup
                     .next_time_event()
@@ -408,7 +307,7 @@ pub fn simulate(sc: &Scenario, start: &State, opts: &SimOptions) -> (RunSummary,
                 let step = {
                     let sup = &sup;
                     let mut rhs = |t: f64, y: &State| {
-                        let fb = sup.command(&sc.control, &sc.nf, t, y, goal_heading);
+                        let fb = sup.command(&sc.control, &sc.nf, t, y);
                         last = Some((t, *y, fb));
                         velocity(y, &fb.u)
                     };
@@ -421,11 +320,10 @@ pub fn simulate(sc: &Scenario, start: &State, opts: &SimOptions) -> (RunSummary,
                     }
                 };
                 steps += 1;
-                let g1 = sup.switch_function(step.t1, &step.y1, &sc.nf, goal_heading);
+                let g1 = sup.switch_function(step.t1, &step.y1, &sc.nf);
                 let (t_end, z_end, switched) =
                     if g1 <= 0.0 && g0 > 0.0 && sup.next_time_event().is_none() {
-                        let mut g =
-                            |tt: f64, y: &State| sup.switch_function(tt, y, &sc.nf, goal_heading);
+                        let mut g = |tt: f64, y: &State| sup.switch_function(tt, y, &sc.nf);
                         let tc = locate_crossing(&step, &mut g, g0, g1, 1e-12);
                         (tc, step.dense(tc), true)
                     } else {
@@ -447,12 +345,12 @@ pub fn simulate(sc: &Scenario, start: &State, opts: &SimOptions) -> (RunSummary,
                 t = t_end;
                 z = z_end;
                 if switched {
-                    sup.advance(t, &z, &sc.nf, goal_heading, |tr| rec.transition(tr));
+                    sup.advance(t, &z, &sc.nf, |tr| rec.transition(tr));
                     solver.restart(t, z);
                 }
                 let fb = match last {
                     Some((tl, zl, fb)) if !switched && tl == t && zl == z => fb,
-                    _ => sup.command(&sc.control, &sc.nf, t, &z, goal_heading),
+                    _ => sup.command(&sc.control, &sc.nf, t, &z),
                 };
                 if !rec.visit(t, &z, &sup, t, &fb, switched) {
                     break;
@@ -460,77 +358,10 @@ pub fn simulate(sc: &Scenario, start: &State, opts: &SimOptions) -> (RunSummary,
                 g0 = if !switched && t == step.t1 && z == step.y1 {
                     g1
                 } else {
-                    sup.switch_function(t, &z, &sc.nf, goal_heading)
+                    sup.switch_function(t, &z, &sc.nf)
                 };
             }
         }
     }
     rec.finish(t, &z, steps, started)
-}
-
-/// The command for one pose at the start of a goal: the continuous law (eq 54), or the first
-/// sample of the sampled controller at `rate` Hz, as the node would publish it.
-pub fn control_at(sc: &Scenario, pose: &State, rate: Option<f64>) -> (Vector2<f64>, f64) {
-    let goal_heading = unwrap_goal_heading(sc.goal.z, pose.z);
-    match rate {
-        None => {
-            let fb = sc.supervisor(goal_heading).sample(
-                &sc.control,
-                &sc.nf,
-                0.0,
-                pose,
-                goal_heading,
-                |_| {},
-            );
-            (fb.u, fb.v)
-        }
-        Some(r) => {
-            let c = sc.sampled_controller(goal_heading).sample(
-                &sc.control,
-                &sc.nf,
-                &sc.world,
-                pose,
-                goal_heading,
-                1.0 / r,
-                |_| {},
-            );
-            (c.u, c.v)
-        }
-    }
-}
-
-/// V at a pose with zero θ_d, for reports.
-pub fn potential_at(sc: &Scenario, pose: &State) -> f64 {
-    let goal_heading = unwrap_goal_heading(sc.goal.z, pose.z);
-    sc.nf
-        .v(&Vector3::new(pose.x, pose.y, pose.z - goal_heading))
-}
-
-/// The sampled closed loop predicted from `z`, continuing the controller `ctl`:
-/// poses every 1/`rate` s for up to `horizon` s, ending early within `tol` (m, rad) of the goal.
-pub fn predict(
-    sc: &Scenario,
-    mut ctl: SampledController,
-    z: &State,
-    goal_heading: f64,
-    rate: f64,
-    horizon: f64,
-    tol: (f64, f64),
-) -> Vec<State> {
-    let dt = 1.0 / rate;
-    let n = (horizon * rate).ceil() as usize;
-    let mut out = Vec::with_capacity(n + 1);
-    let mut z = *z;
-    out.push(z);
-    for _ in 0..n {
-        let near = (Point2::new(z.x, z.y) - sc.nf.goal()).norm() < tol.0
-            && (z.z - goal_heading).abs() < tol.1;
-        if near || !sc.world.is_free(&Point2::new(z.x, z.y)) {
-            break;
-        }
-        let c = ctl.sample(&sc.control, &sc.nf, &sc.world, &z, goal_heading, dt, |_| {});
-        z = c.next;
-        out.push(z);
-    }
-    out
 }

@@ -3,12 +3,12 @@
 use clap::{Args, Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 use nalgebra::Point2;
+use navfield::control::ControllerConfig;
 use navfield::critical::{critical_points, CriticalPoint};
 use navfield::navigation::NavigationFunction;
 use navfield::ode::Tolerances;
-use navfield::params::ControllerConfig;
 use navfield::sampled::SampledDesign;
-use navfield::simulate::{control_at, simulate, Mode, Sample, Scenario, SimOptions};
+use navfield::simulate::{simulate, Mode, Sample, Scenario, SimOptions};
 use navfield::sweep::{random_starts, sweep, SweepSummary};
 use navfield::world::World;
 use navfield::{plot, State};
@@ -333,10 +333,7 @@ fn scenario(c: &CommonArgs) -> Result<Scenario, Failure> {
             return Err(bad(format!("--rate = {r}: must be finite and > 0")));
         }
     }
-    let mut sc = Scenario::new(world, goal, cfg.control, cfg.escape)
-        .map_err(|e| bad(format!("{}: {e}", c.world.display())))?;
-    sc.sampled = cfg.sampled;
-    Ok(sc)
+    Scenario::from_config(world, goal, cfg).map_err(|e| bad(format!("{}: {e}", c.world.display())))
 }
 
 fn options(c: &CommonArgs, record: bool) -> SimOptions {
@@ -410,7 +407,7 @@ fn run(cli: Cli) -> Result<(), Failure> {
             rates,
             plot,
         } => {
-            let mut sc = scenario(&common)?;
+            let sc = scenario(&common)?;
             warn_critical(&sc);
             let poses = random_starts(&sc, starts, seed);
             let run = |sc: &Scenario, opts: &SimOptions| {
@@ -441,7 +438,9 @@ fn run(cli: Cli) -> Result<(), Failure> {
             print_json(&json!({"mode": "continuous", "summary": cont}));
             let mut series = Vec::new();
             for design in [SampledDesign::Paper, SampledDesign::Retimed] {
-                sc.sampled.design = design;
+                let mut cfg = sc.config();
+                cfg.sampled.design = design;
+                let sc = sc.with_config(cfg);
                 let mut pts = Vec::new();
                 for &rate in &rates {
                     opts.mode = Mode::Sampled { rate };
@@ -618,7 +617,7 @@ fn run(cli: Cli) -> Result<(), Failure> {
             sc.world
                 .check_pose("pose", &pose)
                 .map_err(|e| bad(e.to_string()))?;
-            let (u, v) = control_at(&sc, &pose, common.rate);
+            let (u, v) = sc.command_at(&pose, common.rate);
             print_json(&json!({ "u1": u.x, "u2": u.y, "v": v }));
         }
     }

@@ -1,0 +1,14 @@
+//! The controller: the law of eqs 42-43 with its saturations, the saddle-escape supervisor of
+//! Sect. 3.3, the sampled-data controller a node runs, a goal's context, and the navigator's
+//! decisions without ROS.
+
+pub mod config;
+pub mod escape;
+mod law;
+pub mod navigator;
+pub mod sampled;
+pub mod scenario;
+
+pub use config::ControllerConfig;
+pub use law::{feedback, unwrap_goal_heading, wrap_angle, ControlParams, Feedback, Saturation};
+pub use scenario::Scenario;

@@ -1,0 +1,160 @@
+//! A goal's context: the world, the goal, V for that goal with its critical points, and the
+//! controller configuration. Built once per goal; the offline loops and the navigator share it.
+
+use crate::control::config::ControllerConfig;
+use crate::control::escape::{EscapeParams, EscapePoint, SaddleEscape};
+use crate::control::law::{unwrap_goal_heading, ControlParams};
+use crate::control::sampled::{SampledController, SampledParams};
+use crate::model::critical::{critical_points, CriticalKind, CriticalReport};
+use crate::model::navigation::NavigationFunction;
+use crate::model::world::{World, WorldError};
+use crate::State;
+use nalgebra::{Point2, Vector2};
+
+/// The largest κ the per-goal check raises it to.
+pub const KAPPA_MAX: f64 = 8.0;
+
+/// A world, a goal, V for it, and the controller that drives to it.
+#[derive(Debug, Clone)]
+#[non_exhaustive]
+pub struct Scenario {
+    pub world: World,
+    pub nf: NavigationFunction,
+    pub critical: CriticalReport,
+    pub control: ControlParams,
+    pub escape: EscapeParams,
+    /// How the sampled loop chooses its commands.
+    pub sampled: SampledParams,
+    /// Goal pose as given; its heading is unwrapped against each run's start.
+    pub goal: State,
+}
+
+impl Scenario {
+    /// Builds V and its critical points for `goal`. While V_n has a local minimum other than
+    /// the goal, κ is raised by 1, up to [`KAPPA_MAX`]; past that the goal is refused.
+    pub fn from_config(
+        world: World,
+        goal: State,
+        config: ControllerConfig,
+    ) -> Result<Self, WorldError> {
+        world.check_pose("goal", &goal)?;
+        let mut params = world.nav;
+        let (nf, mut critical) = loop {
+            let nf = NavigationFunction::with_params(&world, Point2::new(goal.x, goal.y), params)?;
+            let critical = critical_points(&world, &nf, goal.z);
+            if critical.spurious_minima() == 0 {
+                break (nf, critical);
+            }
+            if params.kappa + 1.0 > KAPPA_MAX {
+                let p = critical
+                    .points
+                    .iter()
+                    .find(|p| p.kind == CriticalKind::LocalMinimum)
+                    .map_or([f64::NAN; 2], |p| [p.x, p.y]);
+                return Err(WorldError::invalid(
+                    "goal",
+                    [goal.x, goal.y],
+                    format!(
+                        "V_n keeps {} local minima besides the goal (one at ({:.3}, {:.3})) for every κ up to {KAPPA_MAX}; move the goal or the obstacles",
+                        critical.spurious_minima(),
+                        p[0],
+                        p[1]
+                    ),
+                ));
+            }
+            params.kappa += 1.0;
+        };
+        if params.kappa != world.nav.kappa {
+            critical.warnings.push(format!(
+                "κ raised from {} to {} for this goal: with {} V_n had local minima besides the goal",
+                world.nav.kappa, params.kappa, world.nav.kappa
+            ));
+        }
+        Ok(Scenario {
+            world,
+            nf,
+            critical,
+            control: config.control,
+            escape: config.escape,
+            sampled: config.sampled,
+            goal,
+        })
+    }
+
+    /// The paper's controller: [`from_config`](Self::from_config) with the law `control`, the
+    /// supervisor `escape`, and the default sampled design.
+    pub fn new(
+        world: World,
+        goal: State,
+        control: ControlParams,
+        escape: EscapeParams,
+    ) -> Result<Self, WorldError> {
+        let config = ControllerConfig {
+            control,
+            escape,
+            ..ControllerConfig::default()
+        };
+        Self::from_config(world, goal, config)
+    }
+
+    /// The controller configuration.
+    pub fn config(&self) -> ControllerConfig {
+        ControllerConfig {
+            control: self.control,
+            escape: self.escape,
+            sampled: self.sampled,
+        }
+    }
+
+    /// The same goal, V and critical points with another controller configuration (none of
+    /// them depends on it).
+    pub fn with_config(&self, config: ControllerConfig) -> Self {
+        Scenario {
+            control: config.control,
+            escape: config.escape,
+            sampled: config.sampled,
+            ..self.clone()
+        }
+    }
+
+    /// The goal heading for a run that starts with heading `theta` (unwrapped against it).
+    pub fn goal_heading(&self, theta: f64) -> f64 {
+        unwrap_goal_heading(self.goal.z, theta)
+    }
+
+    /// The supervisor for a run whose goal heading is `goal_heading` (already unwrapped).
+    pub fn supervisor(&self, goal_heading: f64) -> SaddleEscape {
+        let saddles = EscapePoint::saddles(&self.critical, goal_heading);
+        SaddleEscape::new(self.escape, saddles, goal_heading)
+    }
+
+    /// The sampled-loop controller for a run whose goal heading is `goal_heading`.
+    pub fn sampled_controller(&self, goal_heading: f64) -> SampledController {
+        SampledController::new(self.sampled, self.supervisor(goal_heading))
+    }
+
+    /// The command for one pose at the start of a goal: the continuous law (eq 54), or the
+    /// first sample of the sampled controller at `rate` Hz, as the node would publish it;
+    /// with Ṽ there.
+    pub fn command_at(&self, pose: &State, rate: Option<f64>) -> (Vector2<f64>, f64) {
+        let goal_heading = self.goal_heading(pose.z);
+        match rate {
+            None => {
+                let fb = self.supervisor(goal_heading).sample(
+                    &self.control,
+                    &self.nf,
+                    0.0,
+                    pose,
+                    |_| {},
+                );
+                (fb.u, fb.v)
+            }
+            Some(r) => {
+                let c = self
+                    .sampled_controller(goal_heading)
+                    .sample(self, pose, 1.0 / r, |_| {});
+                (c.u, c.v)
+            }
+        }
+    }
+}

@@ -1,0 +1,7 @@
+//! Simulation without ROS: the integrator, closed loops (adaptive or sampled), random-start
+//! sweeps, and the simulated robot's physics.
+
+pub mod ode;
+pub mod robot;
+pub mod simulate;
+pub mod sweep;
