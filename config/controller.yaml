@@ -22,3 +22,5 @@ sampled:               # the loop as a node runs it: command held for 1/rate s (
   stall_scale: 0.015625    # s below this is a slow sample
   stall_progress: 1.0e-4   # a stall's step 3 ends when Ṽ falls by less than this fraction ...
   stall_time: 1.0      # ... in this many seconds; also how long slow samples start a stall escape
+  max_linear_accel: 0.0    # m/s²: largest |Δv| per second between held commands (0: no limit)
+  max_angular_accel: 0.0   # rad/s²: largest |Δω| per second between held commands (0: no limit)

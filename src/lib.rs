@@ -14,6 +14,7 @@
 
 pub mod control;
 pub mod model;
+pub mod params;
 #[cfg(feature = "plot")]
 pub mod plot;
 #[cfg(feature = "ros")]

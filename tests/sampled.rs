@@ -2,6 +2,7 @@
 //! the retimed design guarantees instead.
 
 use navfield::control::ControllerConfig;
+use navfield::params::{ParamError, Value};
 use navfield::sampled::{SampledDesign, SampledParams};
 use navfield::simulate::{simulate, Mode, RunSummary, Sample, Scenario, SimOptions};
 use navfield::sweep::{random_starts, sweep};
@@ -245,17 +246,28 @@ fn acceleration_limits_hold_except_where_counted_and_keep_arrival() {
 
 #[test]
 fn bad_sampled_parameters_are_named() {
-    let p = SampledParams {
+    let bad = |sampled: SampledParams| {
+        let cfg = ControllerConfig {
+            sampled,
+            ..ControllerConfig::default()
+        };
+        match cfg.validate().unwrap_err() {
+            ParamError::Rule { name, value, .. } => (name, value),
+            other => panic!("{other:?}"),
+        }
+    };
+    let (name, value) = bad(SampledParams {
         max_command_change: f64::NAN,
         ..SampledParams::default()
-    };
-    assert!(p
-        .validate()
-        .unwrap_err()
-        .contains("max_command_change = NaN"));
-    let p = SampledParams {
+    });
+    assert_eq!(name, "sampled.max_command_change");
+    assert!(matches!(value, Value::Double(v) if v.is_nan()));
+    let (name, value) = bad(SampledParams {
         max_linear_accel: -1.0,
         ..SampledParams::default()
-    };
-    assert!(p.validate().unwrap_err().contains("max_linear_accel = -1"));
+    });
+    assert_eq!(
+        (name.as_str(), value),
+        ("sampled.max_linear_accel", Value::Double(-1.0))
+    );
 }

@@ -285,8 +285,8 @@ fn parse_pose(s: &str) -> Result<State, String> {
 /// A failure of the command: exit code 2 for bad input, 1 otherwise.
 struct Failure(u8, String);
 
-fn bad(msg: impl Into<String>) -> Failure {
-    Failure(2, msg.into())
+fn bad(msg: impl std::fmt::Display) -> Failure {
+    Failure(2, msg.to_string())
 }
 
 fn load_world(path: &Path) -> Result<World, Failure> {

@@ -1,10 +1,15 @@
-//! Controller parameter files (`--params`): the control law and the saddle-escape supervisor.
+//! The controller's configuration: the control law, the saddle-escape supervisor and the
+//! sampled controller, each parameter defined once ([`ControllerConfig::params`]) for the
+//! offline controller file (`--params`) and the navigator's ROS 2 parameters alike.
 
 use crate::control::escape::EscapeParams;
-use crate::control::sampled::SampledParams;
-use crate::control::ControlParams;
+use crate::control::law::{ControlParams, Saturation};
+use crate::control::sampled::{SampledDesign, SampledParams};
+use crate::params::{enum_param_type, Param, ParamError, Parameters, Rule};
 use serde::{Deserialize, Serialize};
-use std::path::Path;
+use std::path::{Path, PathBuf};
+
+enum_param_type!(Saturation, SampledDesign);
 
 /// A controller parameter file; every field has the paper's default.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
@@ -15,39 +20,110 @@ pub struct ControllerConfig {
     pub sampled: SampledParams,
 }
 
+/// Why a controller parameter file was not taken.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum ConfigError {
+    #[error("cannot read parameter file {}: {source}", path.display())]
+    Read {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("{}{source}", path.as_ref().map(|p| format!("{}: ", p.display())).unwrap_or_default())]
+    Parse {
+        path: Option<PathBuf>,
+        source: serde_yaml::Error,
+    },
+    #[error("{}{source}", path.as_ref().map(|p| format!("{}: ", p.display())).unwrap_or_default())]
+    Invalid {
+        path: Option<PathBuf>,
+        source: ParamError,
+    },
+}
+
+impl Parameters for ControllerConfig {
+    /// The node's parameter names, with their keys in the controller file.
+    fn params() -> Vec<Param<Self>> {
+        let control =
+            |p: Param<ControlParams>| p.lift(|c: &ControllerConfig| &c.control, |c| &mut c.control);
+        let escape =
+            |p: Param<EscapeParams>| p.lift(|c: &ControllerConfig| &c.escape, |c| &mut c.escape);
+        let sampled =
+            |p: Param<SampledParams>| p.lift(|c: &ControllerConfig| &c.sampled, |c| &mut c.sampled);
+        use Rule::{NonNegative, OneOf, Positive};
+        // A table: one parameter a line.
+        #[rustfmt::skip]
+        let params = vec![
+            control(Param::new("alpha", Positive, false, "α of eq 42", |c: &ControlParams| &c.alpha, |c| &mut c.alpha).at("control.alpha")),
+            control(Param::new("beta", Positive, false, "β of eq 10 (β > 4α makes u -> 0 at the goal)", |c: &ControlParams| &c.beta, |c| &mut c.beta).at("control.beta")),
+            control(Param::new("eps_g", Positive, false, "ε_g of eq 43", |c: &ControlParams| &c.eps_g, |c| &mut c.eps_g).at("control.eps_g")),
+            control(Param::new("saturation", OneOf(&["none", "bounded", "normalized"]), false, "none (eq 42) | bounded (eq 51) | normalized (eq 59)", |c: &ControlParams| &c.saturation, |c| &mut c.saturation).at("control.saturation")),
+            control(Param::new("k_l", Positive, false, "k_L of eq 51: speed bound ‖u‖ < k_L", |c: &ControlParams| &c.k_l, |c| &mut c.k_l).at("control.k_l")),
+            control(Param::new("k1", Positive, false, "k1 of eq 59", |c: &ControlParams| &c.k1, |c| &mut c.k1).at("control.k1")),
+            control(Param::new("k2", Positive, false, "k2 of eq 59", |c: &ControlParams| &c.k2, |c| &mut c.k2).at("control.k2")),
+            escape(Param::new("saddle_escape", Rule::Any, false, "the saddle escape of Sect. 3.3", |e: &EscapeParams| &e.enabled, |e| &mut e.enabled).at("escape.enabled")),
+            escape(Param::new("tau", Positive, false, "τ: radius of the saddle neighbourhoods R_i (eq 52), m", |e: &EscapeParams| &e.tau, |e| &mut e.tau).at("escape.tau")),
+            escape(Param::new("turn_time", Positive, false, "T of eqs 56-57, s", |e: &EscapeParams| &e.turn_time, |e| &mut e.turn_time).at("escape.turn_time")),
+            sampled(Param::new("sampled_design", OneOf(&["retimed", "paper"]), false, "retimed (held arcs that follow the continuous path) | paper (eq 54 held)", |s: &SampledParams| &s.design, |s| &mut s.design).at("sampled.design")),
+            sampled(Param::new("max_command_change", Positive, false, "ρ: largest relative change of the law's command over one held arc", |s: &SampledParams| &s.max_command_change, |s| &mut s.max_command_change).at("sampled.max_command_change")),
+            sampled(Param::new("max_halvings", Rule::Within(0.0, 60.0), false, "halvings of the retiming factor s tried before a sample holds still", |s: &SampledParams| &s.max_halvings, |s| &mut s.max_halvings).at("sampled.max_halvings").file_only()),
+            sampled(Param::new("descent_window", Positive, false, "Ṽ after each held arc must be below its maximum over this past window, s", |s: &SampledParams| &s.descent_window, |s| &mut s.descent_window).at("sampled.descent_window").file_only()),
+            sampled(Param::new("exit_radius", NonNegative, false, "step 3 also lasts until the robot is this far from the saddle, m", |s: &SampledParams| &s.exit_radius, |s| &mut s.exit_radius).at("sampled.exit_radius").file_only()),
+            sampled(Param::new("stall_scale", Rule::AboveUpTo(0.0, 1.0), false, "a sample with retiming factor s below this is slow", |s: &SampledParams| &s.stall_scale, |s| &mut s.stall_scale).at("sampled.stall_scale").file_only()),
+            sampled(Param::new("stall_progress", NonNegative, false, "a stall's step 3 ends when Ṽ falls by less than this fraction of itself in stall_time", |s: &SampledParams| &s.stall_progress, |s| &mut s.stall_progress).at("sampled.stall_progress").file_only()),
+            sampled(Param::new("stall_time", Positive, false, "the stall watchdog's window, s", |s: &SampledParams| &s.stall_time, |s| &mut s.stall_time).at("sampled.stall_time").file_only()),
+            sampled(Param::new("max_linear_accel", NonNegative, false, "largest |Δv| per second between held commands, m/s² (0: no limit)", |s: &SampledParams| &s.max_linear_accel, |s| &mut s.max_linear_accel).at("sampled.max_linear_accel").file_only()),
+            sampled(Param::new("max_angular_accel", NonNegative, false, "largest |Δω| per second between held commands, rad/s² (0: no limit)", |s: &SampledParams| &s.max_angular_accel, |s| &mut s.max_angular_accel).at("sampled.max_angular_accel").file_only()),
+        ];
+        params
+    }
+}
+
 impl ControllerConfig {
     /// Reads and validates a parameter file.
-    pub fn from_file(path: &Path) -> Result<Self, String> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| format!("cannot read parameter file {}: {e}", path.display()))?;
-        Self::from_yaml(&text).map_err(|e| format!("{}: {e}", path.display()))
+    pub fn from_file(path: &Path) -> Result<Self, ConfigError> {
+        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
+            path: path.into(),
+            source,
+        })?;
+        Self::from_yaml(&text).map_err(|e| match e {
+            ConfigError::Parse { source, .. } => ConfigError::Parse {
+                path: Some(path.into()),
+                source,
+            },
+            ConfigError::Invalid { source, .. } => ConfigError::Invalid {
+                path: Some(path.into()),
+                source,
+            },
+            other => other,
+        })
     }
 
     /// Parses and validates parameter YAML.
-    pub fn from_yaml(text: &str) -> Result<Self, String> {
+    pub fn from_yaml(text: &str) -> Result<Self, ConfigError> {
         // An empty file is all defaults.
         let cfg: ControllerConfig = if text.trim().is_empty() {
             ControllerConfig::default()
         } else {
-            serde_yaml::from_str(text).map_err(|e| e.to_string())?
+            serde_yaml::from_str(text)
+                .map_err(|source| ConfigError::Parse { path: None, source })?
         };
-        cfg.validate()?;
+        cfg.validate()
+            .map_err(|source| ConfigError::Invalid { path: None, source })?;
         Ok(cfg)
     }
 
-    /// Names the first value that is out of range.
-    pub fn validate(&self) -> Result<(), String> {
-        self.control
-            .validate()
-            .map_err(|e| format!("control.{e}"))?;
-        self.sampled
-            .validate()
-            .map_err(|e| format!("sampled.{e}"))?;
-        let e = &self.escape;
-        for (name, v) in [("tau", e.tau), ("turn_time", e.turn_time)] {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(format!("escape.{name} = {v}: must be finite and > 0"));
-            }
+    /// Names the first value that is out of range by its key in the file (`control.beta`).
+    pub fn validate(&self) -> Result<(), ParamError> {
+        for p in Self::params() {
+            p.check(&p.get(self)).map_err(|e| match e {
+                ParamError::Rule { value, rule, .. } => ParamError::Rule {
+                    name: p.key.into(),
+                    value,
+                    rule,
+                },
+                other => other,
+            })?;
         }
         Ok(())
     }
@@ -56,6 +132,7 @@ impl ControllerConfig {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::params::Value;
 
     #[test]
     fn defaults_are_the_papers_and_errors_name_the_field() {
@@ -65,16 +142,50 @@ mod tests {
             (10.0, 50.0, 0.01)
         );
         let e = ControllerConfig::from_yaml("control: { beta: -1 }").unwrap_err();
-        assert!(e.contains("control.beta = -1"), "{e}");
+        assert!(
+            matches!(&e, ConfigError::Invalid { source: ParamError::Rule { name, value: Value::Double(v), .. }, .. } if name == "control.beta" && *v == -1.0),
+            "{e:?}"
+        );
+        assert!(e.to_string().contains("control.beta = -1"), "{e}");
         let e = ControllerConfig::from_yaml("control: { betta: 1 }").unwrap_err();
-        assert!(e.contains("betta"), "{e}");
+        assert!(matches!(e, ConfigError::Parse { .. }), "{e:?}");
+        assert!(e.to_string().contains("betta"), "{e}");
         let e = ControllerConfig::from_yaml("escape: { tau: .nan }").unwrap_err();
-        assert!(e.contains("escape.tau = NaN"), "{e}");
+        assert!(e.to_string().contains("escape.tau = NaN"), "{e}");
+        let e = ControllerConfig::from_yaml("sampled: { max_halvings: 61 }").unwrap_err();
+        assert!(e.to_string().contains("sampled.max_halvings = 61"), "{e}");
     }
 
     #[test]
-    fn the_shipped_file_is_the_defaults() {
-        let c = ControllerConfig::from_yaml(include_str!("../../config/controller.yaml")).unwrap();
+    fn the_shipped_file_is_the_defaults_and_names_every_parameter() {
+        let text = include_str!("../../config/controller.yaml");
+        let c = ControllerConfig::from_yaml(text).unwrap();
         assert_eq!(c, ControllerConfig::default());
+        for p in ControllerConfig::params() {
+            let (section, field) = p.key.split_once('.').unwrap();
+            assert!(
+                text.contains(&format!("{section}:")) && text.contains(&format!("  {field}:")),
+                "{} is not in config/controller.yaml",
+                p.key
+            );
+        }
+    }
+
+    #[test]
+    fn every_parameter_reaches_its_field_and_names_parse_as_the_enums() {
+        let mut c = ControllerConfig::default();
+        for p in ControllerConfig::params() {
+            // The default passes its own rule, and a set value comes back.
+            let v = p.check(&p.get(&c)).unwrap();
+            p.set(&mut c, &v).unwrap();
+            assert_eq!(p.get(&c), v, "{}", p.name);
+            if let Rule::OneOf(names) = p.rule {
+                for n in names {
+                    p.set(&mut c, &Value::Text(n.to_string()))
+                        .unwrap_or_else(|e| panic!("{}: {e}", p.name));
+                    assert_eq!(p.get(&c), Value::Text(n.to_string()));
+                }
+            }
+        }
     }
 }

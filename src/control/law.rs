@@ -51,25 +51,6 @@ impl Default for ControlParams {
     }
 }
 
-impl ControlParams {
-    /// Names the first gain that is not finite and positive.
-    pub fn validate(&self) -> Result<(), String> {
-        for (name, v) in [
-            ("alpha", self.alpha),
-            ("beta", self.beta),
-            ("eps_g", self.eps_g),
-            ("k_l", self.k_l),
-            ("k1", self.k1),
-            ("k2", self.k2),
-        ] {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(format!("{name} = {v}: must be finite and > 0"));
-            }
-        }
-        Ok(())
-    }
-}
-
 /// One evaluation of the law at a state.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Feedback {

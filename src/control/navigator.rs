@@ -1,35 +1,46 @@
 //! The navigator's logic without ROS: goals, odometry, staleness, success, and the command.
 
 use crate::control::config::ControllerConfig;
-use crate::control::escape::{EscapeParams, Step};
-use crate::control::law::{wrap_angle, ControlParams};
-use crate::control::sampled::{SampledController, SampledParams};
+use crate::control::escape::Step;
+use crate::control::law::wrap_angle;
+use crate::control::sampled::SampledController;
 use crate::control::scenario::Scenario;
 use crate::model::critical::CriticalReport;
 use crate::model::unicycle::arc;
 use crate::model::world::World;
+use crate::params::{enum_param_type, Param, ParamError, Parameters, Rule};
 use crate::State;
 use nalgebra::{Point2, Vector2};
+use serde::{Deserialize, Serialize};
 use std::fmt;
 use std::sync::Arc;
 
-/// Navigator settings that are not ROS plumbing.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// The navigator's settings: every parameter of the node.
+#[derive(Debug, Clone, PartialEq)]
 pub struct NavigatorParams {
+    /// The world file (`--world` overrides it).
+    pub world_file: String,
+    /// The frame of odometry, goals and markers.
+    pub world_frame: String,
+    /// Command rate, Hz (with [`ControlTrigger::Odometry`], at most 1/([`MIN_INTERVAL`]/`control_rate`)).
+    pub control_rate: f64,
+    pub trigger: ControlTrigger,
+    /// Publish TwistStamped instead of Twist.
+    pub stamped_cmd_vel: bool,
     pub xy_goal_tolerance: f64,
     pub yaw_goal_tolerance: f64,
     /// Odometry older than this (s) stops the robot.
     pub odom_timeout: f64,
-    pub control: ControlParams,
-    pub escape: EscapeParams,
-    pub sampled: SampledParams,
-    /// Command rate, Hz (with [`ControlTrigger::Odometry`], at most 1/([`MIN_INTERVAL`]/`control_rate`)).
-    pub control_rate: f64,
-    pub trigger: ControlTrigger,
+    pub controller: ControllerConfig,
+    /// How often the predicted path is published, Hz.
+    pub plan_rate: f64,
+    /// How far it looks ahead, s.
+    pub plan_horizon: f64,
 }
 
 /// What starts a control cycle.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
 pub enum ControlTrigger {
     /// Each odometry message, at most one every [`MIN_INTERVAL`]/`control_rate` s; the command
     /// is held until the next one. A timer at `control_rate` only stops a robot gone stale.
@@ -38,33 +49,59 @@ pub enum ControlTrigger {
     Timer,
 }
 
-/// With [`ControlTrigger::Odometry`]: the shortest time between commands, in periods of
-/// `control_rate`, below 1 so that odometry at `control_rate` with jitter is not thinned out.
-pub const MIN_INTERVAL: f64 = 0.75;
+enum_param_type!(ControlTrigger);
 
-impl NavigatorParams {
-    /// The controller part.
-    pub fn controller(&self) -> ControllerConfig {
-        ControllerConfig {
-            control: self.control,
-            escape: self.escape,
-            sampled: self.sampled,
-        }
-    }
-}
+/// With [`ControlTrigger::Odometry`]: the shortest time between commands, as a fraction of
+/// the period 1/`control_rate`, below 1 so that odometry at `control_rate` with jitter is not
+/// thinned out.
+pub const MIN_INTERVAL: f64 = 0.75;
 
 impl Default for NavigatorParams {
     fn default() -> Self {
         NavigatorParams {
+            world_file: String::new(),
+            world_frame: "odom".into(),
+            control_rate: 50.0,
+            trigger: ControlTrigger::Odometry,
+            stamped_cmd_vel: false,
             xy_goal_tolerance: 0.01,
             yaw_goal_tolerance: 0.01,
             odom_timeout: 0.5,
-            control: ControlParams::default(),
-            escape: EscapeParams::default(),
-            sampled: SampledParams::default(),
-            control_rate: 50.0,
-            trigger: ControlTrigger::Odometry,
+            controller: ControllerConfig::default(),
+            plan_rate: 2.0,
+            plan_horizon: 30.0,
         }
+    }
+}
+
+impl Parameters for NavigatorParams {
+    /// The node's parameters in the order they are declared; the controller's between the
+    /// tolerances and the plan's.
+    fn params() -> Vec<Param<Self>> {
+        use Rule::{Any, NonNegative, OneOf, Positive};
+        type N = NavigatorParams;
+        // A table: one parameter a line.
+        #[rustfmt::skip]
+        let head = vec![
+            Param::new("world_file", Any, true, "world YAML (overridden by --world)", |n: &N| &n.world_file, |n| &mut n.world_file),
+            Param::new("world_frame", Any, true, "frame of odometry, goals and markers", |n: &N| &n.world_frame, |n| &mut n.world_frame),
+            Param::new("control_rate", Positive, true, "control loop rate, Hz", |n: &N| &n.control_rate, |n| &mut n.control_rate),
+            Param::new("control_trigger", OneOf(&["odometry", "timer"]), true, "odometry (a command per odometry message, at most 1/(0.75/control_rate) Hz; the timer stops a stale robot) | timer (a command per control_rate tick)", |n: &N| &n.trigger, |n| &mut n.trigger),
+            Param::new("stamped_cmd_vel", Any, true, "publish geometry_msgs/TwistStamped instead of Twist", |n: &N| &n.stamped_cmd_vel, |n| &mut n.stamped_cmd_vel),
+            Param::new("xy_goal_tolerance", Positive, false, "position tolerance of success, m", |n: &N| &n.xy_goal_tolerance, |n| &mut n.xy_goal_tolerance),
+            Param::new("yaw_goal_tolerance", Positive, false, "heading tolerance of success, rad", |n: &N| &n.yaw_goal_tolerance, |n| &mut n.yaw_goal_tolerance),
+            Param::new("odom_timeout", Positive, false, "odometry older than this stops the robot, s", |n: &N| &n.odom_timeout, |n| &mut n.odom_timeout),
+        ];
+        #[rustfmt::skip]
+        let tail = vec![
+            Param::new("plan_rate", Positive, false, "how often ~/plan is published, Hz", |n: &N| &n.plan_rate, |n| &mut n.plan_rate),
+            Param::new("plan_horizon", NonNegative, false, "how far ~/plan looks ahead, s", |n: &N| &n.plan_horizon, |n| &mut n.plan_horizon),
+        ];
+        let controller = ControllerConfig::params()
+            .into_iter()
+            .filter(|p| !p.file_only)
+            .map(|p| p.lift(|n: &N| &n.controller, |n| &mut n.controller));
+        head.into_iter().chain(controller).chain(tail).collect()
     }
 }
 
@@ -153,6 +190,46 @@ pub struct Navigator {
     /// When the last command was computed.
     last_command: Option<f64>,
     state: NavState,
+    /// The state last shown on `~/state`.
+    shown: Option<NavState>,
+    /// Cycles left in which a stop is repeated.
+    stop_repeats: u32,
+    /// When the next `~/plan` is due.
+    next_plan: f64,
+    /// When bad odometry was last reported.
+    odom_reported: Option<f64>,
+}
+
+/// Control cycles for which a stop is repeated after a goal ends, so that a best-effort
+/// subscriber cannot miss it.
+pub const STOP_REPEATS: u32 = 5;
+
+/// Bad odometry is reported at most once in this many seconds, not once per message.
+pub const ODOM_REPORT_INTERVAL: f64 = 2.0;
+
+/// What one control cycle asks the node to publish.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Cycle {
+    /// The `cmd_vel` to publish, if any: the command while a goal was active, else a
+    /// repeated stop.
+    pub command: Option<Vector2<f64>>,
+    /// Ṽ at the pose, while a goal was active.
+    pub potential: Option<f64>,
+    /// A `~/plan` is due (the node starts one unless one is still running, then calls
+    /// [`Navigator::plan_started`]).
+    pub plan_due: bool,
+    /// The goal was reached in this cycle.
+    pub reached: bool,
+    /// Odometry went stale (or is still missing) in this cycle, and `~/state` did not say so yet.
+    pub went_stale: bool,
+}
+
+/// Odometry that was not taken.
+#[derive(Debug, Clone, PartialEq)]
+pub struct OdomRejected {
+    pub reason: String,
+    /// Whether to report it now ([`ODOM_REPORT_INTERVAL`] since the last report).
+    pub report: bool,
 }
 
 impl Navigator {
@@ -165,6 +242,10 @@ impl Navigator {
             odom_period: None,
             last_command: None,
             state: NavState::Idle,
+            shown: None,
+            stop_repeats: 0,
+            next_plan: f64::NEG_INFINITY,
+            odom_reported: None,
         }
     }
 
@@ -186,41 +267,37 @@ impl Navigator {
     }
 
     /// Changes gains and limits at run time; refuses invalid values and keeps the old ones.
-    pub fn set_params(&mut self, p: NavigatorParams) -> Result<(), String> {
-        for (name, v) in [
-            ("xy_goal_tolerance", p.xy_goal_tolerance),
-            ("yaw_goal_tolerance", p.yaw_goal_tolerance),
-            ("odom_timeout", p.odom_timeout),
-            ("tau", p.escape.tau),
-            ("turn_time", p.escape.turn_time),
-            ("control_rate", p.control_rate),
-        ] {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(format!("{name} = {v}: must be finite and > 0"));
-            }
-        }
-        p.control.validate()?;
-        p.sampled.validate()?;
+    pub fn set_params(&mut self, p: NavigatorParams) -> Result<(), ParamError> {
+        p.check_all()?;
         if let Some(g) = &mut self.goal {
-            let config = p.controller();
-            if config != g.sc.config() {
+            if p.controller != g.sc.config() {
                 let t = g.ctl.clock;
                 let mut sup = g.ctl.supervisor.clone();
-                sup.params = p.escape;
-                g.ctl = SampledController::new(p.sampled, sup);
+                sup.params = p.controller.escape;
+                g.ctl = SampledController::new(p.controller.sampled, sup);
                 g.ctl.clock = t;
-                g.sc = Arc::new(g.sc.with_config(config));
+                g.sc = Arc::new(g.sc.with_config(p.controller));
             }
         }
         self.params = p;
         Ok(())
     }
 
-    /// Takes odometry at time `now`; non-finite odometry is refused and counts as stale.
-    pub fn on_odom(&mut self, now: f64, x: f64, y: f64, yaw: f64) -> Result<(), String> {
+    /// Takes odometry at time `now`; returns whether it starts a control cycle
+    /// ([`command_due`](Self::command_due)). Non-finite odometry is refused and counts as stale.
+    pub fn on_odom(&mut self, now: f64, x: f64, y: f64, yaw: f64) -> Result<bool, OdomRejected> {
         for (name, v) in [("x", x), ("y", y), ("yaw", yaw)] {
             if !v.is_finite() {
-                return Err(format!("odometry {name} = {v}: not finite, ignored"));
+                let report = self
+                    .odom_reported
+                    .is_none_or(|t| now - t > ODOM_REPORT_INTERVAL || now < t);
+                if report {
+                    self.odom_reported = Some(now);
+                }
+                return Err(OdomRejected {
+                    reason: format!("odometry {name} = {v}: not finite, ignored"),
+                    report,
+                });
             }
         }
         let theta = match self.odom {
@@ -237,34 +314,35 @@ impl Navigator {
             t: now,
             z: State::new(x, y, theta),
         });
-        Ok(())
+        Ok(self.command_due(now))
     }
 
     /// A new goal preempts the old one. Refused goals stop the robot; the reason is returned.
     pub fn on_goal(
         &mut self,
         frame: &str,
-        world_frame: &str,
         x: f64,
         y: f64,
         yaw: f64,
     ) -> Result<&CriticalReport, String> {
-        let request = self.begin_goal(frame, world_frame, x, y, yaw)?;
+        let request = self.begin_goal(frame, x, y, yaw)?;
         let planned = request.plan();
         self.finish_goal(planned)
     }
 
     /// First half of [`on_goal`](Self::on_goal): drops the old goal, checks the new one's
-    /// frame and numbers, and returns the (slow) planning work to do, maybe on another thread.
+    /// frame (empty: the world frame) and numbers, and returns the (slow) planning work to do,
+    /// maybe on another thread.
     pub fn begin_goal(
         &mut self,
         frame: &str,
-        world_frame: &str,
         x: f64,
         y: f64,
         yaw: f64,
     ) -> Result<GoalRequest, String> {
         self.goal = None;
+        let world_frame = self.params.world_frame.as_str();
+        let frame = if frame.is_empty() { world_frame } else { frame };
         let check = || {
             if frame != world_frame {
                 return Err(format!(
@@ -286,7 +364,7 @@ impl Navigator {
         Ok(GoalRequest {
             world: self.world.clone(),
             goal: State::new(x, y, yaw),
-            config: self.params.controller(),
+            config: self.params.controller,
         })
     }
 
@@ -308,14 +386,60 @@ impl Navigator {
             heading: None,
         });
         self.state = NavState::Navigating;
+        self.next_plan = f64::NEG_INFINITY;
         Ok(&self.goal.as_ref().expect("just set").sc.critical)
     }
 
-    /// Drops the goal (or the one being planned) and stops.
-    pub fn cancel(&mut self) {
-        if self.goal.take().is_some() || self.state == NavState::Planning {
+    /// Drops the goal (or the one being planned) and stops; whether there was one.
+    pub fn cancel(&mut self) -> bool {
+        let had = self.goal.take().is_some() || self.state == NavState::Planning;
+        if had {
             self.state = NavState::Canceled;
         }
+        had
+    }
+
+    /// A control cycle at `now`, started by the timer (`timer`) or by odometry; `None` when
+    /// the timer has nothing to do ([`watchdog`](Self::watchdog)).
+    pub fn cycle(&mut self, now: f64, timer: bool) -> Option<Cycle> {
+        let driving = self.goal.is_some();
+        let tick = if timer {
+            self.watchdog(now)?
+        } else {
+            self.tick(now)
+        };
+        let mut c = Cycle {
+            command: None,
+            potential: None,
+            plan_due: false,
+            reached: driving && tick.state == NavState::Succeeded,
+            went_stale: tick.state == NavState::StaleOdom
+                && self.shown.as_ref() != Some(&NavState::StaleOdom),
+        };
+        if driving {
+            c.command = Some(tick.u);
+            c.potential = tick.potential;
+            c.plan_due = now >= self.next_plan;
+            self.stop_repeats = STOP_REPEATS;
+        } else if self.stop_repeats > 0 {
+            c.command = Some(Vector2::zeros());
+            self.stop_repeats -= 1;
+        }
+        Some(c)
+    }
+
+    /// A `~/plan` was started at `now`: the next is due 1/`plan_rate` later.
+    pub fn plan_started(&mut self, now: f64) {
+        self.next_plan = now + 1.0 / self.params.plan_rate;
+    }
+
+    /// The state to show on `~/state`, if it changed since the last call.
+    pub fn state_to_show(&mut self) -> Option<NavState> {
+        if self.shown.as_ref() == Some(&self.state) {
+            return None;
+        }
+        self.shown = Some(self.state.clone());
+        self.shown.clone()
     }
 
     /// With [`ControlTrigger::Odometry`]: whether odometry taken at `now` starts a control cycle.
@@ -441,19 +565,19 @@ mod tests {
     fn bad_goals_are_refused_with_a_reason_and_the_robot_stops() {
         let mut n = nav();
         n.on_odom(0.0, 3.5, 3.5, 0.0).unwrap();
-        let e = n.on_goal("map", "odom", 0.0, 0.0, 0.0).unwrap_err();
+        let e = n.on_goal("map", 0.0, 0.0, 0.0).unwrap_err();
         assert!(e.contains("'map'"), "{e}");
         assert_eq!(n.tick(0.0).u, Vector2::zeros());
         assert!(n.state().to_string().starts_with("refused: goal frame"));
-        let e = n.on_goal("odom", "odom", f64::NAN, 0.0, 0.0).unwrap_err();
+        let e = n.on_goal("odom", f64::NAN, 0.0, 0.0).unwrap_err();
         assert!(e.contains("goal x = NaN"), "{e}");
-        let e = n.on_goal("odom", "odom", -1.5, 0.0, 0.0).unwrap_err();
+        let e = n.on_goal("odom", -1.5, 0.0, 0.0).unwrap_err();
         assert!(e.contains("inside obstacle O1"), "{e}");
-        let e = n.on_goal("odom", "odom", 7.0, 0.0, 0.0).unwrap_err();
+        let e = n.on_goal("odom", 7.0, 0.0, 0.0).unwrap_err();
         assert!(e.contains("outside"), "{e}");
         assert_eq!(n.tick(0.0).u, Vector2::zeros());
         // The next good goal is taken.
-        n.on_goal("odom", "odom", 0.0, 0.0, 0.0).unwrap();
+        n.on_goal("odom", 0.0, 0.0, 0.0).unwrap();
         let t = n.tick(0.0);
         assert_eq!(t.state, NavState::Navigating);
         assert!(t.u.norm() > 0.0);
@@ -462,7 +586,7 @@ mod tests {
     #[test]
     fn stale_or_bad_odometry_stops_and_good_odometry_resumes() {
         let mut n = nav();
-        n.on_goal("odom", "odom", 0.0, 0.0, 0.0).unwrap();
+        n.on_goal("odom", 0.0, 0.0, 0.0).unwrap();
         assert_eq!(n.tick(0.0).state, NavState::StaleOdom);
         n.on_odom(0.0, 3.5, 3.5, 0.0).unwrap();
         assert!(n.tick(0.4).u.norm() > 0.0);
@@ -478,7 +602,7 @@ mod tests {
     fn drives_to_the_goal_and_succeeds_then_cancel_and_preempt() {
         let mut n = nav();
         let mut z = State::new(3.5, 3.5, 0.0);
-        n.on_goal("odom", "odom", 0.0, 0.0, 0.0).unwrap();
+        n.on_goal("odom", 0.0, 0.0, 0.0).unwrap();
         let dt = 0.02;
         let mut t = 0.0;
         // Yaw arrives wrapped; the navigator unwraps it.
@@ -494,8 +618,8 @@ mod tests {
         }
         assert_eq!(n.state(), &NavState::Succeeded, "at t = {t}: {z:?}");
         assert_eq!(n.tick(t).u, Vector2::zeros());
-        n.on_goal("odom", "odom", 1.0, 1.0, 0.0).unwrap();
-        n.on_goal("odom", "odom", -1.0, 2.0, 0.0).unwrap();
+        n.on_goal("odom", 1.0, 1.0, 0.0).unwrap();
+        n.on_goal("odom", -1.0, 2.0, 0.0).unwrap();
         assert!((n.scenario().unwrap().nf.goal() - Point2::new(-1.0, 2.0)).norm() == 0.0);
         assert!(!n.plan(10.0, 5.0).is_empty());
         n.cancel();
@@ -506,7 +630,7 @@ mod tests {
     fn odometry_driven(rate: f64) -> (Navigator, usize, usize) {
         let mut n = nav();
         let mut z = State::new(3.5, 3.5, 0.0);
-        n.on_goal("odom", "odom", 0.0, 0.0, 0.0).unwrap();
+        n.on_goal("odom", 0.0, 0.0, 0.0).unwrap();
         let (mut u, mut commands, mut messages) = (Vector2::zeros(), 0, 0);
         let dt = 1.0 / rate;
         let mut t = 0.0;
@@ -550,13 +674,13 @@ mod tests {
         );
         // Stale odometry: the timer stops the robot.
         let mut n = nav();
-        n.on_goal("odom", "odom", 0.0, 0.0, 0.0).unwrap();
+        n.on_goal("odom", 0.0, 0.0, 0.0).unwrap();
         n.on_odom(0.0, 3.5, 3.5, 0.0).unwrap();
         assert!(n.tick(0.0).u.norm() > 0.0);
         let t = n.watchdog(0.51).expect("stale odometry is the timer's job");
         assert_eq!((t.u, t.state), (Vector2::zeros(), NavState::StaleOdom));
         // On the timer, every timer cycle is a control cycle, held 1/control_rate.
-        let mut p = *n.params();
+        let mut p = n.params().clone();
         p.trigger = ControlTrigger::Timer;
         n.set_params(p).unwrap();
         n.on_odom(0.6, 3.5, 3.5, 0.0).unwrap();
@@ -568,7 +692,7 @@ mod tests {
     #[test]
     fn no_success_while_the_held_command_carries_the_robot_out_of_the_tolerances() {
         let mut n = nav();
-        n.on_goal("odom", "odom", 0.0, 0.0, 0.0).unwrap();
+        n.on_goal("odom", 0.0, 0.0, 0.0).unwrap();
         n.on_odom(0.0, 0.3, 0.0, 0.0).unwrap();
         let u = n.tick(0.0).u;
         // Premise: the held command turns faster than 0.2 rad/s.
@@ -580,7 +704,7 @@ mod tests {
         assert_ne!(n.tick(0.02).state, NavState::Succeeded);
         // The same pose with the robot at rest succeeds.
         let mut m = nav();
-        m.on_goal("odom", "odom", 0.0, 0.0, 0.0).unwrap();
+        m.on_goal("odom", 0.0, 0.0, 0.0).unwrap();
         m.on_odom(0.0, 0.0, 0.0, yaw).unwrap();
         assert_eq!(m.tick(0.0).state, NavState::Succeeded);
     }
@@ -588,12 +712,81 @@ mod tests {
     #[test]
     fn invalid_parameters_are_refused_and_the_old_ones_kept() {
         let mut n = nav();
-        let mut p = *n.params();
-        p.control.alpha = -1.0;
-        assert!(n.set_params(p).unwrap_err().contains("alpha"));
-        assert_eq!(n.params().control.alpha, 10.0);
-        p.control.alpha = 5.0;
+        let mut p = n.params().clone();
+        p.controller.control.alpha = -1.0;
+        let e = n.set_params(p.clone()).unwrap_err();
+        assert!(
+            matches!(&e, ParamError::Rule { name, .. } if name == "alpha"),
+            "{e:?}"
+        );
+        assert_eq!(n.params().controller.control.alpha, 10.0);
+        p.controller.control.alpha = 5.0;
         n.set_params(p).unwrap();
-        assert_eq!(n.params().control.alpha, 5.0);
+        assert_eq!(n.params().controller.control.alpha, 5.0);
+    }
+
+    #[test]
+    fn a_cycle_drives_then_repeats_the_stop_and_shows_each_state_once() {
+        let mut n = nav();
+        assert_eq!(n.state_to_show(), Some(NavState::Idle));
+        assert_eq!(n.state_to_show(), None);
+        // No goal: nothing to publish.
+        n.on_odom(0.0, 3.5, 3.5, 0.0).unwrap();
+        let c = n.cycle(0.0, false).unwrap();
+        assert_eq!((c.command, c.plan_due, c.reached), (None, false, false));
+        n.on_goal("", 0.0, 0.0, 0.0).unwrap();
+        assert_eq!(n.state_to_show(), Some(NavState::Navigating));
+        let c = n.cycle(0.0, false).unwrap();
+        assert!(c.command.unwrap().norm() > 0.0 && c.potential.is_some());
+        // The plan is due until one is started, then 1/plan_rate later.
+        assert!(c.plan_due);
+        n.plan_started(0.0);
+        assert!(!n.cycle(0.1, false).unwrap().plan_due);
+        assert!(n.cycle(0.5, false).unwrap().plan_due);
+        // Canceled: the stop is repeated STOP_REPEATS times, then nothing.
+        assert!(n.cancel());
+        assert!(!n.cancel());
+        for _ in 0..STOP_REPEATS {
+            assert_eq!(n.cycle(0.5, false).unwrap().command, Some(Vector2::zeros()));
+        }
+        assert_eq!(n.cycle(0.5, false).unwrap().command, None);
+        assert_eq!(n.state_to_show(), Some(NavState::Canceled));
+    }
+
+    #[test]
+    fn going_stale_is_reported_once_and_success_once() {
+        let mut n = nav();
+        n.on_goal("odom", 0.0, 0.0, 0.0).unwrap();
+        n.on_odom(0.0, 3.5, 3.5, 0.0).unwrap();
+        n.cycle(0.0, false).unwrap();
+        n.state_to_show();
+        // The timer finds the odometry stale once; the next stale cycle is not news.
+        let c = n.cycle(0.6, true).unwrap();
+        assert!(c.went_stale && c.command == Some(Vector2::zeros()));
+        assert_eq!(n.state_to_show(), Some(NavState::StaleOdom));
+        assert!(!n.cycle(0.62, true).unwrap().went_stale);
+        // At the goal (the held command settles within a cycle): reached once.
+        let reached = (0..10)
+            .filter(|k| {
+                let t = 1.0 + 0.02 * *k as f64;
+                n.on_odom(t, 0.0, 0.0, 0.0).unwrap();
+                n.cycle(t, false).unwrap().reached
+            })
+            .count();
+        assert_eq!(reached, 1);
+        assert_eq!(n.state(), &NavState::Succeeded);
+    }
+
+    #[test]
+    fn bad_odometry_is_reported_at_most_every_odom_report_interval() {
+        let mut n = nav();
+        let report =
+            |n: &mut Navigator, t: f64| n.on_odom(t, f64::NAN, 0.0, 0.0).unwrap_err().report;
+        assert!(report(&mut n, 0.0));
+        assert!(!report(&mut n, 1.0));
+        assert!(!report(&mut n, ODOM_REPORT_INTERVAL));
+        assert!(report(&mut n, ODOM_REPORT_INTERVAL + 0.1));
+        // Good odometry is taken and, before any command, starts a cycle.
+        assert!(n.on_odom(3.0, 1.0, 1.0, 0.0).unwrap());
     }
 }

@@ -89,50 +89,6 @@ impl Default for SampledParams {
     }
 }
 
-impl SampledParams {
-    /// Names the first value out of range.
-    pub fn validate(&self) -> Result<(), String> {
-        for (name, v) in [
-            ("max_command_change", self.max_command_change),
-            ("descent_window", self.descent_window),
-            ("stall_time", self.stall_time),
-        ] {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(format!("{name} = {v}: must be finite and > 0"));
-            }
-        }
-        for (name, v) in [
-            ("max_linear_accel", self.max_linear_accel),
-            ("max_angular_accel", self.max_angular_accel),
-        ] {
-            if !(v.is_finite() && v >= 0.0) {
-                return Err(format!(
-                    "{name} = {v}: must be finite and >= 0 (0: no limit)"
-                ));
-            }
-        }
-        let e = self.exit_radius;
-        if !(e.is_finite() && e >= 0.0) {
-            return Err(format!("exit_radius = {e}: must be finite and >= 0"));
-        }
-        let s = self.stall_scale;
-        if !(s > 0.0 && s <= 1.0) {
-            return Err(format!("stall_scale = {s}: must be in (0, 1]"));
-        }
-        let s = self.stall_progress;
-        if !(s.is_finite() && s >= 0.0) {
-            return Err(format!("stall_progress = {s}: must be finite and >= 0"));
-        }
-        if self.max_halvings > 60 {
-            return Err(format!(
-                "max_halvings = {}: must be at most 60",
-                self.max_halvings
-            ));
-        }
-        Ok(())
-    }
-}
-
 /// Points checked for clearance along each held arc, its end included.
 pub const ARC_CHECKS: usize = 8;
 

@@ -1,5 +1,6 @@
 //! The navigator node: odometry and goals in, `cmd_vel` and feedback out. All decisions are
-//! [`Navigator`](crate::control::navigator::Navigator)'s; this file only translates messages and time.
+//! [`Navigator`]'s; [`NavigatorNode`] has one method per event and only translates messages
+//! and time.
 
 use super::msg::builtin_interfaces::TimeExt;
 use super::msg::geometry_msgs::{Point, Pose, PoseStamped, Twist, TwistStamped};
@@ -9,206 +10,30 @@ use super::msg::std_msgs::{ColorRGBA, Float64, Header, String as RosString};
 use super::msg::std_srvs::{Trigger, TriggerResponse};
 use super::msg::visualization_msgs::{Marker, MarkerArray};
 use super::msg::RosServiceType;
-use super::params::{self, any, non_negative, positive, ParamExt, ParamSpec};
+use super::params::{self, ParamExt, ParamSpec};
 use super::{best_effort, latched, relative_name, reliable, report, LoopStats, RosClock};
-use crate::control::escape::EscapeParams;
-use crate::control::navigator::{ControlTrigger, NavState, Navigator, NavigatorParams};
-use crate::control::sampled::{SampledDesign, SampledParams};
-use crate::control::{ControlParams, Saturation};
+use crate::control::navigator::{ControlTrigger, GoalRequest, Navigator, NavigatorParams};
+use crate::control::Scenario;
 use crate::model::critical::CriticalKind;
 use crate::model::obstacle::Superellipse;
 use crate::model::world::World;
+use crate::params::Parameters;
 use futures::StreamExt;
 use log::Level;
 use ros2_client::{
-    Context, Name, Node, NodeName, NodeOptions, ParameterValue, Publisher, ServiceMapping,
+    Context, MessageInfo, Name, Node, NodeName, NodeOptions, ParameterValue, Publisher,
+    ServiceMapping,
 };
 use std::f64::consts::PI;
 use std::path::PathBuf;
-use std::sync::{mpsc, Arc};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{mpsc, Arc, Mutex};
 use std::time::Duration;
+use tokio::task::JoinHandle;
 
-/// The navigator's parameters, with their defaults.
+/// The navigator's ROS 2 parameters, from [`NavigatorParams`]'s definitions.
 pub fn specs() -> Vec<ParamSpec> {
-    use ParameterValue::{Boolean as B, Double as D, String as S};
-    let p = |name,
-             default,
-             read_only,
-             check: fn(&ParameterValue) -> Result<(), String>,
-             description| ParamSpec {
-        name,
-        default,
-        description,
-        read_only,
-        check,
-    };
-    let c = ControlParams::default();
-    let e = EscapeParams::default();
-    let n = NavigatorParams::default();
-    let sd = SampledParams::default();
-    vec![
-        p(
-            "world_file",
-            S(String::new()),
-            true,
-            any,
-            "world YAML (overridden by --world)",
-        ),
-        p(
-            "world_frame",
-            S("odom".into()),
-            true,
-            any,
-            "frame of odometry, goals and markers",
-        ),
-        p(
-            "control_rate",
-            D(50.0),
-            true,
-            positive,
-            "control loop rate, Hz",
-        ),
-        p(
-            "control_trigger",
-            S("odometry".into()),
-            true,
-            trigger_check,
-            "odometry (a command per odometry message, at most 1/(0.75/control_rate) Hz; the timer stops a stale robot) | timer (a command per control_rate tick)",
-        ),
-        p(
-            "stamped_cmd_vel",
-            B(false),
-            true,
-            any,
-            "publish geometry_msgs/TwistStamped instead of Twist",
-        ),
-        p(
-            "xy_goal_tolerance",
-            D(n.xy_goal_tolerance),
-            false,
-            positive,
-            "position tolerance of success, m",
-        ),
-        p(
-            "yaw_goal_tolerance",
-            D(n.yaw_goal_tolerance),
-            false,
-            positive,
-            "heading tolerance of success, rad",
-        ),
-        p(
-            "odom_timeout",
-            D(n.odom_timeout),
-            false,
-            positive,
-            "odometry older than this stops the robot, s",
-        ),
-        p("alpha", D(c.alpha), false, positive, "α of eq 42"),
-        p("beta", D(c.beta), false, positive, "β of eq 10"),
-        p("eps_g", D(c.eps_g), false, positive, "ε_g of eq 43"),
-        p(
-            "saturation",
-            S("bounded".into()),
-            false,
-            saturation_check,
-            "none (eq 42) | bounded (eq 51) | normalized (eq 59)",
-        ),
-        p(
-            "k_l",
-            D(c.k_l),
-            false,
-            positive,
-            "k_L of eq 51: speed bound",
-        ),
-        p("k1", D(c.k1), false, positive, "k1 of eq 59"),
-        p("k2", D(c.k2), false, positive, "k2 of eq 59"),
-        p(
-            "saddle_escape",
-            B(e.enabled),
-            false,
-            any,
-            "the saddle escape of Sect. 3.3",
-        ),
-        p(
-            "tau",
-            D(e.tau),
-            false,
-            positive,
-            "τ: radius of the saddle neighbourhoods (eq 52), m",
-        ),
-        p(
-            "turn_time",
-            D(e.turn_time),
-            false,
-            positive,
-            "T of eqs 56-57, s",
-        ),
-        p(
-            "sampled_design",
-            S("retimed".into()),
-            false,
-            sampled_design_check,
-            "retimed (held arcs that follow the continuous path) | paper (eq 54 held)",
-        ),
-        p(
-            "max_command_change",
-            D(sd.max_command_change),
-            false,
-            positive,
-            "ρ: largest relative change of the law's command over one held arc",
-        ),
-        p(
-            "plan_rate",
-            D(2.0),
-            false,
-            positive,
-            "how often ~/plan is published, Hz",
-        ),
-        p(
-            "plan_horizon",
-            D(30.0),
-            false,
-            non_negative,
-            "how far ~/plan looks ahead, s",
-        ),
-    ]
-}
-
-fn saturation_check(v: &ParameterValue) -> Result<(), String> {
-    parse_saturation(&v.string()).map(|_| ())
-}
-
-fn sampled_design_check(v: &ParameterValue) -> Result<(), String> {
-    parse_sampled_design(&v.string()).map(|_| ())
-}
-
-fn trigger_check(v: &ParameterValue) -> Result<(), String> {
-    parse_trigger(&v.string()).map(|_| ())
-}
-
-fn parse_trigger(s: &str) -> Result<ControlTrigger, String> {
-    match s {
-        "odometry" => Ok(ControlTrigger::Odometry),
-        "timer" => Ok(ControlTrigger::Timer),
-        other => Err(format!("'{other}' is not one of odometry, timer")),
-    }
-}
-
-fn parse_sampled_design(s: &str) -> Result<SampledDesign, String> {
-    match s {
-        "retimed" => Ok(SampledDesign::Retimed),
-        "paper" => Ok(SampledDesign::Paper),
-        other => Err(format!("'{other}' is not one of retimed, paper")),
-    }
-}
-
-fn parse_saturation(s: &str) -> Result<Saturation, String> {
-    match s {
-        "none" => Ok(Saturation::None),
-        "bounded" => Ok(Saturation::Bounded),
-        "normalized" => Ok(Saturation::Normalized),
-        other => Err(format!("'{other}' is not one of none, bounded, normalized")),
-    }
+    params::specs_of::<NavigatorParams>()
 }
 
 /// Command-line arguments of `navfield navigator`.
@@ -222,63 +47,8 @@ pub struct NavigatorArgs {
     pub overrides: Vec<(String, ParameterValue)>,
 }
 
-/// The current parameter values, by name.
-struct Values(Vec<(String, ParameterValue)>);
-
-impl Values {
-    fn get(&self, name: &str) -> ParameterValue {
-        self.0
-            .iter()
-            .find(|(n, _)| n == name)
-            .map(|(_, v)| v.clone())
-            .unwrap_or(ParameterValue::NotSet)
-    }
-
-    fn set(&mut self, name: &str, v: ParameterValue) {
-        self.0.retain(|(n, _)| n != name);
-        self.0.push((name.to_string(), v));
-    }
-
-    fn navigator_params(&self) -> Result<NavigatorParams, String> {
-        let f = |n: &str| self.get(n).f64();
-        Ok(NavigatorParams {
-            xy_goal_tolerance: f("xy_goal_tolerance"),
-            yaw_goal_tolerance: f("yaw_goal_tolerance"),
-            odom_timeout: f("odom_timeout"),
-            control: ControlParams {
-                alpha: f("alpha"),
-                beta: f("beta"),
-                eps_g: f("eps_g"),
-                saturation: parse_saturation(&self.get("saturation").string())?,
-                k_l: f("k_l"),
-                k1: f("k1"),
-                k2: f("k2"),
-            },
-            escape: EscapeParams {
-                enabled: self.get("saddle_escape").bool(),
-                tau: f("tau"),
-                turn_time: f("turn_time"),
-                ..EscapeParams::default()
-            },
-            sampled: SampledParams {
-                design: parse_sampled_design(&self.get("sampled_design").string())?,
-                max_command_change: f("max_command_change"),
-                ..SampledParams::default()
-            },
-            control_rate: f("control_rate"),
-            trigger: parse_trigger(&self.get("control_trigger").string())?,
-        })
-    }
-}
-
-/// Control cycles for which a stop is repeated after a goal ends.
-const STOP_REPEATS: u32 = 5;
-
 /// A goal being planned off the control loop, with its pose.
-type PendingGoal = (
-    [f64; 3],
-    tokio::task::JoinHandle<Result<crate::sim::simulate::Scenario, String>>,
-);
+type PendingGoal = ([f64; 3], JoinHandle<Result<Scenario, String>>);
 
 /// Publishers of the navigator.
 struct Outputs {
@@ -291,6 +61,25 @@ struct Outputs {
 }
 
 impl Outputs {
+    fn new(node: &mut Node, ns: &str, base_name: &str, stamped: bool) -> Result<Self, String> {
+        let cmd_name = relative_name(ns, "cmd_vel")?;
+        let pn = |t: &str| super::private_topic(ns, base_name, t);
+        Ok(Outputs {
+            cmd: match stamped {
+                false => Some(super::publisher(node, &cmd_name, reliable(10))?),
+                true => None,
+            },
+            cmd_stamped: match stamped {
+                true => Some(super::publisher(node, &cmd_name, reliable(10))?),
+                false => None,
+            },
+            state: super::publisher(node, &pn("state"), latched())?,
+            potential: super::publisher(node, &pn("potential"), reliable(10))?,
+            markers: super::publisher(node, &pn("markers"), latched())?,
+            plan: Arc::new(super::publisher(node, &pn("plan"), reliable(1))?),
+        })
+    }
+
     fn command(&self, clock: &RosClock, frame: &str, v: f64, w: f64) {
         let twist = Twist::planar(v, w);
         let r = match (&self.cmd, &self.cmd_stamped) {
@@ -316,10 +105,7 @@ pub struct NavigatorSetup {
     base_name: String,
     fqn: String,
     specs: Vec<ParamSpec>,
-    values: Values,
     use_sim_time: bool,
-    world_frame: String,
-    control_rate: f64,
     nav: Navigator,
 }
 
@@ -336,42 +122,25 @@ pub fn configure(args: &NavigatorArgs) -> Result<NavigatorSetup, String> {
         None => Vec::new(),
     };
     params::apply_overrides(&mut file, &args.overrides, &specs)?;
-    let mut values = Values(
-        specs
-            .iter()
-            .map(|s| (s.name.to_string(), params::value_of(&specs, &file, s.name)))
-            .collect(),
-    );
     let use_sim_time = file.iter().any(|(n, v)| n == "use_sim_time" && v.bool());
-    let world_path = match &args.world {
-        Some(p) => p.clone(),
-        None => {
-            let w = values.get("world_file").string();
-            if w.is_empty() {
-                return Err("no world: give --world FILE or the parameter world_file".into());
-            }
-            PathBuf::from(w)
-        }
-    };
-    let world =
-        World::from_file(&world_path).map_err(|e| format!("{}: {e}", world_path.display()))?;
-    values.set(
-        "world_file",
-        ParameterValue::String(world_path.display().to_string()),
-    );
-    let world_frame = values.get("world_frame").string();
-    let control_rate = values.get("control_rate").f64();
-    let nav = Navigator::new(world, values.navigator_params()?);
+    let mut p = NavigatorParams::default();
+    params::apply(&mut p, &file)?;
+    if let Some(w) = &args.world {
+        p.world_file = w.display().to_string();
+    }
+    if p.world_file.is_empty() {
+        return Err("no world: give --world FILE or the parameter world_file".into());
+    }
+    let path = PathBuf::from(&p.world_file);
+    let world = World::from_file(&path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let nav = Navigator::new(world, p);
     Ok(NavigatorSetup {
         ns,
         node_name,
         base_name: args.node_name.clone(),
         fqn,
         specs,
-        values,
         use_sim_time,
-        world_frame,
-        control_rate,
         nav,
     })
 }
@@ -391,55 +160,37 @@ pub struct Hooks {
     /// Held while a goal's critical points are computed (a CPU-bound half second or so in a
     /// four-obstacle world), so that navigators sharing it plan one at a time and leave the
     /// other cores to the control loops.
-    pub planning_gate: Option<Arc<std::sync::Mutex<()>>>,
+    pub planning_gate: Option<Arc<Mutex<()>>>,
 }
 
-/// Runs a configured navigator as a node of `context` until `shutdown` resolves.
-pub async fn serve(
-    setup: NavigatorSetup,
-    context: Context,
-    shutdown: impl std::future::Future<Output = ()>,
-    hooks: Hooks,
-) -> Result<(), String> {
-    let Hooks {
-        stats,
-        planning_gate,
-    } = hooks;
-    let NavigatorSetup {
-        ns,
-        node_name,
-        base_name,
-        fqn,
-        specs,
-        mut values,
-        use_sim_time,
-        world_frame,
-        control_rate,
-        mut nav,
-    } = setup;
-    let (param_tx, param_rx) = mpsc::channel::<(String, ParameterValue)>();
+/// Node options declaring every parameter with its value, checked by `specs`; changes after
+/// `started` are sent on the returned channel (validated already).
+fn parameter_options(
+    specs: &[ParamSpec],
+    values: &NavigatorParams,
+    started: &Arc<AtomicBool>,
+) -> (NodeOptions, mpsc::Receiver<(String, ParameterValue)>) {
+    let (tx, rx) = mpsc::channel();
     let mut options = NodeOptions::new()
         .enable_rosout(true)
         .start_parameter_services(true);
-    for (name, v) in &values.0 {
-        options = options.declare_parameter(name, v.clone());
+    for p in NavigatorParams::params().iter().filter(|p| !p.file_only) {
+        options = options.declare_parameter(p.name, params::to_ros(&p.get(values)));
     }
-    let validator_specs = specs.clone();
+    let (specs, started_v, started_a) = (specs.to_vec(), started.clone(), started.clone());
     // Declarations pass through the validator too; read-only applies once the node is up.
-    let started = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
-    let started_v = started.clone();
-    let started_a = started.clone();
-    options = options
+    let options = options
         .parameter_validator(Box::new(move |name, value| {
-            let started = started_v.load(std::sync::atomic::Ordering::SeqCst);
+            let started = started_v.load(Ordering::SeqCst);
             if name == "use_sim_time" {
-                return if started {
-                    Err("use_sim_time is read-only here: set it in the parameter file".into())
-                } else {
-                    Ok(())
+                return match started {
+                    true => {
+                        Err("use_sim_time is read-only here: set it in the parameter file".into())
+                    }
+                    false => Ok(()),
                 };
             }
-            let spec = validator_specs
+            let spec = specs
                 .iter()
                 .find(|s| s.name == name)
                 .ok_or_else(|| format!("unknown parameter '{name}'"))?;
@@ -451,11 +202,259 @@ pub async fn serve(
             params::validate(spec, value).map(|_| ())
         }))
         .parameter_set_action(Box::new(move |name, value| {
-            if started_a.load(std::sync::atomic::Ordering::SeqCst) {
-                let _ = param_tx.send((name.to_string(), value.clone()));
+            if started_a.load(Ordering::SeqCst) {
+                let _ = tx.send((name.to_string(), value.clone()));
             }
             Ok(())
         }));
+    (options, rx)
+}
+
+/// The navigator as a ROS 2 node: one method per event. Every decision is [`Navigator`]'s.
+struct NavigatorNode {
+    node: Node,
+    out: Outputs,
+    clock: RosClock,
+    nav: Navigator,
+    hooks: Hooks,
+    /// The goal being planned, if any.
+    pending: Option<PendingGoal>,
+    /// The `~/plan` being computed, off the control loop on a snapshot of the navigator.
+    plan_job: Option<JoinHandle<()>>,
+    /// Simulated time: the next tick of the control_rate grid.
+    next_tick: Option<f64>,
+    /// The timer's last deadline (for the cycles it skipped).
+    last_deadline: Option<tokio::time::Instant>,
+    param_rx: mpsc::Receiver<(String, ParameterValue)>,
+}
+
+impl NavigatorNode {
+    fn frame(&self) -> &str {
+        &self.nav.params().world_frame
+    }
+
+    fn period(&self) -> f64 {
+        1.0 / self.nav.params().control_rate
+    }
+
+    /// Shows the navigator's state on `~/state` if it changed.
+    fn show_state(&mut self) {
+        if let Some(state) = self.nav.state_to_show() {
+            let text = state.to_string();
+            if text.starts_with("refused") {
+                report(&self.node, Level::Warn, &format!("state: {text}"));
+            }
+            let _ = self.out.state.publish(RosString { data: text });
+        }
+    }
+
+    /// Odometry: taken, and with the odometry trigger maybe a control cycle.
+    fn on_odom(&mut self, o: &Odometry, info: &MessageInfo) {
+        let p = &o.pose.pose;
+        let Some(now) = self.clock.now() else { return };
+        match self
+            .nav
+            .on_odom(now, p.position.x, p.position.y, p.orientation.yaw())
+        {
+            Ok(true) => {
+                if let (Some(s), Some(_), false) = (
+                    &self.hooks.stats,
+                    self.nav.scenario(),
+                    self.clock.is_simulated(),
+                ) {
+                    // From DDS reception (rustdds' stamp), else from the message's stamp.
+                    let since = info
+                        .received_timestamp()
+                        .map_or(o.header.stamp.as_secs_f64(), |t| t.to_nanos() as f64 * 1e-9);
+                    s.record(Duration::from_secs_f64((now - since).max(0.0)), 0);
+                }
+                self.control(now, false);
+            }
+            Ok(false) => {}
+            Err(e) if e.report => report(&self.node, Level::Warn, &e.reason),
+            Err(_) => {}
+        }
+    }
+
+    /// A wall-clock tick of the control_rate timer, due at `deadline`.
+    fn on_timer(&mut self, deadline: tokio::time::Instant) {
+        if let (Some(s), ControlTrigger::Timer) = (&self.hooks.stats, self.nav.params().trigger) {
+            // Deadlines the interval skipped after a stall count as late cycles too.
+            let period = self.period();
+            let missed = self.last_deadline.map_or(0, |l| {
+                ((deadline - l).as_secs_f64() / period).round().max(1.0) as u64 - 1
+            });
+            self.last_deadline = Some(deadline);
+            if self.nav.scenario().is_some() {
+                s.record(
+                    tokio::time::Instant::now().saturating_duration_since(deadline),
+                    missed,
+                );
+            }
+        }
+        if let Some(now) = self.clock.now() {
+            self.control(now, true);
+        }
+    }
+
+    /// `/clock`: simulated time advances; a timer tick when it crosses the control_rate grid.
+    fn on_clock(&mut self, c: &Clock) {
+        self.clock.set_sim(c.clock.as_secs_f64());
+        let Some(t) = self.clock.now() else { return };
+        let period = self.period();
+        let due = self.next_tick.get_or_insert(t);
+        if t >= *due {
+            // Keep the grid; skip missed ticks rather than bursting.
+            *due += period * ((t - *due) / period).floor().max(0.0) + period;
+            self.control(t, true);
+        }
+    }
+
+    /// A goal on `goal_pose`: the robot stops, and the goal is checked and planned off the loop.
+    fn on_goal(&mut self, g: &PoseStamped) {
+        let (frame, p) = (self.frame().to_string(), &g.pose);
+        self.out.command(&self.clock, &frame, 0.0, 0.0);
+        let goal = [p.position.x, p.position.y, p.orientation.yaw()];
+        // A newer goal supersedes one still being planned.
+        self.pending = None;
+        match self
+            .nav
+            .begin_goal(&g.header.frame_id, goal[0], goal[1], goal[2])
+        {
+            // The critical points take tens of milliseconds: off the loop.
+            Ok(req) => self.pending = Some((goal, self.plan_off_loop(req))),
+            Err(reason) => report(&self.node, Level::Warn, &format!("goal refused: {reason}")),
+        }
+        self.publish_markers();
+        self.show_state();
+    }
+
+    fn plan_off_loop(&self, req: GoalRequest) -> JoinHandle<Result<Scenario, String>> {
+        let gate = self.hooks.planning_gate.clone();
+        tokio::task::spawn_blocking(move || {
+            let _turn = gate
+                .as_ref()
+                .map(|g| g.lock().unwrap_or_else(|p| p.into_inner()));
+            req.plan()
+        })
+    }
+
+    /// The pending goal's plan is done (or failed).
+    fn on_planned(&mut self, planned: Result<Result<Scenario, String>, tokio::task::JoinError>) {
+        let Some((goal, _)) = self.pending.take() else {
+            return;
+        };
+        let planned = planned
+            .map_err(|e| format!("planning failed: {e}"))
+            .and_then(|r| r);
+        match self.nav.finish_goal(planned) {
+            Ok(crit) => {
+                let (saddles, warnings) = (crit.saddles().count(), crit.warnings.clone());
+                let msg = format!(
+                    "goal ({:.3}, {:.3}, {:.3}): {saddles} saddle(s)",
+                    goal[0], goal[1], goal[2]
+                );
+                report(&self.node, Level::Info, &msg);
+                for w in warnings {
+                    report(&self.node, Level::Warn, &w);
+                }
+            }
+            Err(reason) => report(&self.node, Level::Warn, &format!("goal refused: {reason}")),
+        }
+        self.publish_markers();
+        self.show_state();
+    }
+
+    /// `~/cancel`: the robot stops and the goal is dropped.
+    fn on_cancel(&mut self) -> TriggerResponse {
+        self.pending = None;
+        let had = self.nav.cancel();
+        let frame = self.frame().to_string();
+        self.out.command(&self.clock, &frame, 0.0, 0.0);
+        self.show_state();
+        TriggerResponse::ok(if had {
+            "goal canceled"
+        } else {
+            "no active goal"
+        })
+    }
+
+    /// Parameter changes from `ros2 param set`, already validated.
+    fn on_parameters(&mut self) {
+        let changes: Vec<_> = self.param_rx.try_iter().collect();
+        if changes.is_empty() {
+            return;
+        }
+        let mut p = self.nav.params().clone();
+        let r = params::apply(&mut p, &changes)
+            .and_then(|()| self.nav.set_params(p).map_err(|e| e.to_string()));
+        match r {
+            Ok(()) => report(&self.node, Level::Info, "parameters updated"),
+            Err(e) => report(
+                &self.node,
+                Level::Warn,
+                &format!("parameters refused, old ones kept: {e}"),
+            ),
+        }
+    }
+
+    /// A control cycle at `now` (from the timer or from odometry) and what it publishes.
+    fn control(&mut self, now: f64, timer: bool) {
+        self.on_parameters();
+        let Some(c) = self.nav.cycle(now, timer) else {
+            return;
+        };
+        if c.went_stale {
+            report(
+                &self.node,
+                Level::Warn,
+                "odometry is stale or missing: stopping",
+            );
+        }
+        let frame = self.frame().to_string();
+        if let Some(u) = c.command {
+            self.out.command(&self.clock, &frame, u.x, u.y);
+        }
+        if let Some(v) = c.potential {
+            let _ = self.out.potential.publish(Float64 { data: v });
+        }
+        if c.plan_due && self.plan_job.as_ref().is_none_or(|j| j.is_finished()) {
+            self.nav.plan_started(now);
+            let (plan, snapshot, clock) =
+                (self.out.plan.clone(), self.nav.clone(), self.clock.clone());
+            self.plan_job = Some(tokio::task::spawn_blocking(move || {
+                publish_plan(&plan, &snapshot, &clock)
+            }));
+        }
+        if c.reached {
+            report(&self.node, Level::Info, "goal reached");
+        }
+        self.show_state();
+    }
+
+    fn publish_markers(&self) {
+        publish_markers(&self.out, &self.nav, &self.clock, self.frame());
+    }
+}
+
+/// Runs a configured navigator as a node of `context` until `shutdown` resolves.
+pub async fn serve(
+    setup: NavigatorSetup,
+    context: Context,
+    shutdown: impl std::future::Future<Output = ()>,
+    hooks: Hooks,
+) -> Result<(), String> {
+    let NavigatorSetup {
+        ns,
+        node_name,
+        base_name,
+        fqn,
+        specs,
+        use_sim_time,
+        nav,
+    } = setup;
+    let started = Arc::new(AtomicBool::new(false));
+    let (options, param_rx) = parameter_options(&specs, nav.params(), &started);
     let mut node = context
         .new_node(node_name, options)
         .map_err(|e| format!("cannot create node {fqn}: {e:?}"))?;
@@ -463,7 +462,7 @@ pub async fn serve(
         node.set_parameter("use_sim_time", ParameterValue::Boolean(true))
             .map_err(|e| format!("use_sim_time: {e}"))?;
     }
-    started.store(true, std::sync::atomic::Ordering::SeqCst);
+    started.store(true, Ordering::SeqCst);
 
     let odom_sub =
         super::subscription::<Odometry>(&mut node, &relative_name(&ns, "odom")?, best_effort(5))?;
@@ -473,41 +472,19 @@ pub async fn serve(
         reliable(5),
     )?;
     let clock_name = Name::new("/", "clock").expect("valid name");
-    let clock_sub = if use_sim_time {
-        Some(super::subscription::<Clock>(
+    let clock_sub = match use_sim_time {
+        true => Some(super::subscription::<Clock>(
             &mut node,
             &clock_name,
             best_effort(10),
-        )?)
-    } else {
-        None
+        )?),
+        false => None,
     };
-    let stamped = values.get("stamped_cmd_vel").bool();
-    let cmd_name = relative_name(&ns, "cmd_vel")?;
-    let pn = {
-        let (ns, base) = (ns.clone(), base_name.clone());
-        move |t: &str| super::private_topic(&ns, &base, t)
-    };
-    let out = Outputs {
-        cmd: if stamped {
-            None
-        } else {
-            Some(super::publisher(&mut node, &cmd_name, reliable(10))?)
-        },
-        cmd_stamped: if stamped {
-            Some(super::publisher(&mut node, &cmd_name, reliable(10))?)
-        } else {
-            None
-        },
-        state: super::publisher(&mut node, &pn("state"), latched())?,
-        potential: super::publisher(&mut node, &pn("potential"), reliable(10))?,
-        markers: super::publisher(&mut node, &pn("markers"), latched())?,
-        plan: Arc::new(super::publisher(&mut node, &pn("plan"), reliable(1))?),
-    };
+    let out = Outputs::new(&mut node, &ns, &base_name, nav.params().stamped_cmd_vel)?;
     let cancel_srv = node
         .create_server::<<Trigger as RosServiceType>::Request, <Trigger as RosServiceType>::Response>(
             ServiceMapping::Enhanced,
-            &pn("cancel"),
+            &super::private_topic(&ns, &base_name, "cancel"),
             &Trigger::type_name(),
             reliable(10),
             reliable(10),
@@ -516,153 +493,70 @@ pub async fn serve(
     let spinner = node.spinner().map_err(|e| format!("spinner: {e:?}"))?;
     tokio::spawn(spinner.spin());
 
-    let clock = if use_sim_time {
-        RosClock::simulated()
-    } else {
-        RosClock::wall()
+    let clock = match use_sim_time {
+        true => RosClock::simulated(),
+        false => RosClock::wall(),
     };
-    report(
-        &node,
-        Level::Info,
-        &format!(
-            "navigating in world '{}' ({} obstacles), frame '{world_frame}', {control_rate} Hz, {}; domain {}",
-            nav.world().name,
-            nav.world().inner().len(),
-            if use_sim_time { "sim time" } else { "wall time" },
-            super::domain_id()?
-        ),
+    let p = nav.params();
+    let info = format!(
+        "navigating in world '{}' ({} obstacles), frame '{}', {} Hz, {}; domain {}",
+        nav.world().name,
+        nav.world().inner().len(),
+        p.world_frame,
+        p.control_rate,
+        if use_sim_time {
+            "sim time"
+        } else {
+            "wall time"
+        },
+        super::domain_id()?
     );
-    publish_markers(&out, &nav, &clock, &world_frame);
-    let mut last_state = String::new();
-    publish_state(&out, &node, &nav.state().to_string(), &mut last_state);
-
-    let period = 1.0 / control_rate;
-    let mut wall_tick = tokio::time::interval(Duration::from_secs_f64(period));
+    report(&node, Level::Info, &info);
+    let mut wall_tick = tokio::time::interval(Duration::from_secs_f64(1.0 / p.control_rate));
     wall_tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
-    let mut next_tick: Option<f64> = None;
-    let mut next_plan = f64::NEG_INFINITY;
-    // ~/plan simulates the loop tens of seconds ahead (milliseconds to tens of milliseconds of
-    // CPU): off the control loop, on a snapshot of the navigator, one at a time.
-    let mut plan_job: Option<tokio::task::JoinHandle<()>> = None;
-    let mut active = false;
-    let mut stop_repeats = 0u32;
-    let mut last_odom_warning: Option<std::time::Instant> = None;
-    let mut pending: Option<PendingGoal> = None;
+    let mut n = NavigatorNode {
+        node,
+        out,
+        clock,
+        nav,
+        hooks,
+        pending: None,
+        plan_job: None,
+        next_tick: None,
+        last_deadline: None,
+        param_rx,
+    };
+    n.publish_markers();
+    n.show_state();
+
     let mut odom_stream = Box::pin(odom_sub.async_stream());
     let mut goal_stream = Box::pin(goal_sub.async_stream());
     let mut clock_stream = clock_sub.as_ref().map(|s| s.async_stream().boxed());
     let mut cancel_stream = Box::pin(cancel_srv.receive_request_stream());
     tokio::pin!(shutdown);
-
-    let mut last_deadline: Option<tokio::time::Instant> = None;
-    let trigger = nav.params().trigger;
     loop {
-        let mut tick_now = None;
-        // The timer's tick; and (odometry trigger, wall time) how long after its reception an
-        // odometry message starts its cycle.
-        let mut deadline = None;
-        let mut odom_lateness = None;
-        let mut from_timer = false;
         tokio::select! {
             _ = &mut shutdown => break,
-            d = wall_tick.tick(), if !use_sim_time => {
-                tick_now = clock.now();
-                deadline = Some(d);
-                from_timer = true;
-            }
+            d = wall_tick.tick(), if !use_sim_time => n.on_timer(d),
             Some(m) = async { match clock_stream.as_mut() { Some(s) => s.next().await, None => None } }, if use_sim_time => {
                 if let Ok((c, _)) = m {
-                    clock.set_sim(c.clock.as_secs_f64());
-                    if let Some(t) = clock.now() {
-                        let due = next_tick.get_or_insert(t);
-                        if t >= *due {
-                            // Keep the grid; skip missed ticks rather than bursting.
-                            *due += period * ((t - *due) / period).floor().max(0.0) + period;
-                            tick_now = Some(t);
-                            from_timer = true;
-                        }
-                    }
+                    n.on_clock(&c);
                 }
             }
             Some(m) = odom_stream.next() => match m {
-                Ok((o, info)) => {
-                    let p = &o.pose.pose;
-                    if let Some(now) = clock.now() {
-                        match nav.on_odom(now, p.position.x, p.position.y, p.orientation.yaw()) {
-                            Ok(()) if nav.command_due(now) => {
-                                tick_now = Some(now);
-                                if !use_sim_time {
-                                    // From DDS reception (rustdds' stamp), else from the message's stamp.
-                                    let since = info.received_timestamp().map_or(o.header.stamp.as_secs_f64(), |t| t.to_nanos() as f64 * 1e-9);
-                                    odom_lateness = Some(Duration::from_secs_f64((now - since).max(0.0)));
-                                }
-                            }
-                            Ok(()) => {}
-                            Err(e) => {
-                                // One warning every few seconds, not one per message.
-                                if last_odom_warning.is_none_or(|t: std::time::Instant| t.elapsed() > Duration::from_secs(2)) {
-                                    report(&node, Level::Warn, &e);
-                                    last_odom_warning = Some(std::time::Instant::now());
-                                }
-                            }
-                        }
-                    }
-                }
+                Ok((o, info)) => n.on_odom(&o, &info),
                 Err(e) => log::warn!("odom: {e:?}"),
             },
             Some(m) = goal_stream.next() => match m {
-                Ok((g, _)) => {
-                    out.command(&clock, &world_frame, 0.0, 0.0);
-                    let frame = if g.header.frame_id.is_empty() { world_frame.clone() } else { g.header.frame_id.clone() };
-                    let p = &g.pose;
-                    let goal = [p.position.x, p.position.y, p.orientation.yaw()];
-                    // A newer goal supersedes one still being planned.
-                    pending = None;
-                    match nav.begin_goal(&frame, &world_frame, goal[0], goal[1], goal[2]) {
-                        // The critical points take tens of milliseconds: off the loop.
-                        Ok(req) => {
-                            let gate = planning_gate.clone();
-                            pending = Some((goal, tokio::task::spawn_blocking(move || {
-                                let _turn = gate.as_ref().map(|g| g.lock().unwrap_or_else(|p| p.into_inner()));
-                                req.plan()
-                            })));
-                        }
-                        Err(reason) => report(&node, Level::Warn, &format!("goal refused: {reason}")),
-                    }
-                    active = false;
-                    publish_markers(&out, &nav, &clock, &world_frame);
-                    publish_state(&out, &node, &nav.state().to_string(), &mut last_state);
-                }
+                Ok((g, _)) => n.on_goal(&g),
                 Err(e) => log::warn!("goal_pose: {e:?}"),
             },
-            planned = async { match pending.as_mut() { Some((_, h)) => h.await, None => std::future::pending().await } }, if pending.is_some() => {
-                let (goal, _) = pending.take().expect("guarded by the branch condition");
-                let planned = planned.map_err(|e| format!("planning failed: {e}")).and_then(|r| r);
-                match nav.finish_goal(planned) {
-                    Ok(crit) => {
-                        let saddles = crit.saddles().count();
-                        let warnings = crit.warnings.clone();
-                        report(&node, Level::Info, &format!(
-                            "goal ({:.3}, {:.3}, {:.3}): {saddles} saddle(s)", goal[0], goal[1], goal[2]));
-                        for w in warnings {
-                            report(&node, Level::Warn, &w);
-                        }
-                        active = true;
-                        next_plan = f64::NEG_INFINITY;
-                    }
-                    Err(reason) => report(&node, Level::Warn, &format!("goal refused: {reason}")),
-                }
-                publish_markers(&out, &nav, &clock, &world_frame);
-                publish_state(&out, &node, &nav.state().to_string(), &mut last_state);
+            planned = async { match n.pending.as_mut() { Some((_, h)) => h.await, None => std::future::pending().await } }, if n.pending.is_some() => {
+                n.on_planned(planned);
             }
             Some(r) = cancel_stream.next() => match r {
                 Ok((id, _)) => {
-                    let had = nav.scenario().is_some() || pending.is_some();
-                    pending = None;
-                    nav.cancel();
-                    out.command(&clock, &world_frame, 0.0, 0.0);
-                    publish_state(&out, &node, &nav.state().to_string(), &mut last_state);
-                    let resp = if had { TriggerResponse::ok("goal canceled") } else { TriggerResponse::ok("no active goal") };
+                    let resp = n.on_cancel();
                     if let Err(e) = cancel_srv.async_send_response(id, resp).await {
                         log::warn!("~/cancel response: {e:?}");
                     }
@@ -670,112 +564,22 @@ pub async fn serve(
                 Err(e) => log::warn!("~/cancel: {e:?}"),
             },
         }
-        if let (Some(s), Some(late), true) = (&stats, odom_lateness, active) {
-            s.record(late, 0);
-        }
-        if let (Some(s), Some(d), ControlTrigger::Timer) = (&stats, deadline, trigger) {
-            // Deadlines the interval skipped after a stall count as late cycles too.
-            let missed = last_deadline.map_or(0, |l| {
-                ((d - l).as_secs_f64() / period).round().max(1.0) as u64 - 1
-            });
-            last_deadline = Some(d);
-            if active {
-                s.record(
-                    tokio::time::Instant::now().saturating_duration_since(d),
-                    missed,
-                );
-            }
-        }
-        // Parameter changes from `ros2 param set`, already validated.
-        let mut changed = false;
-        while let Ok((name, v)) = param_rx.try_recv() {
-            values.set(&name, v);
-            changed = true;
-        }
-        if changed {
-            match values.navigator_params().and_then(|p| nav.set_params(p)) {
-                Ok(()) => report(&node, Level::Info, "parameters updated"),
-                Err(e) => report(
-                    &node,
-                    Level::Warn,
-                    &format!("parameters refused, old ones kept: {e}"),
-                ),
-            }
-        }
-        let Some(now) = tick_now else { continue };
-        let tick = if from_timer {
-            match nav.watchdog(now) {
-                Some(t) => t,
-                None => continue,
-            }
-        } else {
-            nav.tick(now)
-        };
-        if matches!(tick.state, NavState::StaleOdom) && !matches!(last_state.as_str(), "stale_odom")
-        {
-            report(&node, Level::Warn, "odometry is stale or missing: stopping");
-        }
-        if active {
-            out.command(&clock, &world_frame, tick.u.x, tick.u.y);
-            stop_repeats = STOP_REPEATS;
-            if let Some(v) = tick.potential {
-                let _ = out.potential.publish(Float64 { data: v });
-            }
-            if now >= next_plan && plan_job.as_ref().is_none_or(|j| j.is_finished()) {
-                next_plan = now + 1.0 / values.get("plan_rate").f64();
-                let (plan, snapshot, clock, frame) = (
-                    out.plan.clone(),
-                    nav.clone(),
-                    clock.clone(),
-                    world_frame.clone(),
-                );
-                let horizon = values.get("plan_horizon").f64();
-                plan_job = Some(tokio::task::spawn_blocking(move || {
-                    publish_plan(&plan, &snapshot, &clock, &frame, now, control_rate, horizon)
-                }));
-            }
-        } else if stop_repeats > 0 {
-            // A stop is sent for a few cycles, so a best-effort subscriber cannot miss it.
-            out.command(&clock, &world_frame, 0.0, 0.0);
-            stop_repeats -= 1;
-        }
-        if tick.state == NavState::Succeeded && active {
-            report(&node, Level::Info, "goal reached");
-        }
-        active = nav.scenario().is_some();
-        publish_state(&out, &node, &tick.state.to_string(), &mut last_state);
+        n.on_parameters();
     }
-    out.command(&clock, &world_frame, 0.0, 0.0);
-    report(&node, Level::Info, "shutting down: robot stopped");
+    let frame = n.frame().to_string();
+    n.out.command(&n.clock, &frame, 0.0, 0.0);
+    report(&n.node, Level::Info, "shutting down: robot stopped");
     // Let the last messages leave before the participant goes.
     tokio::time::sleep(Duration::from_millis(200)).await;
     Ok(())
 }
 
-fn publish_state(out: &Outputs, node: &Node, state: &str, last: &mut String) {
-    if state != last {
-        if state.starts_with("refused") {
-            report(node, Level::Warn, &format!("state: {state}"));
-        }
-        let _ = out.state.publish(RosString {
-            data: state.to_string(),
-        });
-        *last = state.to_string();
-    }
-}
-
-fn publish_plan(
-    plan: &Publisher<Path>,
-    nav: &Navigator,
-    clock: &RosClock,
-    frame: &str,
-    _now: f64,
-    rate: f64,
-    horizon: f64,
-) {
-    let header = Header::new(clock.stamp(), frame);
+/// `~/plan`: the closed loop predicted from the latest pose.
+fn publish_plan(plan: &Publisher<Path>, nav: &Navigator, clock: &RosClock) {
+    let p = nav.params();
+    let header = Header::new(clock.stamp(), &p.world_frame);
     let poses = nav
-        .plan(rate, horizon)
+        .plan(p.control_rate, p.plan_horizon)
         .iter()
         .map(|z| PoseStamped {
             header: header.clone(),

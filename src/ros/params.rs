@@ -1,39 +1,77 @@
 //! ROS 2 parameters: declarations with checks, and parameter files (`node: ros__parameters:`).
 
+use crate::params::{ParamError, Parameters, Value};
 use ros2_client::ParameterValue;
-use serde_yaml::Value;
+use serde_yaml::Value as Yaml;
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
-/// One declared parameter.
-#[derive(Debug, Clone)]
+type Check = Arc<dyn Fn(&Value) -> Result<Value, ParamError> + Send + Sync>;
+
+/// One declared parameter, from its [`Param`](crate::params::Param) definition.
+#[derive(Clone)]
 pub struct ParamSpec {
     pub name: &'static str,
     pub default: ParameterValue,
     pub description: &'static str,
+    /// The rule in words ("finite, > 0"; "" for any value of the type).
+    pub constraints: String,
     /// Read only once, at start-up; `ros2 param set` is refused.
     pub read_only: bool,
-    /// Range check beyond the type; `Err` names the problem.
-    pub check: fn(&ParameterValue) -> Result<(), String>,
+    check: Check,
 }
 
-/// Any value of the declared type.
-pub fn any(_: &ParameterValue) -> Result<(), String> {
-    Ok(())
-}
-
-/// A finite double > 0.
-pub fn positive(v: &ParameterValue) -> Result<(), String> {
-    match v {
-        ParameterValue::Double(x) if x.is_finite() && *x > 0.0 => Ok(()),
-        _ => Err("must be a finite number > 0".into()),
+impl std::fmt::Debug for ParamSpec {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("ParamSpec")
+            .field("name", &self.name)
+            .field("default", &self.default)
+            .field("read_only", &self.read_only)
+            .finish()
     }
 }
 
-/// A finite double >= 0.
-pub fn non_negative(v: &ParameterValue) -> Result<(), String> {
+/// The ROS 2 parameters of a node configured by `T`, defaults from `T::default()`.
+pub fn specs_of<T: Parameters>() -> Vec<ParamSpec> {
+    let defaults = T::default();
+    T::params()
+        .into_iter()
+        .filter(|p| !p.file_only)
+        .map(|p| ParamSpec {
+            name: p.name,
+            default: to_ros(&p.get(&defaults)),
+            description: p.description,
+            constraints: p.rule.describe(),
+            read_only: p.read_only,
+            check: Arc::new(move |v| p.check(v)),
+        })
+        .collect()
+}
+
+/// A ROS 2 parameter value as a [`Value`], where a navfield parameter can hold it.
+pub fn from_ros(v: &ParameterValue) -> Option<Value> {
+    Some(match v {
+        ParameterValue::Boolean(b) => Value::Bool(*b),
+        ParameterValue::Integer(i) => Value::Integer(*i),
+        ParameterValue::Double(d) => Value::Double(*d),
+        ParameterValue::String(s) => Value::Text(s.clone()),
+        ParameterValue::DoubleArray(a) => Value::Doubles(a.clone()),
+        ParameterValue::IntegerArray(a) => Value::Doubles(a.iter().map(|i| *i as f64).collect()),
+        // An empty YAML list has no element type.
+        ParameterValue::StringArray(a) if a.is_empty() => Value::Doubles(vec![]),
+        ParameterValue::BooleanArray(a) if a.is_empty() => Value::Doubles(vec![]),
+        _ => return None,
+    })
+}
+
+/// A [`Value`] as a ROS 2 parameter value.
+pub fn to_ros(v: &Value) -> ParameterValue {
     match v {
-        ParameterValue::Double(x) if x.is_finite() && *x >= 0.0 => Ok(()),
-        _ => Err("must be a finite number >= 0".into()),
+        Value::Bool(b) => ParameterValue::Boolean(*b),
+        Value::Integer(i) => ParameterValue::Integer(*i),
+        Value::Double(d) => ParameterValue::Double(*d),
+        Value::Text(s) => ParameterValue::String(s.clone()),
+        Value::Doubles(a) => ParameterValue::DoubleArray(a.clone()),
     }
 }
 
@@ -54,44 +92,38 @@ fn type_name(v: &ParameterValue) -> &'static str {
 
 /// Coerces `v` to the type of `spec` (an integer where a double is declared is fine) and checks it.
 pub fn validate(spec: &ParamSpec, v: &ParameterValue) -> Result<ParameterValue, String> {
-    let v = match (&spec.default, v) {
-        (ParameterValue::Double(_), ParameterValue::Integer(i)) => {
-            ParameterValue::Double(*i as f64)
-        }
-        (ParameterValue::DoubleArray(_), ParameterValue::IntegerArray(a)) => {
-            ParameterValue::DoubleArray(a.iter().map(|i| *i as f64).collect())
-        }
-        (d, v) if std::mem::discriminant(d) == std::mem::discriminant(v) => v.clone(),
-        // An empty YAML list parses as an empty double array; accept it for any array type.
-        (ParameterValue::StringArray(_), ParameterValue::DoubleArray(a)) if a.is_empty() => {
-            ParameterValue::StringArray(vec![])
-        }
-        (d, v) => {
-            return Err(format!(
-                "parameter {} = {v:?}: expected {}, got {}",
-                spec.name,
-                type_name(d),
-                type_name(v)
-            ))
-        }
-    };
-    (spec.check)(&v).map_err(|e| format!("parameter {} = {}: {e}", spec.name, show(&v)))?;
-    Ok(v)
+    let value = from_ros(v).ok_or_else(|| {
+        format!(
+            "parameter {} = {v:?}: expected {}, got {}",
+            spec.name,
+            type_name(&spec.default),
+            type_name(v)
+        )
+    })?;
+    (spec.check)(&value)
+        .map(|v| to_ros(&v))
+        .map_err(|e| e.to_string())
 }
 
 /// A parameter value as a person writes it.
 pub fn show(v: &ParameterValue) -> String {
-    match v {
-        ParameterValue::Boolean(b) => b.to_string(),
-        ParameterValue::Integer(i) => i.to_string(),
-        ParameterValue::Double(d) => d.to_string(),
-        ParameterValue::String(s) => format!("'{s}'"),
-        ParameterValue::DoubleArray(a) => format!("{a:?}"),
-        ParameterValue::IntegerArray(a) => format!("{a:?}"),
-        ParameterValue::BooleanArray(a) => format!("{a:?}"),
-        ParameterValue::StringArray(a) => format!("{a:?}"),
-        other => format!("{other:?}"),
+    match from_ros(v) {
+        Some(v) => v.to_string(),
+        None => format!("{v:?}"),
     }
+}
+
+/// Sets the parameters `values` (from a file, `-p`, or `ros2 param set`, checked already) in `t`.
+pub fn apply<T: Parameters>(t: &mut T, values: &[(String, ParameterValue)]) -> Result<(), String> {
+    for (name, v) in values {
+        if name == "use_sim_time" {
+            continue;
+        }
+        let value =
+            from_ros(v).ok_or_else(|| format!("parameter {name} = {v:?}: unsupported type"))?;
+        t.set_named(name, &value).map_err(|e| e.to_string())?;
+    }
+    Ok(())
 }
 
 /// Whether a parameter-file section named `key` applies to the node `fqn` (e.g. `/robot1/navigator`).
@@ -105,19 +137,19 @@ fn section_applies(key: &str, fqn: &str) -> bool {
         || key == format!("/**/{base}")
 }
 
-fn to_param(name: &str, v: &Value) -> Result<ParameterValue, String> {
+fn to_param(name: &str, v: &Yaml) -> Result<ParameterValue, String> {
     Ok(match v {
-        Value::Bool(b) => ParameterValue::Boolean(*b),
-        Value::Number(n) if n.is_i64() => ParameterValue::Integer(n.as_i64().unwrap_or_default()),
-        Value::Number(n) => ParameterValue::Double(n.as_f64().unwrap_or(f64::NAN)),
-        Value::String(s) => ParameterValue::String(s.clone()),
-        Value::Sequence(items) => {
-            if items.iter().all(|i| matches!(i, Value::Bool(_))) && !items.is_empty() {
-                ParameterValue::BooleanArray(items.iter().filter_map(Value::as_bool).collect())
+        Yaml::Bool(b) => ParameterValue::Boolean(*b),
+        Yaml::Number(n) if n.is_i64() => ParameterValue::Integer(n.as_i64().unwrap_or_default()),
+        Yaml::Number(n) => ParameterValue::Double(n.as_f64().unwrap_or(f64::NAN)),
+        Yaml::String(s) => ParameterValue::String(s.clone()),
+        Yaml::Sequence(items) => {
+            if items.iter().all(|i| matches!(i, Yaml::Bool(_))) && !items.is_empty() {
+                ParameterValue::BooleanArray(items.iter().filter_map(Yaml::as_bool).collect())
             } else if items.iter().all(|i| i.as_i64().is_some()) && !items.is_empty() {
-                ParameterValue::IntegerArray(items.iter().filter_map(Value::as_i64).collect())
+                ParameterValue::IntegerArray(items.iter().filter_map(Yaml::as_i64).collect())
             } else if items.iter().all(|i| i.as_f64().is_some()) {
-                ParameterValue::DoubleArray(items.iter().filter_map(Value::as_f64).collect())
+                ParameterValue::DoubleArray(items.iter().filter_map(Yaml::as_f64).collect())
             } else if items.iter().all(|i| i.as_str().is_some()) {
                 ParameterValue::StringArray(
                     items
@@ -135,12 +167,12 @@ fn to_param(name: &str, v: &Value) -> Result<ParameterValue, String> {
     })
 }
 
-fn flatten(prefix: &str, v: &Value, out: &mut Vec<(String, Value)>) {
+fn flatten(prefix: &str, v: &Yaml, out: &mut Vec<(String, Yaml)>) {
     match v {
-        Value::Mapping(m) => {
+        Yaml::Mapping(m) => {
             for (k, v) in m {
                 let k = match k {
-                    Value::String(s) => s.clone(),
+                    Yaml::String(s) => s.clone(),
                     other => format!("{other:?}"),
                 };
                 let name = if prefix.is_empty() {
@@ -173,11 +205,11 @@ pub fn parse_file(
     fqn: &str,
     specs: &[ParamSpec],
 ) -> Result<Vec<(String, ParameterValue)>, String> {
-    let doc: Value = serde_yaml::from_str(text).map_err(|e| e.to_string())?;
-    let Value::Mapping(top) = doc else {
+    let doc: Yaml = serde_yaml::from_str(text).map_err(|e| e.to_string())?;
+    let Yaml::Mapping(top) = doc else {
         return Err("expected a mapping of node names to `ros__parameters`".into());
     };
-    let mut sections: Vec<(bool, &Value)> = Vec::new();
+    let mut sections: Vec<(bool, &Yaml)> = Vec::new();
     for (k, v) in &top {
         let key = k
             .as_str()
@@ -185,7 +217,7 @@ pub fn parse_file(
         if !section_applies(key, fqn) {
             continue;
         }
-        let Value::Mapping(m) = v else {
+        let Yaml::Mapping(m) = v else {
             return Err(format!("{key}: expected `ros__parameters:`"));
         };
         for (kk, _) in m {
@@ -207,7 +239,7 @@ pub fn parse_file(
         for (name, v) in flat {
             if name == "use_sim_time" {
                 match v {
-                    Value::Bool(b) => out.push((name, ParameterValue::Boolean(b))),
+                    Yaml::Bool(b) => out.push((name, ParameterValue::Boolean(b))),
                     other => {
                         return Err(format!("parameter use_sim_time = {other:?}: expected bool"))
                     }
@@ -322,11 +354,11 @@ impl RosArgs {
     pub fn overrides(&self, specs: &[ParamSpec]) -> Result<Vec<(String, ParameterValue)>, String> {
         let mut out = Vec::new();
         for (name, text) in &self.params {
-            let v: Value = serde_yaml::from_str(text)
+            let v: Yaml = serde_yaml::from_str(text)
                 .map_err(|e| format!("-p {name}:={text}: not a YAML value: {e}"))?;
             if name == "use_sim_time" {
                 match v {
-                    Value::Bool(b) => out.push((name.clone(), ParameterValue::Boolean(b))),
+                    Yaml::Bool(b) => out.push((name.clone(), ParameterValue::Boolean(b))),
                     _ => return Err(format!("parameter use_sim_time = {text}: expected bool")),
                 }
                 continue;
@@ -398,22 +430,7 @@ mod tests {
     use super::*;
 
     fn specs() -> Vec<ParamSpec> {
-        vec![
-            ParamSpec {
-                name: "alpha",
-                default: ParameterValue::Double(10.0),
-                description: "",
-                read_only: false,
-                check: positive,
-            },
-            ParamSpec {
-                name: "world_frame",
-                default: ParameterValue::String("odom".into()),
-                description: "",
-                read_only: true,
-                check: any,
-            },
-        ]
+        specs_of::<crate::control::navigator::NavigatorParams>()
     }
 
     #[test]
@@ -480,7 +497,7 @@ mod tests {
         for (args, needle) in [
             ("-p alpha:=-1", "alpha = -1"),
             ("-p alpha:=abc", "expected double"),
-            ("-p beta:=1", "unknown parameter 'beta'"),
+            ("-p gamma:=1", "unknown parameter 'gamma'"),
             ("-p use_sim_time:=1", "use_sim_time = 1"),
         ] {
             let e = RosArgs::parse(&w(args))

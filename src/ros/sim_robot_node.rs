@@ -1,7 +1,8 @@
 //! `sim_robot`: a simulated differential-drive robot as a ROS 2 node.
 //!
-//! The node wraps [`SimRobot`] (the pure logic: speed limits, command timeout, exact arcs,
-//! contact with the obstacles of a world file) and translates messages and time:
+//! The node wraps [`Physics`] and [`SimRobot`] (the pure logic: speed limits, command timeout,
+//! exact arcs, contact with the obstacles of a world file); [`SimRobotNode`] has one method
+//! per event and translates messages and time:
 //!
 //! | direction | name | type | QoS |
 //! |---|---|---|---|
@@ -38,6 +39,7 @@
 //! latest due sample is sent.
 
 use crate::model::world::{World, WorldError};
+use crate::params::Parameters;
 use crate::ros::msg::builtin_interfaces::Time;
 use crate::ros::msg::geometry_msgs::{
     Pose, PoseWithCovariance, PoseWithCovarianceStamped, Quaternion, Transform, TransformStamped,
@@ -54,7 +56,8 @@ use crate::ros::{
     best_effort, context, latched, namespace, private_topic, publisher, relative_name, reliable,
     report, shutdown_signal, subscription, RosClock,
 };
-use crate::sim::robot::{Contact, RobotParams, SimRobot};
+use crate::sim::physics::{nanos, secs, Event, Physics};
+use crate::sim::robot::{show_pose, SimRobot, SimRobotConfig};
 use crate::State;
 use futures::StreamExt;
 use log::Level;
@@ -68,125 +71,9 @@ use std::sync::{mpsc, Arc};
 use std::time::{Duration, Instant};
 use tokio::time::MissedTickBehavior;
 
-/// A frame id: not empty, no whitespace, no leading `/` (tf2 refuses those).
-fn frame_id(v: &ParameterValue) -> Result<(), String> {
-    match v {
-        ParameterValue::String(s) if s.is_empty() => Err("must not be empty".into()),
-        ParameterValue::String(s) if s.starts_with('/') => {
-            Err("must not start with '/' (tf2 frame ids have no leading slash)".into())
-        }
-        ParameterValue::String(s) if s.chars().any(char::is_whitespace) => {
-            Err("must not contain whitespace".into())
-        }
-        _ => Ok(()),
-    }
-}
-
-/// `[]` or `[x, y, yaw]`, all finite.
-fn pose_or_empty(v: &ParameterValue) -> Result<(), String> {
-    match v {
-        ParameterValue::DoubleArray(a) if a.is_empty() => Ok(()),
-        ParameterValue::DoubleArray(a) if a.len() == 3 && a.iter().all(|x| x.is_finite()) => Ok(()),
-        _ => Err("must be [] or [x, y, yaw] with 3 finite values (m, m, rad)".into()),
-    }
-}
-
-/// The parameters of `sim_robot`.
+/// The parameters of `sim_robot`, from [`SimRobotConfig`]'s definitions.
 pub fn specs() -> Vec<ParamSpec> {
-    use ParameterValue as P;
-    vec![
-        ParamSpec {
-            name: "world_file",
-            default: P::String(String::new()),
-            description: "World YAML file (see config/worlds/); its obstacles stop the robot on contact and its `start` is the default initial pose. Empty: no obstacles. The --world option overrides it.",
-            read_only: true,
-            check: params::any,
-        },
-        ParamSpec {
-            name: "physics_rate",
-            default: P::Double(200.0),
-            description: "Physics substeps per second of ROS time (Hz); also the tick rate in wall time.",
-            read_only: true,
-            check: params::positive,
-        },
-        ParamSpec {
-            name: "odom_rate",
-            default: P::Double(50.0),
-            description: "Odometry (and TF) messages per second of ROS time (Hz); at most physics_rate.",
-            read_only: true,
-            check: params::positive,
-        },
-        ParamSpec {
-            name: "max_linear_speed",
-            default: P::Double(2.0),
-            description: "|linear.x| limit of cmd_vel (m/s); faster commands are clamped.",
-            read_only: false,
-            check: params::positive,
-        },
-        ParamSpec {
-            name: "max_angular_speed",
-            default: P::Double(4.0),
-            description: "|angular.z| limit of cmd_vel (rad/s); faster commands are clamped.",
-            read_only: false,
-            check: params::positive,
-        },
-        ParamSpec {
-            name: "cmd_vel_timeout",
-            default: P::Double(1.0),
-            description: "The robot stops when no cmd_vel has arrived for this long (s of ROS time).",
-            read_only: false,
-            check: params::positive,
-        },
-        ParamSpec {
-            name: "stamped_cmd_vel",
-            default: P::Boolean(false),
-            description: "Subscribe cmd_vel as geometry_msgs/TwistStamped (Nav2 from Kilted) instead of geometry_msgs/Twist.",
-            read_only: true,
-            check: params::any,
-        },
-        ParamSpec {
-            name: "initial_pose",
-            default: P::DoubleArray(vec![]),
-            description: "Start pose [x, y, yaw] (m, m, rad) in odom_frame, also where ~/reset returns to; [] = the world file's start, else [0, 0, 0]. Changing it moves the robot only at the next reset.",
-            read_only: false,
-            check: pose_or_empty,
-        },
-        ParamSpec {
-            name: "odom_frame",
-            default: P::String("odom".into()),
-            description: "header.frame_id of odom and the parent frame of the TF.",
-            read_only: false,
-            check: frame_id,
-        },
-        ParamSpec {
-            name: "base_frame",
-            default: P::String("base_link".into()),
-            description: "child_frame_id of odom and the child frame of the TF.",
-            read_only: false,
-            check: frame_id,
-        },
-        ParamSpec {
-            name: "publish_tf",
-            default: P::Boolean(true),
-            description: "Publish odom_frame -> base_frame on /tf with each odometry message.",
-            read_only: false,
-            check: params::any,
-        },
-        ParamSpec {
-            name: "publish_clock",
-            default: P::Boolean(false),
-            description: "Own a simulated time starting at 0 and publish it on /clock (rosgraph_msgs/Clock); other nodes then need use_sim_time. The sim robot itself ignores use_sim_time.",
-            read_only: true,
-            check: params::any,
-        },
-        ParamSpec {
-            name: "speed_factor",
-            default: P::Double(1.0),
-            description: "With publish_clock: simulated seconds per wall-clock second (> 0).",
-            read_only: true,
-            check: params::positive,
-        },
-    ]
+    params::specs_of::<SimRobotConfig>()
 }
 
 /// How `sim_robot` is started.
@@ -213,169 +100,6 @@ impl Default for SimRobotArgs {
             node_name: "sim_robot".into(),
             overrides: Vec::new(),
         }
-    }
-}
-
-const NS: i64 = 1_000_000_000;
-
-fn secs(ns: i64) -> f64 {
-    ns as f64 * 1e-9
-}
-
-fn nanos(s: f64) -> i64 {
-    (s * 1e9).round() as i64
-}
-
-/// A parameter value for a log line (arrays as `[1, 2, 0.5]`).
-fn show_value(v: &ParameterValue) -> String {
-    match v {
-        ParameterValue::DoubleArray(a) => {
-            format!(
-                "[{}]",
-                a.iter()
-                    .map(|x| x.to_string())
-                    .collect::<Vec<_>>()
-                    .join(", ")
-            )
-        }
-        other => params::show(other),
-    }
-}
-
-fn show_pose(z: &State) -> String {
-    format!("(x {:.3} m, y {:.3} m, yaw {:.3} rad)", z.x, z.y, z.z)
-}
-
-/// What the physics asks the node to publish.
-#[derive(Debug, Clone, PartialEq)]
-enum Event {
-    /// Odometry due at `t` (ns since the origin).
-    Odom {
-        t: i64,
-        pose: State,
-        velocity: Vector2<f64>,
-    },
-    /// The robot touched an obstacle in the substep starting at `t`.
-    Contact { t: i64, contact: Contact },
-}
-
-/// The robot on a time axis of integer nanoseconds since the node's origin.
-#[derive(Debug, Clone)]
-struct Physics {
-    robot: SimRobot,
-    /// Integrated up to here (ns since the origin).
-    t: i64,
-    /// Longest substep (ns).
-    h: i64,
-    odom_rate: f64,
-    /// Index of the next odometry sample on the grid k / odom_rate.
-    odom_k: i64,
-    /// Send only the latest of several odometry samples that fall into one advance.
-    skip_stale_odom: bool,
-    /// Arrival time (ns) and raw value of the command in force, for its timeout and re-clamping.
-    cmd: Option<(i64, f64, f64)>,
-}
-
-impl Physics {
-    fn new(robot: SimRobot, physics_rate: f64, odom_rate: f64, skip_stale_odom: bool) -> Self {
-        Physics {
-            robot,
-            t: 0,
-            h: nanos(1.0 / physics_rate).max(1),
-            odom_rate,
-            odom_k: 0,
-            skip_stale_odom,
-            cmd: None,
-        }
-    }
-
-    fn odom_time(&self, k: i64) -> i64 {
-        (k as f64 * NS as f64 / self.odom_rate).round() as i64
-    }
-
-    /// Integrates up to `to` (ns since the origin; earlier values do nothing).
-    fn advance(&mut self, to: i64, out: &mut Vec<Event>) {
-        if self.skip_stale_odom && to > self.t {
-            // The last grid index at or before `to`.
-            let mut last = (secs(to) * self.odom_rate).floor() as i64;
-            while self.odom_time(last) > to {
-                last -= 1;
-            }
-            while self.odom_time(last + 1) <= to {
-                last += 1;
-            }
-            self.odom_k = self.odom_k.max(last);
-        }
-        loop {
-            if self.odom_time(self.odom_k) == self.t {
-                out.push(Event::Odom {
-                    t: self.t,
-                    pose: self.robot.pose(),
-                    velocity: self.robot.velocity(secs(self.t)),
-                });
-                self.odom_k += 1;
-            }
-            if self.t >= to {
-                break;
-            }
-            let mut end = (self.t + self.h).min(to).min(self.odom_time(self.odom_k));
-            if let Some((at, _, _)) = self.cmd {
-                let expiry = at + nanos(self.robot.params.cmd_vel_timeout);
-                if expiry > self.t {
-                    end = end.min(expiry);
-                }
-            }
-            let dt = end - self.t;
-            // The command in force at the substep's midpoint holds for all of it: with the
-            // substeps split at arrivals and timeouts, that is the exact piecewise arc.
-            let mid = secs(self.t) + 0.5 * secs(dt);
-            if let Some(contact) = self.robot.step(mid, secs(dt)) {
-                out.push(Event::Contact { t: self.t, contact });
-            }
-            self.t = end;
-        }
-    }
-
-    /// Takes a command now (at `self.t`; advance first).
-    fn command(&mut self, v: f64, w: f64) -> Result<(), String> {
-        self.robot.command(secs(self.t), v, w)?;
-        self.cmd = Some((self.t, v, w));
-        Ok(())
-    }
-
-    /// New speed limits; the command in force is clamped again.
-    fn set_limits(&mut self, max_linear: f64, max_angular: f64) {
-        self.robot.params.max_linear_speed = max_linear;
-        self.robot.params.max_angular_speed = max_angular;
-        if let Some((at, v, w)) = self.cmd {
-            let _ = self.robot.command(secs(at), v, w);
-        }
-    }
-
-    fn teleport(&mut self, pose: State) {
-        self.robot.teleport(pose);
-        self.cmd = None;
-    }
-}
-
-/// The obstacle the robot would touch at `pose`, by SimRobot's own footprint test (which
-/// is private): a probe moves it 1e-12 m.
-fn touching_at(proto: &SimRobot, pose: State) -> Option<String> {
-    let mut probe = proto.clone();
-    probe.params = RobotParams::default();
-    probe.teleport(pose);
-    probe.command(0.0, 1e-9, 0.0).ok()?;
-    probe.step(0.0, 1e-3).map(|c| c.obstacle)
-}
-
-/// Checks a pose the robot is to be put at.
-fn check_placement(proto: &SimRobot, what: &str, z: &State) -> Result<(), String> {
-    if !(z.x.is_finite() && z.y.is_finite() && z.z.is_finite()) {
-        return Err(format!("{what} {} is not finite", show_pose(z)));
-    }
-    match touching_at(proto, *z) {
-        Some(o) => Err(format!("{what} {} touches obstacle '{o}'", show_pose(z))),
-        None => Ok(()),
     }
 }
 
@@ -496,46 +220,6 @@ impl Pubs {
     }
 }
 
-/// Publishes what the physics produced.
-fn publish_events(
-    node: &Node,
-    pubs: &Pubs,
-    out: &mut Output,
-    tb: &Timebase,
-    events: &mut Vec<Event>,
-) {
-    for e in events.drain(..) {
-        match e {
-            Event::Odom { t, pose, velocity } => pubs.odom(out, tb.stamp(t), &pose, &velocity),
-            Event::Contact { contact, .. } => {
-                report(
-                    node,
-                    Level::Warn,
-                    &format!(
-                        "contact with obstacle '{}' at {}: the robot stopped there; publish initialpose or call ~/reset to move it",
-                        contact.obstacle,
-                        show_pose(&contact.pose)
-                    ),
-                );
-                if !out.collided {
-                    out.collided = true;
-                    pubs.collision(true);
-                }
-            }
-        }
-    }
-}
-
-/// The pose `initial_pose` stands for.
-fn initial_pose_of(v: &ParameterValue, world: Option<&World>) -> State {
-    let a = v.f64s();
-    if a.len() == 3 {
-        State::new(a[0], a[1], a[2])
-    } else {
-        world.and_then(|w| w.start).unwrap_or_else(State::zeros)
-    }
-}
-
 fn world_error(path: &str, e: WorldError) -> String {
     match e {
         WorldError::Io { .. } => e.to_string(),
@@ -545,25 +229,18 @@ fn world_error(path: &str, e: WorldError) -> String {
 
 /// A sim robot configured from its arguments (parameter file, world, start), not yet on DDS.
 pub struct SimRobotSetup {
-    specs: Vec<ParamSpec>,
     ns: String,
     node_name: NodeName,
     base_name: String,
     fqn: String,
-    values: Vec<(String, ParameterValue)>,
-    physics_rate: f64,
-    odom_rate: f64,
-    publish_clock: bool,
-    speed_factor: f64,
-    stamped: bool,
-    world_file: String,
+    config: SimRobotConfig,
     world: Option<World>,
     start: State,
     robot: SimRobot,
     started: Arc<AtomicBool>,
     rx: mpsc::Receiver<(String, ParameterValue)>,
     options: NodeOptions,
-    use_sim_time: Option<ParameterValue>,
+    use_sim_time: bool,
 }
 
 /// Reads the parameter file, applies `--world` and the overrides, loads the world and checks
@@ -575,7 +252,7 @@ pub fn configure(args: &SimRobotArgs) -> Result<SimRobotSetup, String> {
         .map_err(|e| format!("node name '{}': {e:?}", args.node_name))?;
     let fqn = node_name.fully_qualified_name();
 
-    // Parameter values: defaults, then the file, then --world.
+    // Parameter values: defaults, then the file, then --world, then the overrides.
     let mut values = match &args.params_file {
         Some(p) => params::load_file(p, &fqn, &specs)?,
         None => Vec::new(),
@@ -588,41 +265,25 @@ pub fn configure(args: &SimRobotArgs) -> Result<SimRobotSetup, String> {
         ));
     }
     params::apply_overrides(&mut values, &args.overrides, &specs)?;
-    let value = |name: &str| params::value_of(&specs, &values, name);
-
-    let physics_rate = value("physics_rate").f64();
-    let odom_rate = value("odom_rate").f64();
-    if odom_rate > physics_rate {
+    let mut config = SimRobotConfig::default();
+    params::apply(&mut config, &values)?;
+    let use_sim_time = values.iter().any(|(n, v)| n == "use_sim_time" && v.bool());
+    if config.odom_rate > config.physics_rate {
         return Err(format!(
-            "parameter odom_rate = {odom_rate} is above physics_rate = {physics_rate}: odometry cannot come faster than the physics"
+            "parameter odom_rate = {} is above physics_rate = {}: odometry cannot come faster than the physics",
+            config.odom_rate, config.physics_rate
         ));
     }
-    let publish_clock = value("publish_clock").bool();
-    let speed_factor = value("speed_factor").f64();
-    let stamped = value("stamped_cmd_vel").bool();
-
-    let world_file = value("world_file").string();
-    let world = if world_file.is_empty() {
-        None
-    } else {
-        Some(
-            World::from_file(std::path::Path::new(&world_file))
-                .map_err(|e| world_error(&world_file, e))?,
-        )
+    let world = match config.world_file.as_str() {
+        "" => None,
+        f => Some(World::from_file(std::path::Path::new(f)).map_err(|e| world_error(f, e))?),
     };
-
-    let robot_params = RobotParams {
-        max_linear_speed: value("max_linear_speed").f64(),
-        max_angular_speed: value("max_angular_speed").f64(),
-        cmd_vel_timeout: value("cmd_vel_timeout").f64(),
-    };
-    let start = initial_pose_of(&value("initial_pose"), world.as_ref());
-    let robot = SimRobot::new(robot_params, start, world.as_ref());
-    check_placement(&robot, "initial pose", &start).map_err(|e| {
-        if value("initial_pose").f64s().is_empty() {
-            format!("the world file's start: {e}")
-        } else {
-            format!("parameter initial_pose: {e}")
+    let start = config.initial_pose(world.as_ref());
+    let robot = SimRobot::new(config.robot, start, world.as_ref());
+    robot.check_placement("initial pose", &start).map_err(|e| {
+        match config.initial_pose.is_empty() {
+            true => format!("the world file's start: {e}"),
+            false => format!("parameter initial_pose: {e}"),
         }
     })?;
 
@@ -631,9 +292,7 @@ pub fn configure(args: &SimRobotArgs) -> Result<SimRobotSetup, String> {
     let started = Arc::new(AtomicBool::new(false));
     let (tx, rx) = mpsc::channel::<(String, ParameterValue)>();
     let validator = {
-        let specs = specs.clone();
-        let started = started.clone();
-        let proto = robot.clone();
+        let (specs, started, proto) = (specs.clone(), started.clone(), robot.clone());
         let world_start = world.as_ref().and_then(|w| w.start);
         move |name: &str, v: &ParameterValue| -> Result<(), String> {
             let Some(spec) = specs.iter().find(|s| s.name == name) else {
@@ -646,13 +305,11 @@ pub fn configure(args: &SimRobotArgs) -> Result<SimRobotSetup, String> {
             }
             let v = params::validate(spec, v)?;
             if name == "initial_pose" {
-                let a = v.f64s();
-                let z = if a.len() == 3 {
-                    State::new(a[0], a[1], a[2])
-                } else {
-                    world_start.unwrap_or_else(State::zeros)
+                let z = match v.f64s()[..] {
+                    [x, y, yaw] => State::new(x, y, yaw),
+                    _ => world_start.unwrap_or_else(State::zeros),
                 };
-                check_placement(&proto, "initial_pose", &z)?;
+                proto.check_placement("initial_pose", &z)?;
             }
             Ok(())
         }
@@ -672,30 +329,19 @@ pub fn configure(args: &SimRobotArgs) -> Result<SimRobotSetup, String> {
         .start_parameter_services(true)
         .parameter_validator(Box::new(validator))
         .parameter_set_action(Box::new(set_action));
-    for s in &specs {
-        options = options.declare_parameter(s.name, value(s.name));
+    for p in SimRobotConfig::params().iter().filter(|p| !p.file_only) {
+        options = options.declare_parameter(p.name, params::to_ros(&p.get(&config)));
     }
-    let use_sim_time = values
-        .iter()
-        .find(|(n, _)| n == "use_sim_time")
-        .map(|(_, v)| v.clone());
-    if let Some(v) = &use_sim_time {
+    if let Some((_, v)) = values.iter().find(|(n, _)| n == "use_sim_time") {
         options = options.declare_parameter("use_sim_time", v.clone());
     }
 
     Ok(SimRobotSetup {
-        specs,
         ns,
         node_name,
         base_name: args.node_name.clone(),
         fqn,
-        values,
-        physics_rate,
-        odom_rate,
-        publish_clock,
-        speed_factor,
-        stamped,
-        world_file,
+        config,
         world,
         start,
         robot,
@@ -713,6 +359,163 @@ pub async fn run(args: SimRobotArgs) -> Result<(), String> {
     serve(setup, ctx, shutdown_signal()).await
 }
 
+/// The simulated robot as a ROS 2 node: one method per event; the physics is [`Physics`]'.
+struct SimRobotNode {
+    node: Node,
+    pubs: Pubs,
+    out: Output,
+    timebase: Timebase,
+    phys: Physics,
+    config: SimRobotConfig,
+    world: Option<World>,
+    events: Vec<Event>,
+    nan_warn: Throttle,
+    rx: mpsc::Receiver<(String, ParameterValue)>,
+}
+
+impl SimRobotNode {
+    /// ROS time now, in ns since the origin, never before what is integrated.
+    fn now(&self) -> i64 {
+        match &self.timebase {
+            Timebase::Wall { clock, origin } => (wall_ns(clock) - origin).max(self.phys.t),
+            Timebase::Sim { .. } => self.phys.t,
+        }
+    }
+
+    /// Integrates up to `to` and publishes what happened.
+    fn advance(&mut self, to: i64) {
+        self.phys.advance(to, &mut self.events);
+        for e in std::mem::take(&mut self.events) {
+            match e {
+                Event::Odom { t, pose, velocity } => {
+                    self.pubs
+                        .odom(&self.out, self.timebase.stamp(t), &pose, &velocity)
+                }
+                Event::Contact { contact, .. } => {
+                    let msg = format!(
+                        "contact with obstacle '{}' at {}: the robot stopped there; publish initialpose or call ~/reset to move it",
+                        contact.obstacle,
+                        show_pose(&contact.pose)
+                    );
+                    report(&self.node, Level::Warn, &msg);
+                    if !self.out.collided {
+                        self.out.collided = true;
+                        self.pubs.collision(true);
+                    }
+                }
+            }
+        }
+    }
+
+    /// Brings the physics up to now, then moves the robot to `z` (initialpose, ~/reset),
+    /// clearing a contact.
+    fn teleport(&mut self, z: State) {
+        self.advance(self.now());
+        self.phys.teleport(z);
+        if self.out.collided {
+            self.out.collided = false;
+            self.pubs.collision(false);
+        }
+    }
+
+    /// The physics tick: parameter changes, then time moves on.
+    fn on_tick(&mut self) {
+        self.on_parameters();
+        let to = match &self.timebase {
+            Timebase::Wall { .. } => self.now(),
+            Timebase::Sim { per_tick } => self.phys.t + per_tick,
+        };
+        self.advance(to);
+        self.pubs.clock(self.timebase.stamp(self.phys.t));
+    }
+
+    /// Parameter changes (validated already).
+    fn on_parameters(&mut self) {
+        while let Ok((name, v)) = self.rx.try_recv() {
+            if let Err(e) = params::apply(&mut self.config, &[(name.clone(), v.clone())]) {
+                report(&self.node, Level::Warn, &e);
+                continue;
+            }
+            let c = &self.config;
+            match name.as_str() {
+                "max_linear_speed" | "max_angular_speed" => self
+                    .phys
+                    .set_limits(c.robot.max_linear_speed, c.robot.max_angular_speed),
+                "cmd_vel_timeout" => {
+                    self.phys.robot.params.cmd_vel_timeout = c.robot.cmd_vel_timeout
+                }
+                "odom_frame" => self.out.odom_frame = c.odom_frame.clone(),
+                "base_frame" => self.out.base_frame = c.base_frame.clone(),
+                "publish_tf" => self.out.publish_tf = c.publish_tf,
+                "initial_pose" => {}
+                _ => continue,
+            }
+            report(
+                &self.node,
+                Level::Info,
+                &format!("parameter {name} = {}", params::show(&v)),
+            );
+        }
+    }
+
+    /// A `cmd_vel`: held from now.
+    fn on_cmd_vel(&mut self, tw: &Twist) {
+        self.advance(self.now());
+        if let Err(e) = self.phys.command(tw.linear.x, tw.angular.z) {
+            if let Some(n) = self.nan_warn.ready() {
+                let more = if n > 0 {
+                    format!(" ({n} more since the last warning)")
+                } else {
+                    String::new()
+                };
+                report(
+                    &self.node,
+                    Level::Warn,
+                    &format!("{e}{more}; the command in force stays"),
+                );
+            }
+        }
+    }
+
+    /// `initialpose`: a teleport, unless the pose is in an obstacle.
+    fn on_initialpose(&mut self, p: &PoseWithCovarianceStamped) {
+        let pose = &p.pose.pose;
+        let z = State::new(pose.position.x, pose.position.y, pose.orientation.yaw());
+        let frame = &p.header.frame_id;
+        let frame_note = if !frame.is_empty() && *frame != self.out.odom_frame {
+            format!(" (given in '{frame}', taken as '{}')", self.out.odom_frame)
+        } else {
+            String::new()
+        };
+        match self.phys.robot.check_placement("initialpose", &z) {
+            Ok(()) => {
+                self.teleport(z);
+                report(
+                    &self.node,
+                    Level::Info,
+                    &format!("initialpose: teleported to {}{frame_note}", show_pose(&z)),
+                );
+            }
+            Err(e) => report(
+                &self.node,
+                Level::Warn,
+                &format!("{e}{frame_note}: refused"),
+            ),
+        }
+    }
+
+    /// `~/reset`: back at the initial pose.
+    fn on_reset(&mut self) {
+        let z = self.config.initial_pose(self.world.as_ref());
+        self.teleport(z);
+        report(
+            &self.node,
+            Level::Info,
+            &format!("~/reset: back at the initial pose {}", show_pose(&z)),
+        );
+    }
+}
+
 /// Runs a configured sim robot as a node of `ctx` until `shutdown` resolves.
 pub async fn serve(
     setup: SimRobotSetup,
@@ -720,18 +523,11 @@ pub async fn serve(
     shutdown: impl std::future::Future<Output = ()>,
 ) -> Result<(), String> {
     let SimRobotSetup {
-        specs,
         ns,
         node_name,
         base_name,
         fqn,
-        values,
-        physics_rate,
-        odom_rate,
-        publish_clock,
-        speed_factor,
-        stamped,
-        world_file,
+        config,
         world,
         start,
         robot,
@@ -740,30 +536,26 @@ pub async fn serve(
         options,
         use_sim_time,
     } = setup;
-    let value = |name: &str| params::value_of(&specs, &values, name);
     let mut node = ctx
         .new_node(node_name, options)
         .map_err(|e| format!("cannot create node {fqn}: {e}"))?;
     started.store(true, Ordering::SeqCst);
 
     // Topics and the service.
-    let twist_sub = if stamped {
-        None
-    } else {
-        Some(subscription::<Twist>(
-            &mut node,
-            &relative_name(&ns, "cmd_vel")?,
-            best_effort(1),
-        )?)
-    };
-    let stamped_sub = if stamped {
-        Some(subscription::<TwistStamped>(
-            &mut node,
-            &relative_name(&ns, "cmd_vel")?,
-            best_effort(1),
-        )?)
-    } else {
-        None
+    let cmd_name = relative_name(&ns, "cmd_vel")?;
+    let (twist_sub, stamped_sub) = match config.stamped_cmd_vel {
+        false => (
+            Some(subscription::<Twist>(&mut node, &cmd_name, best_effort(1))?),
+            None,
+        ),
+        true => (
+            None,
+            Some(subscription::<TwistStamped>(
+                &mut node,
+                &cmd_name,
+                best_effort(1),
+            )?),
+        ),
     };
     let pose_sub = subscription::<PoseWithCovarianceStamped>(
         &mut node,
@@ -778,14 +570,13 @@ pub async fn serve(
             &private_topic(&ns, &base_name, "collision"),
             latched(),
         )?,
-        clock: if publish_clock {
-            Some(publisher::<Clock>(
+        clock: match config.publish_clock {
+            true => Some(publisher::<Clock>(
                 &mut node,
                 &relative_name("/", "clock")?,
                 reliable(10),
-            )?)
-        } else {
-            None
+            )?),
+            false => None,
         },
     };
     let reset_name = private_topic(&ns, &base_name, "reset");
@@ -818,7 +609,11 @@ pub async fn serve(
     let mut pose_stream = std::pin::pin!(pose_sub.async_stream());
     let mut reset_stream = std::pin::pin!(reset_server.receive_request_stream());
 
-    // Time.
+    let (physics_rate, speed_factor, publish_clock) = (
+        config.physics_rate,
+        config.speed_factor,
+        config.publish_clock,
+    );
     let (timebase, tick_period, skip_stale_odom) = if publish_clock {
         let tick = (1.0 / (physics_rate * speed_factor)).max(1e-3);
         (
@@ -841,157 +636,52 @@ pub async fn serve(
     // Wall time: each tick integrates the time that really elapsed, so a missed tick loses
     // nothing; Skip keeps the ticks on their grid. Sim time: each tick adds a fixed amount,
     // so after a stall Delay lets sim time resume at its pace instead of bursting ahead.
-    tick.set_missed_tick_behavior(if publish_clock {
-        MissedTickBehavior::Delay
-    } else {
-        MissedTickBehavior::Skip
+    tick.set_missed_tick_behavior(match publish_clock {
+        true => MissedTickBehavior::Delay,
+        false => MissedTickBehavior::Skip,
     });
     tick.tick().await; // the first tick is immediate
 
-    let mut phys = Physics::new(robot, physics_rate, odom_rate, skip_stale_odom);
-    let mut out = Output {
-        odom_frame: value("odom_frame").string(),
-        base_frame: value("base_frame").string(),
-        publish_tf: value("publish_tf").bool(),
+    let out = Output {
+        odom_frame: config.odom_frame.clone(),
+        base_frame: config.base_frame.clone(),
+        publish_tf: config.publish_tf,
         collided: false,
     };
-    let mut initial_pose = value("initial_pose");
-    let mut events = Vec::new();
-    let mut nan_warn = Throttle::new(Duration::from_secs(2));
-
-    pubs.collision(false);
-    pubs.clock(timebase.stamp(0));
-    phys.advance(0, &mut events);
-    publish_events(&node, &pubs, &mut out, &timebase, &mut events);
-
-    report(
-        &node,
-        Level::Info,
-        &format!(
-            "simulating at {} in {}; physics {physics_rate} Hz, odom {odom_rate} Hz; cmd_vel as {}; {}",
-            show_pose(&start),
-            match &world {
-                Some(w) => format!("world '{}' ({world_file})", w.name),
-                None => "free space (no world file)".into(),
-            },
-            if stamped { "TwistStamped" } else { "Twist" },
-            if publish_clock {
-                format!("own simulated time on /clock at {speed_factor}x")
-            } else {
-                "ROS time = wall clock".into()
-            },
-        ),
-    );
-    if !publish_clock && speed_factor != 1.0 {
-        report(
-            &node,
-            Level::Warn,
-            "speed_factor applies only with publish_clock; running in wall time",
-        );
-    }
-    if use_sim_time.as_ref().is_some_and(|v| v.bool()) {
-        report(
-            &node,
-            Level::Warn,
-            "use_sim_time is true, but the sim robot always runs on its own clock (the wall clock, or the /clock it publishes with publish_clock)",
-        );
-    }
-
-    // ROS time now, in ns since the origin, never before what is integrated.
-    let now = |phys: &Physics, tb: &Timebase| match tb {
-        Timebase::Wall { clock, origin } => (wall_ns(clock) - origin).max(phys.t),
-        Timebase::Sim { .. } => phys.t,
+    let phys = Physics::new(robot, physics_rate, config.odom_rate, skip_stale_odom);
+    let mut n = SimRobotNode {
+        node,
+        pubs,
+        out,
+        timebase,
+        phys,
+        config,
+        world,
+        events: Vec::new(),
+        nan_warn: Throttle::new(Duration::from_secs(2)),
+        rx,
     };
-
-    // Brings the physics up to now and publishes what happened, then moves the robot to `z`
-    // (initialpose, ~/reset), clearing a contact.
-    let teleport = |phys: &mut Physics, out: &mut Output, events: &mut Vec<Event>, z: State| {
-        let t = now(phys, &timebase);
-        phys.advance(t, events);
-        publish_events(&node, &pubs, out, &timebase, events);
-        phys.teleport(z);
-        if out.collided {
-            out.collided = false;
-            pubs.collision(false);
-        }
-    };
+    n.pubs.collision(false);
+    n.pubs.clock(n.timebase.stamp(0));
+    n.advance(0);
+    n.report_start(&start, use_sim_time);
 
     let mut shutdown = std::pin::pin!(shutdown);
     loop {
         tokio::select! {
             _ = &mut shutdown => break,
-
-            _ = tick.tick() => {
-                // Parameter changes (validated already).
-                while let Ok((name, v)) = rx.try_recv() {
-                    match name.as_str() {
-                        "max_linear_speed" => {
-                            let w = phys.robot.params.max_angular_speed;
-                            phys.set_limits(v.f64(), w);
-                        }
-                        "max_angular_speed" => {
-                            let l = phys.robot.params.max_linear_speed;
-                            phys.set_limits(l, v.f64());
-                        }
-                        "cmd_vel_timeout" => phys.robot.params.cmd_vel_timeout = v.f64(),
-                        "odom_frame" => out.odom_frame = v.string(),
-                        "base_frame" => out.base_frame = v.string(),
-                        "publish_tf" => out.publish_tf = v.bool(),
-                        "initial_pose" => initial_pose = v.clone(),
-                        _ => continue,
-                    }
-                    report(&node, Level::Info, &format!("parameter {name} = {}", show_value(&v)));
-                }
-                let to = match &timebase {
-                    Timebase::Wall { .. } => now(&phys, &timebase),
-                    Timebase::Sim { per_tick } => phys.t + per_tick,
-                };
-                phys.advance(to, &mut events);
-                pubs.clock(timebase.stamp(phys.t));
-                publish_events(&node, &pubs, &mut out, &timebase, &mut events);
-            }
-
+            _ = tick.tick() => n.on_tick(),
             Some(m) = cmd_stream.next() => match m {
-                Ok(tw) => {
-                    let t = now(&phys, &timebase);
-                    phys.advance(t, &mut events);
-                    publish_events(&node, &pubs, &mut out, &timebase, &mut events);
-                    if let Err(e) = phys.command(tw.linear.x, tw.angular.z) {
-                        if let Some(n) = nan_warn.ready() {
-                            let more = if n > 0 { format!(" ({n} more since the last warning)") } else { String::new() };
-                            report(&node, Level::Warn, &format!("{e}{more}; the command in force stays"));
-                        }
-                    }
-                }
+                Ok(tw) => n.on_cmd_vel(&tw),
                 Err(e) => log::warn!("cmd_vel: {e}"),
             },
-
             Some(m) = pose_stream.next() => match m {
-                Ok((p, _)) => {
-                    let pose = &p.pose.pose;
-                    let z = State::new(pose.position.x, pose.position.y, pose.orientation.yaw());
-                    let frame = &p.header.frame_id;
-                    let frame_note = if !frame.is_empty() && *frame != out.odom_frame {
-                        format!(" (given in '{frame}', taken as '{}')", out.odom_frame)
-                    } else {
-                        String::new()
-                    };
-                    match check_placement(&phys.robot, "initialpose", &z) {
-                        Ok(()) => {
-                            teleport(&mut phys, &mut out, &mut events, z);
-                            report(&node, Level::Info, &format!("initialpose: teleported to {}{frame_note}", show_pose(&z)));
-                        }
-                        Err(e) => report(&node, Level::Warn, &format!("{e}{frame_note}: refused")),
-                    }
-                }
+                Ok((p, _)) => n.on_initialpose(&p),
                 Err(e) => log::warn!("initialpose: {e:?}"),
             },
-
             Some(r) = reset_stream.next() => match r {
                 Ok((id, _)) => {
-                    let z = initial_pose_of(&initial_pose, world.as_ref());
-                    teleport(&mut phys, &mut out, &mut events, z);
-                    report(&node, Level::Info, &format!("~/reset: back at the initial pose {}", show_pose(&z)));
+                    n.on_reset();
                     if let Err(e) = reset_server.async_send_response(id, EmptyResponse::default()).await {
                         log::warn!("~/reset: cannot send the response: {e:?}");
                     }
@@ -1001,38 +691,65 @@ pub async fn serve(
         }
     }
 
-    let t = now(&phys, &timebase);
-    phys.advance(t, &mut events);
-    publish_events(&node, &pubs, &mut out, &timebase, &mut events);
-    report(
-        &node,
-        Level::Info,
-        &format!(
-            "shutting down at {} after {:.3} s of ROS time",
-            show_pose(&phys.robot.pose()),
-            secs(phys.t)
-        ),
+    n.advance(n.now());
+    let msg = format!(
+        "shutting down at {} after {:.3} s of ROS time",
+        show_pose(&n.phys.robot.pose()),
+        secs(n.phys.t)
     );
+    report(&n.node, Level::Info, &msg);
     // Dropping the node stops its spinner. (`Node::stop_spinner` would too, but then the
     // node's `Drop` logs an error when it signals the finished spinner once more.)
-    drop(node);
+    drop(n);
     let _ = tokio::time::timeout(Duration::from_secs(1), spin_task).await;
     Ok(())
+}
+
+impl SimRobotNode {
+    /// The start-up log lines.
+    fn report_start(&self, start: &State, use_sim_time: bool) {
+        let c = &self.config;
+        let msg = format!(
+            "simulating at {} in {}; physics {} Hz, odom {} Hz; cmd_vel as {}; {}",
+            show_pose(start),
+            match &self.world {
+                Some(w) => format!("world '{}' ({})", w.name, c.world_file),
+                None => "free space (no world file)".into(),
+            },
+            c.physics_rate,
+            c.odom_rate,
+            if c.stamped_cmd_vel {
+                "TwistStamped"
+            } else {
+                "Twist"
+            },
+            if c.publish_clock {
+                format!("own simulated time on /clock at {}x", c.speed_factor)
+            } else {
+                "ROS time = wall clock".into()
+            },
+        );
+        report(&self.node, Level::Info, &msg);
+        if !c.publish_clock && c.speed_factor != 1.0 {
+            report(
+                &self.node,
+                Level::Warn,
+                "speed_factor applies only with publish_clock; running in wall time",
+            );
+        }
+        if use_sim_time {
+            report(
+                &self.node,
+                Level::Warn,
+                "use_sim_time is true, but the sim robot always runs on its own clock (the wall clock, or the /clock it publishes with publish_clock)",
+            );
+        }
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::model::unicycle::arc;
-
-    fn phys(physics_rate: f64, odom_rate: f64, skip: bool) -> Physics {
-        Physics::new(
-            SimRobot::new(RobotParams::default(), State::zeros(), None),
-            physics_rate,
-            odom_rate,
-            skip,
-        )
-    }
 
     #[test]
     fn specs_defaults_pass_their_own_checks() {
@@ -1063,128 +780,5 @@ mod tests {
                 .unwrap_or_else(|| panic!("{} missing", s.name));
             assert_eq!(*got, s.default, "{}", s.name);
         }
-    }
-
-    #[test]
-    fn a_command_follows_the_closed_form_arc_with_odometry_on_the_grid() {
-        let mut p = phys(200.0, 50.0, false);
-        let mut ev = Vec::new();
-        p.advance(nanos(0.0123), &mut ev);
-        p.command(0.5, 0.4).unwrap();
-        // Late, irregular ticks.
-        for t in [0.05, 0.0501, 0.2, 0.5337] {
-            p.advance(nanos(t), &mut ev);
-        }
-        let want = arc(&State::zeros(), &Vector2::new(0.5, 0.4), 0.5337 - 0.0123);
-        assert!(
-            (p.robot.pose() - want).norm() < 1e-12,
-            "{:?} vs {want:?}",
-            p.robot.pose()
-        );
-        let stamps: Vec<i64> = ev
-            .iter()
-            .map(|e| match e {
-                Event::Odom { t, .. } => *t,
-                _ => panic!(),
-            })
-            .collect();
-        assert_eq!(stamps, (0..=26).map(|k| k * 20_000_000).collect::<Vec<_>>());
-        // Each sample has the pose on the arc at its stamp.
-        for e in &ev {
-            if let Event::Odom { t, pose, velocity } = e {
-                let s = (secs(*t) - 0.0123).max(0.0);
-                let u = if secs(*t) >= 0.0123 {
-                    Vector2::new(0.5, 0.4)
-                } else {
-                    Vector2::zeros()
-                };
-                assert!((pose - arc(&State::zeros(), &u, s)).norm() < 1e-12);
-                if *t > nanos(0.0123) {
-                    assert_eq!(*velocity, u);
-                }
-            }
-        }
-    }
-
-    #[test]
-    fn the_timeout_ends_the_arc_exactly() {
-        let mut p = phys(200.0, 50.0, false);
-        p.robot.params.cmd_vel_timeout = 0.3333;
-        let mut ev = Vec::new();
-        p.command(1.0, -0.7).unwrap();
-        p.advance(nanos(2.0), &mut ev);
-        let want = arc(&State::zeros(), &Vector2::new(1.0, -0.7), 0.3333);
-        assert!((p.robot.pose() - want).norm() < 1e-12);
-    }
-
-    #[test]
-    fn stale_odometry_is_skipped_in_wall_time() {
-        let mut p = phys(200.0, 50.0, true);
-        let mut ev = Vec::new();
-        p.advance(0, &mut ev);
-        p.advance(nanos(1.0), &mut ev);
-        let stamps: Vec<i64> = ev
-            .iter()
-            .filter_map(|e| {
-                if let Event::Odom { t, .. } = e {
-                    Some(*t)
-                } else {
-                    None
-                }
-            })
-            .collect();
-        assert_eq!(stamps, vec![0, NS]);
-    }
-
-    #[test]
-    fn lowered_limits_clamp_the_command_in_force() {
-        let mut p = phys(200.0, 50.0, false);
-        p.command(1.5, 3.0).unwrap();
-        p.set_limits(1.0, 1.0);
-        assert_eq!(p.robot.velocity(0.0), Vector2::new(1.0, 1.0));
-        p.set_limits(2.0, 4.0);
-        assert_eq!(p.robot.velocity(0.0), Vector2::new(1.5, 3.0));
-    }
-
-    #[test]
-    fn placements_in_obstacles_are_refused() {
-        let w = World::from_yaml(include_str!("../../config/worlds/case1.yaml")).unwrap();
-        let r = SimRobot::new(RobotParams::default(), w.start.unwrap(), Some(&w));
-        assert!(check_placement(&r, "x", &w.start.unwrap()).is_ok());
-        let e = check_placement(&r, "initialpose", &State::new(-1.5, 0.0, 0.0)).unwrap_err();
-        assert!(e.contains("O1"), "{e}");
-        assert!(check_placement(&r, "x", &State::new(9.0, 0.0, 0.0)).is_err());
-    }
-
-    #[test]
-    fn driving_into_the_pillar_reports_contact_once() {
-        let w = World::from_yaml(include_str!("../../config/worlds/case1.yaml")).unwrap();
-        let mut p = Physics::new(
-            SimRobot::new(RobotParams::default(), w.start.unwrap(), Some(&w)),
-            200.0,
-            50.0,
-            false,
-        );
-        let mut ev = Vec::new();
-        p.robot.params.cmd_vel_timeout = 10.0;
-        p.command(1.0, 0.0).unwrap();
-        p.advance(nanos(3.0), &mut ev);
-        let contacts: Vec<&Contact> = ev
-            .iter()
-            .filter_map(|e| {
-                if let Event::Contact { contact, .. } = e {
-                    Some(contact)
-                } else {
-                    None
-                }
-            })
-            .collect();
-        assert_eq!(contacts.len(), 1);
-        assert_eq!(contacts[0].obstacle, "O1");
-        assert!(
-            (p.robot.pose().x + 2.5).abs() < 0.01,
-            "{:?}",
-            p.robot.pose()
-        );
     }
 }

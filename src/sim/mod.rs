@@ -2,6 +2,7 @@
 //! sweeps, and the simulated robot's physics.
 
 pub mod ode;
+pub mod physics;
 pub mod robot;
 pub mod simulate;
 pub mod sweep;

@@ -4,6 +4,7 @@
 use crate::model::obstacle::{Side, Superellipse};
 use crate::model::unicycle::arc;
 use crate::model::world::World;
+use crate::params::{Param, Parameters, Rule, Value};
 use crate::State;
 use nalgebra::{Point2, Vector2};
 
@@ -26,6 +27,111 @@ impl Default for RobotParams {
             cmd_vel_timeout: 1.0,
         }
     }
+}
+
+/// The simulated robot node's settings: every parameter of `sim_robot`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SimRobotConfig {
+    /// World file: its obstacles stop the robot on contact, its `start` is the default pose.
+    pub world_file: String,
+    /// Physics substeps per second of ROS time, Hz.
+    pub physics_rate: f64,
+    /// Odometry messages per second of ROS time, Hz.
+    pub odom_rate: f64,
+    pub robot: RobotParams,
+    /// Subscribe cmd_vel as TwistStamped.
+    pub stamped_cmd_vel: bool,
+    /// `[]` or `[x, y, yaw]`.
+    pub initial_pose: Vec<f64>,
+    pub odom_frame: String,
+    pub base_frame: String,
+    pub publish_tf: bool,
+    /// Own a simulated time and publish `/clock`.
+    pub publish_clock: bool,
+    /// Simulated seconds per wall-clock second, with `publish_clock`.
+    pub speed_factor: f64,
+}
+
+impl Default for SimRobotConfig {
+    fn default() -> Self {
+        SimRobotConfig {
+            world_file: String::new(),
+            physics_rate: 200.0,
+            odom_rate: 50.0,
+            robot: RobotParams::default(),
+            stamped_cmd_vel: false,
+            initial_pose: Vec::new(),
+            odom_frame: "odom".into(),
+            base_frame: "base_link".into(),
+            publish_tf: true,
+            publish_clock: false,
+            speed_factor: 1.0,
+        }
+    }
+}
+
+/// A frame id: not empty, no whitespace, no leading `/` (tf2 refuses those).
+fn frame_id(v: &Value) -> Result<(), String> {
+    match v {
+        Value::Text(s) if s.is_empty() => Err("must not be empty".into()),
+        Value::Text(s) if s.starts_with('/') => {
+            Err("must not start with '/' (tf2 frame ids have no leading slash)".into())
+        }
+        Value::Text(s) if s.chars().any(char::is_whitespace) => {
+            Err("must not contain whitespace".into())
+        }
+        _ => Ok(()),
+    }
+}
+
+/// `[]` or `[x, y, yaw]`, all finite.
+fn pose_or_empty(v: &Value) -> Result<(), String> {
+    match v {
+        Value::Doubles(a) if a.is_empty() => Ok(()),
+        Value::Doubles(a) if a.len() == 3 && a.iter().all(|x| x.is_finite()) => Ok(()),
+        _ => Err("must be [] or [x, y, yaw] with 3 finite values (m, m, rad)".into()),
+    }
+}
+
+impl Parameters for SimRobotConfig {
+    fn params() -> Vec<Param<Self>> {
+        use Rule::{Any, Check, Positive};
+        type S = SimRobotConfig;
+        let robot = |p: Param<RobotParams>| p.lift(|s: &S| &s.robot, |s| &mut s.robot);
+        // A table: one parameter a line.
+        #[rustfmt::skip]
+        let params = vec![
+            Param::new("world_file", Any, true, "World YAML file (see config/worlds/); its obstacles stop the robot on contact and its `start` is the default initial pose. Empty: no obstacles. The --world option overrides it.", |s: &S| &s.world_file, |s| &mut s.world_file),
+            Param::new("physics_rate", Positive, true, "Physics substeps per second of ROS time (Hz); also the tick rate in wall time.", |s: &S| &s.physics_rate, |s| &mut s.physics_rate),
+            Param::new("odom_rate", Positive, true, "Odometry (and TF) messages per second of ROS time (Hz); at most physics_rate.", |s: &S| &s.odom_rate, |s| &mut s.odom_rate),
+            robot(Param::new("max_linear_speed", Positive, false, "|linear.x| limit of cmd_vel (m/s); faster commands are clamped.", |r: &RobotParams| &r.max_linear_speed, |r| &mut r.max_linear_speed)),
+            robot(Param::new("max_angular_speed", Positive, false, "|angular.z| limit of cmd_vel (rad/s); faster commands are clamped.", |r: &RobotParams| &r.max_angular_speed, |r| &mut r.max_angular_speed)),
+            robot(Param::new("cmd_vel_timeout", Positive, false, "The robot stops when no cmd_vel has arrived for this long (s of ROS time).", |r: &RobotParams| &r.cmd_vel_timeout, |r| &mut r.cmd_vel_timeout)),
+            Param::new("stamped_cmd_vel", Any, true, "Subscribe cmd_vel as geometry_msgs/TwistStamped (Nav2 from Kilted) instead of geometry_msgs/Twist.", |s: &S| &s.stamped_cmd_vel, |s| &mut s.stamped_cmd_vel),
+            Param::new("initial_pose", Check(pose_or_empty), false, "Start pose [x, y, yaw] (m, m, rad) in odom_frame, also where ~/reset returns to; [] = the world file's start, else [0, 0, 0]. Changing it moves the robot only at the next reset.", |s: &S| &s.initial_pose, |s| &mut s.initial_pose),
+            Param::new("odom_frame", Check(frame_id), false, "header.frame_id of odom and the parent frame of the TF.", |s: &S| &s.odom_frame, |s| &mut s.odom_frame),
+            Param::new("base_frame", Check(frame_id), false, "child_frame_id of odom and the child frame of the TF.", |s: &S| &s.base_frame, |s| &mut s.base_frame),
+            Param::new("publish_tf", Any, false, "Publish odom_frame -> base_frame on /tf with each odometry message.", |s: &S| &s.publish_tf, |s| &mut s.publish_tf),
+            Param::new("publish_clock", Any, true, "Own a simulated time starting at 0 and publish it on /clock (rosgraph_msgs/Clock); other nodes then need use_sim_time. The sim robot itself ignores use_sim_time.", |s: &S| &s.publish_clock, |s| &mut s.publish_clock),
+            Param::new("speed_factor", Positive, true, "With publish_clock: simulated seconds per wall-clock second (> 0).", |s: &S| &s.speed_factor, |s| &mut s.speed_factor),
+        ];
+        params
+    }
+}
+
+impl SimRobotConfig {
+    /// The pose `initial_pose` stands for: itself, else the world's start, else the origin.
+    pub fn initial_pose(&self, world: Option<&World>) -> State {
+        match self.initial_pose[..] {
+            [x, y, yaw] => State::new(x, y, yaw),
+            _ => world.and_then(|w| w.start).unwrap_or_else(State::zeros),
+        }
+    }
+}
+
+/// A pose for a log line: `(x 1.000 m, y 2.000 m, yaw 0.500 rad)`.
+pub fn show_pose(z: &State) -> String {
+    format!("(x {:.3} m, y {:.3} m, yaw {:.3} rad)", z.x, z.y, z.z)
 }
 
 /// Where the robot touched an obstacle.
@@ -130,7 +236,7 @@ impl SimRobot {
             let next = arc(&self.z, &u, dt / n as f64);
             if let Some(name) = self.touching(&next) {
                 let c = Contact {
-                    obstacle: name,
+                    obstacle: name.to_string(),
                     pose: self.z,
                 };
                 self.contact = Some(c.clone());
@@ -141,7 +247,8 @@ impl SimRobot {
         None
     }
 
-    fn touching(&self, z: &State) -> Option<String> {
+    /// The obstacle the robot's footprint touches at `z`, if any.
+    pub fn touching(&self, z: &State) -> Option<&str> {
         let p = Point2::new(z.x, z.y);
         self.footprints
             .iter()
@@ -152,7 +259,18 @@ impl SimRobot {
                     Side::Boundary => l >= 1.0,
                 }
             })
-            .map(|f| f.name.clone())
+            .map(|f| f.name.as_str())
+    }
+
+    /// Checks a pose the robot is to be put at (`what` names it in the error).
+    pub fn check_placement(&self, what: &str, z: &State) -> Result<(), String> {
+        if !(z.x.is_finite() && z.y.is_finite() && z.z.is_finite()) {
+            return Err(format!("{what} {} is not finite", show_pose(z)));
+        }
+        match self.touching(z) {
+            Some(o) => Err(format!("{what} {} touches obstacle '{o}'", show_pose(z))),
+            None => Ok(()),
+        }
     }
 
     /// Teleports (initialpose, reset): clears the command and any contact.
