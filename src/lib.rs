@@ -9,8 +9,8 @@
 //! - `ros` (feature `ros`): the two nodes and the tools over DDS; `plot` (feature `plot`).
 //!
 //! The paper's concepts are also at the crate root by name: [`world`], [`obstacle`],
-//! [`navigation`], [`critical`], [`unicycle`], [`escape`], [`sampled`], [`navigator`],
-//! [`ode`], [`simulate`], [`sweep`], [`robot`].
+//! [`navigation`] (the navigation function V), [`critical`], [`unicycle`], [`escape`],
+//! [`sampled`], [`navigator`], [`ode`], [`simulate`], [`sweep`], [`robot`].
 
 pub mod control;
 pub mod model;
@@ -22,7 +22,8 @@ pub mod ros;
 pub mod sim;
 
 pub use control::{escape, navigator, sampled, Scenario};
-pub use model::{critical, navigation, obstacle, unicycle, world};
+pub use model::navigation_function as navigation;
+pub use model::{critical, obstacle, unicycle, world};
 pub use sim::{ode, robot, simulate, sweep};
 
 /// A unicycle state z = (z1, z2, θ) (eq 31), θ continuous (not wrapped).

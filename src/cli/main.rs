@@ -5,7 +5,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use nalgebra::Point2;
 use navfield::control::ControllerConfig;
 use navfield::critical::{critical_points, CriticalPoint};
-use navfield::navigation::NavigationFunction;
+use navfield::model::navigation_function::NavigationFunction;
 use navfield::ode::Tolerances;
 use navfield::sampled::SampledDesign;
 use navfield::simulate::{simulate, Mode, Sample, Scenario, SimOptions};

@@ -2,7 +2,7 @@
 
 use crate::control::law::{feedback, wrap_angle, ControlParams, Feedback};
 use crate::model::critical::CriticalReport;
-use crate::model::navigation::NavigationFunction;
+use crate::model::navigation_function::NavigationFunction;
 use crate::State;
 use nalgebra::{Point2, Vector3};
 use serde::{Deserialize, Serialize};

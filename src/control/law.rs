@@ -1,6 +1,6 @@
 //! The time-invariant control law (eqs 42-43) and its path-preserving saturations (eqs 51, 59).
 
-use crate::model::navigation::NavigationFunction;
+use crate::model::navigation_function::NavigationFunction;
 use crate::State;
 use nalgebra::{Vector2, Vector3};
 use serde::{Deserialize, Serialize};

@@ -11,4 +11,4 @@ pub mod scenario;
 
 pub use config::ControllerConfig;
 pub use law::{feedback, unwrap_goal_heading, wrap_angle, ControlParams, Feedback, Saturation};
-pub use scenario::Scenario;
+pub use scenario::{Scenario, Tolerance};

@@ -4,13 +4,13 @@ use crate::control::config::ControllerConfig;
 use crate::control::escape::Step;
 use crate::control::law::wrap_angle;
 use crate::control::sampled::SampledController;
-use crate::control::scenario::Scenario;
+use crate::control::scenario::{Scenario, Tolerance};
 use crate::model::critical::CriticalReport;
 use crate::model::unicycle::arc;
 use crate::model::world::World;
 use crate::params::{enum_param_type, Param, ParamError, Parameters, Rule};
 use crate::State;
-use nalgebra::{Point2, Vector2};
+use nalgebra::Vector2;
 use serde::{Deserialize, Serialize};
 use std::fmt;
 use std::sync::Arc;
@@ -22,7 +22,7 @@ pub struct NavigatorParams {
     pub world_file: String,
     /// The frame of odometry, goals and markers.
     pub world_frame: String,
-    /// Command rate, Hz (with [`ControlTrigger::Odometry`], at most 1/([`MIN_INTERVAL`]/`control_rate`)).
+    /// Command rate, Hz (with [`ControlTrigger::Odometry`], at most 1/([`MIN_SPACING_IN_PERIODS`]/`control_rate`)).
     pub control_rate: f64,
     pub trigger: ControlTrigger,
     /// Publish TwistStamped instead of Twist.
@@ -42,7 +42,7 @@ pub struct NavigatorParams {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum ControlTrigger {
-    /// Each odometry message, at most one every [`MIN_INTERVAL`]/`control_rate` s; the command
+    /// Each odometry message, at most one every [`MIN_SPACING_IN_PERIODS`]/`control_rate` s; the command
     /// is held until the next one. A timer at `control_rate` only stops a robot gone stale.
     Odometry,
     /// A timer at `control_rate`, on the latest odometry; each command is held 1/`control_rate` s.
@@ -54,7 +54,17 @@ enum_param_type!(ControlTrigger);
 /// With [`ControlTrigger::Odometry`]: the shortest time between commands, as a fraction of
 /// the period 1/`control_rate`, below 1 so that odometry at `control_rate` with jitter is not
 /// thinned out.
-pub const MIN_INTERVAL: f64 = 0.75;
+pub const MIN_SPACING_IN_PERIODS: f64 = 0.75;
+
+impl NavigatorParams {
+    /// The tolerances of success.
+    pub fn tolerance(&self) -> Tolerance {
+        Tolerance {
+            xy: self.xy_goal_tolerance,
+            yaw: self.yaw_goal_tolerance,
+        }
+    }
+}
 
 impl Default for NavigatorParams {
     fn default() -> Self {
@@ -148,7 +158,7 @@ pub struct GoalRequest {
 
 impl GoalRequest {
     /// Builds V and finds its critical points for the goal (tens of milliseconds).
-    pub fn plan(self) -> Result<Scenario, String> {
+    pub fn into_scenario(self) -> Result<Scenario, String> {
         Scenario::from_config(self.world, self.goal, self.config).map_err(|e| e.to_string())
     }
 }
@@ -326,7 +336,7 @@ impl Navigator {
         yaw: f64,
     ) -> Result<&CriticalReport, String> {
         let request = self.begin_goal(frame, x, y, yaw)?;
-        let planned = request.plan();
+        let planned = request.into_scenario();
         self.finish_goal(planned)
     }
 
@@ -399,14 +409,13 @@ impl Navigator {
         had
     }
 
-    /// A control cycle at `now`, started by the timer (`timer`) or by odometry; `None` when
-    /// the timer has nothing to do ([`watchdog`](Self::watchdog)).
-    pub fn cycle(&mut self, now: f64, timer: bool) -> Option<Cycle> {
+    /// A control cycle at `now`, started by the timer or by odometry; `None` when the timer
+    /// has nothing to do ([`on_timer`](Self::on_timer)).
+    pub fn cycle(&mut self, now: f64, started_by: ControlTrigger) -> Option<Cycle> {
         let driving = self.goal.is_some();
-        let tick = if timer {
-            self.watchdog(now)?
-        } else {
-            self.tick(now)
+        let tick = match started_by {
+            ControlTrigger::Timer => self.on_timer(now)?,
+            ControlTrigger::Odometry => self.tick(now),
         };
         let mut c = Cycle {
             command: None,
@@ -447,17 +456,17 @@ impl Navigator {
         self.params.trigger == ControlTrigger::Odometry
             && self
                 .last_command
-                .is_none_or(|t| now - t >= MIN_INTERVAL / self.params.control_rate)
+                .is_none_or(|t| now - t >= MIN_SPACING_IN_PERIODS / self.params.control_rate)
     }
 
     /// How long the next command will be held, s: 1/`control_rate` on the timer; with
     /// odometry, until the first odometry message (period P) at least
-    /// [`MIN_INTERVAL`]/`control_rate` later, P ⌈MIN_INTERVAL/(P control_rate)⌉.
+    /// [`MIN_SPACING_IN_PERIODS`]/`control_rate` later, P ⌈MIN_SPACING_IN_PERIODS/(P control_rate)⌉.
     pub fn hold_time(&self) -> f64 {
         let period = 1.0 / self.params.control_rate;
         match (self.params.trigger, self.odom_period) {
             (ControlTrigger::Odometry, Some(p)) => {
-                let h = p * (MIN_INTERVAL * period / p).ceil().max(1.0);
+                let h = p * (MIN_SPACING_IN_PERIODS * period / p).ceil().max(1.0);
                 h.min(self.params.odom_timeout)
             }
             _ => period,
@@ -467,7 +476,7 @@ impl Navigator {
     /// The timer's cycle at `now`: a control cycle with [`ControlTrigger::Timer`]; with
     /// [`ControlTrigger::Odometry`] only the stop (or the state) when no odometry-driven command is
     /// due: no goal, or odometry older than `odom_timeout`.
-    pub fn watchdog(&mut self, now: f64) -> Option<Tick> {
+    pub fn on_timer(&mut self, now: f64) -> Option<Tick> {
         let fresh = self
             .odom
             .is_some_and(|o| now - o.t <= self.params.odom_timeout);
@@ -505,10 +514,8 @@ impl Navigator {
             }
         };
         let z = odom.z;
-        let within = |z: &State| {
-            (Point2::new(z.x, z.y) - g.sc.nf.goal()).norm() < self.params.xy_goal_tolerance
-                && (z.z - heading).abs() < self.params.yaw_goal_tolerance
-        };
+        let tolerance = self.params.tolerance();
+        let within = |z: &State| tolerance.contains(g.sc.goal_errors(heading, z));
         // Arrived only if the held command, run until the stop takes effect (at most one hold
         // time), does not carry the robot out of the tolerances again.
         if within(&z) && within(&arc(&z, &g.ctl.held(), h)) {
@@ -533,18 +540,14 @@ impl Navigator {
     }
 
     /// The closed loop predicted from the latest pose at `rate` Hz for `horizon` s.
-    pub fn plan(&self, rate: f64, horizon: f64) -> Vec<State> {
+    pub fn predicted_path(&self, rate: f64, horizon: f64) -> Vec<State> {
         match (&self.goal, self.odom) {
             (Some(g), Some(o)) => {
-                let tol = (
-                    self.params.xy_goal_tolerance,
-                    self.params.yaw_goal_tolerance,
-                );
                 let ctl = match g.heading {
                     Some(_) => g.ctl.clone(),
                     None => g.sc.sampled_controller(g.sc.goal_heading(o.z.z)),
                 };
-                ctl.predict(&g.sc, &o.z, rate, horizon, tol)
+                ctl.predict(&g.sc, &o.z, rate, horizon, self.params.tolerance())
             }
             _ => Vec::new(),
         }
@@ -555,6 +558,7 @@ impl Navigator {
 mod tests {
     use super::*;
     use crate::model::unicycle::arc;
+    use nalgebra::Point2;
 
     fn nav() -> Navigator {
         let w = World::from_yaml(include_str!("../../config/worlds/case2.yaml")).unwrap();
@@ -621,7 +625,7 @@ mod tests {
         n.on_goal("odom", 1.0, 1.0, 0.0).unwrap();
         n.on_goal("odom", -1.0, 2.0, 0.0).unwrap();
         assert!((n.scenario().unwrap().nf.goal() - Point2::new(-1.0, 2.0)).norm() == 0.0);
-        assert!(!n.plan(10.0, 5.0).is_empty());
+        assert!(!n.predicted_path(10.0, 5.0).is_empty());
         n.cancel();
         assert_eq!(n.tick(t).state, NavState::Canceled);
     }
@@ -638,7 +642,7 @@ mod tests {
             n.on_odom(t, z.x, z.y, z.z).unwrap();
             messages += 1;
             // The timer has nothing to do while odometry is fresh.
-            assert!(n.watchdog(t + 0.001).is_none());
+            assert!(n.on_timer(t + 0.001).is_none());
             if n.command_due(t) {
                 u = n.tick(t).u;
                 commands += 1;
@@ -660,7 +664,7 @@ mod tests {
             "{}",
             n.hold_time()
         );
-        // Faster: the first message at least 15 ms (MIN_INTERVAL / 50 Hz) after the last
+        // Faster: the first message at least 15 ms (MIN_SPACING_IN_PERIODS / 50 Hz) after the last
         // command, every third at 160 Hz, is held three periods.
         let (n, commands, messages) = odometry_driven(160.0);
         assert!(
@@ -677,7 +681,7 @@ mod tests {
         n.on_goal("odom", 0.0, 0.0, 0.0).unwrap();
         n.on_odom(0.0, 3.5, 3.5, 0.0).unwrap();
         assert!(n.tick(0.0).u.norm() > 0.0);
-        let t = n.watchdog(0.51).expect("stale odometry is the timer's job");
+        let t = n.on_timer(0.51).expect("stale odometry is the timer's job");
         assert_eq!((t.u, t.state), (Vector2::zeros(), NavState::StaleOdom));
         // On the timer, every timer cycle is a control cycle, held 1/control_rate.
         let mut p = n.params().clone();
@@ -685,7 +689,7 @@ mod tests {
         n.set_params(p).unwrap();
         n.on_odom(0.6, 3.5, 3.5, 0.0).unwrap();
         assert!(!n.command_due(0.6));
-        assert!(n.watchdog(0.6).unwrap().u.norm() > 0.0);
+        assert!(n.on_timer(0.6).unwrap().u.norm() > 0.0);
         assert_eq!(n.hold_time(), 0.02);
     }
 
@@ -732,24 +736,30 @@ mod tests {
         assert_eq!(n.state_to_show(), None);
         // No goal: nothing to publish.
         n.on_odom(0.0, 3.5, 3.5, 0.0).unwrap();
-        let c = n.cycle(0.0, false).unwrap();
+        let c = n.cycle(0.0, ControlTrigger::Odometry).unwrap();
         assert_eq!((c.command, c.plan_due, c.reached), (None, false, false));
         n.on_goal("", 0.0, 0.0, 0.0).unwrap();
         assert_eq!(n.state_to_show(), Some(NavState::Navigating));
-        let c = n.cycle(0.0, false).unwrap();
+        let c = n.cycle(0.0, ControlTrigger::Odometry).unwrap();
         assert!(c.command.unwrap().norm() > 0.0 && c.potential.is_some());
         // The plan is due until one is started, then 1/plan_rate later.
         assert!(c.plan_due);
         n.plan_started(0.0);
-        assert!(!n.cycle(0.1, false).unwrap().plan_due);
-        assert!(n.cycle(0.5, false).unwrap().plan_due);
+        assert!(!n.cycle(0.1, ControlTrigger::Odometry).unwrap().plan_due);
+        assert!(n.cycle(0.5, ControlTrigger::Odometry).unwrap().plan_due);
         // Canceled: the stop is repeated STOP_REPEATS times, then nothing.
         assert!(n.cancel());
         assert!(!n.cancel());
         for _ in 0..STOP_REPEATS {
-            assert_eq!(n.cycle(0.5, false).unwrap().command, Some(Vector2::zeros()));
+            assert_eq!(
+                n.cycle(0.5, ControlTrigger::Odometry).unwrap().command,
+                Some(Vector2::zeros())
+            );
         }
-        assert_eq!(n.cycle(0.5, false).unwrap().command, None);
+        assert_eq!(
+            n.cycle(0.5, ControlTrigger::Odometry).unwrap().command,
+            None
+        );
         assert_eq!(n.state_to_show(), Some(NavState::Canceled));
     }
 
@@ -758,19 +768,19 @@ mod tests {
         let mut n = nav();
         n.on_goal("odom", 0.0, 0.0, 0.0).unwrap();
         n.on_odom(0.0, 3.5, 3.5, 0.0).unwrap();
-        n.cycle(0.0, false).unwrap();
+        n.cycle(0.0, ControlTrigger::Odometry).unwrap();
         n.state_to_show();
         // The timer finds the odometry stale once; the next stale cycle is not news.
-        let c = n.cycle(0.6, true).unwrap();
+        let c = n.cycle(0.6, ControlTrigger::Timer).unwrap();
         assert!(c.went_stale && c.command == Some(Vector2::zeros()));
         assert_eq!(n.state_to_show(), Some(NavState::StaleOdom));
-        assert!(!n.cycle(0.62, true).unwrap().went_stale);
+        assert!(!n.cycle(0.62, ControlTrigger::Timer).unwrap().went_stale);
         // At the goal (the held command settles within a cycle): reached once.
         let reached = (0..10)
             .filter(|k| {
                 let t = 1.0 + 0.02 * *k as f64;
                 n.on_odom(t, 0.0, 0.0, 0.0).unwrap();
-                n.cycle(t, false).unwrap().reached
+                n.cycle(t, ControlTrigger::Odometry).unwrap().reached
             })
             .count();
         assert_eq!(reached, 1);

@@ -29,7 +29,7 @@
 
 use crate::control::escape::{EscapePoint, SaddleEscape, Step, Target, Transition};
 use crate::control::law::{wrap_angle, ControlParams};
-use crate::control::scenario::Scenario;
+use crate::control::scenario::{Scenario, Tolerance};
 use crate::model::unicycle::arc;
 use crate::model::world::World;
 use crate::State;
@@ -371,14 +371,14 @@ impl SampledController {
     }
 
     /// The closed loop predicted from `z` by this controller (continued on a copy): poses
-    /// every 1/`rate` s for up to `horizon` s, ending early within `tol` (m, rad) of the goal.
+    /// every 1/`rate` s for up to `horizon` s, ending early within `tolerance` of the goal.
     pub fn predict(
         &self,
         sc: &Scenario,
         z: &State,
         rate: f64,
         horizon: f64,
-        tol: (f64, f64),
+        tolerance: Tolerance,
     ) -> Vec<State> {
         let mut ctl = self.clone();
         let h = 1.0 / rate;
@@ -387,8 +387,7 @@ impl SampledController {
         let mut z = *z;
         out.push(z);
         for _ in 0..n {
-            let near = (Point2::new(z.x, z.y) - sc.nf.goal()).norm() < tol.0
-                && (z.z - self.supervisor.goal_heading).abs() < tol.1;
+            let near = tolerance.contains(sc.goal_errors(self.supervisor.goal_heading, &z));
             if near || !sc.world.is_free(&Point2::new(z.x, z.y)) {
                 break;
             }

@@ -6,10 +6,39 @@ use crate::control::escape::{EscapeParams, EscapePoint, SaddleEscape};
 use crate::control::law::{unwrap_goal_heading, ControlParams};
 use crate::control::sampled::{SampledController, SampledParams};
 use crate::model::critical::{critical_points, CriticalKind, CriticalReport};
-use crate::model::navigation::NavigationFunction;
+use crate::model::navigation_function::NavigationFunction;
 use crate::model::world::{World, WorldError};
 use crate::State;
 use nalgebra::{Point2, Vector2};
+
+/// How close to the goal pose counts as there.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Tolerance {
+    /// Position, m.
+    pub xy: f64,
+    /// Heading, rad.
+    pub yaw: f64,
+}
+
+impl Tolerance {
+    /// Whether position and heading errors `(p, h)` are both inside.
+    pub fn contains(&self, (p, h): (f64, f64)) -> bool {
+        p < self.xy && h < self.yaw
+    }
+
+    /// Continuous across the boundary, <= 0 inside: for locating the crossing.
+    pub fn excess(&self, (p, h): (f64, f64)) -> f64 {
+        (p - self.xy).max(h - self.yaw)
+    }
+
+    /// Both tolerances times `f`.
+    pub fn scaled(&self, f: f64) -> Self {
+        Tolerance {
+            xy: f * self.xy,
+            yaw: f * self.yaw,
+        }
+    }
+}
 
 /// The largest κ the per-goal check raises it to.
 pub const KAPPA_MAX: f64 = 8.0;
@@ -115,6 +144,15 @@ impl Scenario {
             sampled: config.sampled,
             ..self.clone()
         }
+    }
+
+    /// Position and heading errors of `z` (m, rad) against the goal, with the goal heading
+    /// `goal_heading` as a run unwrapped it.
+    pub fn goal_errors(&self, goal_heading: f64, z: &State) -> (f64, f64) {
+        (
+            (Point2::new(z.x, z.y) - self.nf.goal()).norm(),
+            (z.z - goal_heading).abs(),
+        )
     }
 
     /// The goal heading for a run that starts with heading `theta` (unwrapped against it).

@@ -1,6 +1,6 @@
 //! Critical points of V_n for one goal: found, classified, and checked against the Morse count.
 
-use crate::model::navigation::NavigationFunction;
+use crate::model::navigation_function::NavigationFunction;
 use crate::model::world::World;
 use nalgebra::{Point2, SymmetricEigen, Vector2, Vector3};
 use rayon::prelude::*;

@@ -2,7 +2,7 @@
 //! the unicycle's kinematics. Plain mathematics on nalgebra types; nothing here moves a robot.
 
 pub mod critical;
-pub mod navigation;
+pub mod navigation_function;
 pub mod obstacle;
 pub mod unicycle;
 pub mod world;

@@ -296,6 +296,16 @@ impl World {
     }
 
     /// Refuses a pose that is not finite or not in free space, naming `field`.
+    /// Whether the disk of radius `r` around `p` lies in the (inflated) free space, at its
+    /// centre and 16 points of its rim.
+    pub fn disk_is_free(&self, p: &Point2<f64>, r: f64) -> bool {
+        self.is_free(p)
+            && (0..16).all(|k| {
+                let a = 2.0 * std::f64::consts::PI * k as f64 / 16.0;
+                self.is_free(&Point2::new(p.x + r * a.cos(), p.y + r * a.sin()))
+            })
+    }
+
     pub fn check_pose(&self, field: &str, z: &State) -> Result<(), WorldError> {
         let v = [z.x, z.y, z.z];
         if let Some(k) = v.iter().position(|c| !c.is_finite()) {

@@ -2,7 +2,7 @@
 //! and time histories of a run (Fig 5).
 
 use crate::model::critical::{CriticalKind as K, CriticalPoint};
-use crate::model::navigation::NavigationFunction;
+use crate::model::navigation_function::NavigationFunction;
 use crate::model::obstacle::Superellipse;
 use crate::model::world::World;
 use crate::sim::simulate::Sample;

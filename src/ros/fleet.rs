@@ -32,15 +32,14 @@ use super::sim_robot_node::{self, SimRobotArgs};
 use super::{latched, relative_name, reliable, LoopSnapshot, LoopStats, RosClock};
 use crate::model::world::World;
 use crate::sim::simulate::{simulate, Mode, Scenario, SimOptions};
+use crate::sim::sweep::random_pose;
 use crate::State;
 use futures::StreamExt;
-use nalgebra::Point2;
-use rand::{Rng, SeedableRng};
+use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use ros2_client::ParameterValue;
 use serde::Serialize;
-use std::f64::consts::PI;
 use std::path::PathBuf;
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
@@ -165,25 +164,8 @@ struct Mission {
     offline_time: f64,
 }
 
-/// Whether the disk of radius `r` around `p` lies in the (inflated) free space.
-fn clear_disk(world: &World, p: &Point2<f64>, r: f64) -> bool {
-    world.is_free(p)
-        && (0..16).all(|k| {
-            let a = 2.0 * PI * k as f64 / 16.0;
-            world.is_free(&Point2::new(p.x + r * a.cos(), p.y + r * a.sin()))
-        })
-}
-
 fn random_free_pose(world: &World, rng: &mut ChaCha8Rng) -> Option<State> {
-    let (lo, hi) = world.bounds();
-    for _ in 0..10_000 {
-        let p = Point2::new(rng.random_range(lo.x..hi.x), rng.random_range(lo.y..hi.y));
-        let th = PI - rng.random_range(0.0..2.0 * PI);
-        if clear_disk(world, &p, CLEARANCE) {
-            return Some(State::new(p.x, p.y, th));
-        }
-    }
-    None
+    random_pose(world, rng, |p| world.disk_is_free(p, CLEARANCE))
 }
 
 /// `n` missions from `seed`: candidates are drawn in order and checked offline in batches,

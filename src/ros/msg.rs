@@ -94,13 +94,7 @@ pub mod builtin_interfaces {
     /// [`TimeExt`] adds `from_secs_f64` / `as_secs_f64`.
     pub use ros2_client::builtin_interfaces::Time;
 
-    const NANOS_PER_SEC: i64 = 1_000_000_000;
-
-    /// Seconds as `f64` to whole nanoseconds, rounded; saturating, NaN -> 0.
-    fn secs_f64_to_nanos(secs: f64) -> i64 {
-        // `as` saturates at i64::MIN / i64::MAX and maps NaN to 0.
-        (secs * 1e9).round() as i64
-    }
+    use crate::sim::physics::{nanos, NS};
 
     /// Float-seconds conversions for [`Time`] (a foreign type, hence a trait).
     pub trait TimeExt: Sized {
@@ -113,13 +107,13 @@ pub mod builtin_interfaces {
 
     impl TimeExt for Time {
         fn from_secs_f64(secs: f64) -> Self {
-            Time::from_nanos(secs_f64_to_nanos(secs))
+            Time::from_nanos(nanos(secs))
         }
 
         fn as_secs_f64(&self) -> f64 {
             let n = self.to_nanos();
             // split to keep the sub-second part exact
-            (n.div_euclid(NANOS_PER_SEC) as f64) + (n.rem_euclid(NANOS_PER_SEC) as f64) * 1e-9
+            (n.div_euclid(NS) as f64) + (n.rem_euclid(NS) as f64) * 1e-9
         }
     }
 
@@ -142,12 +136,12 @@ pub mod builtin_interfaces {
 
         /// From a nanosecond count; saturates outside the `i32` seconds range.
         pub fn from_nanos(nanos: i64) -> Self {
-            let sec = nanos.div_euclid(NANOS_PER_SEC);
-            let nanosec = nanos.rem_euclid(NANOS_PER_SEC) as u32;
+            let sec = nanos.div_euclid(NS);
+            let nanosec = nanos.rem_euclid(NS) as u32;
             if sec > i32::MAX as i64 {
                 Duration {
                     sec: i32::MAX,
-                    nanosec: (NANOS_PER_SEC - 1) as u32,
+                    nanosec: (NS - 1) as u32,
                 }
             } else if sec < i32::MIN as i64 {
                 Duration {
@@ -164,12 +158,12 @@ pub mod builtin_interfaces {
 
         /// The nanosecond count (`nanosec` >= 1e9 is folded in, as ROS does).
         pub fn to_nanos(&self) -> i64 {
-            self.sec as i64 * NANOS_PER_SEC + self.nanosec as i64
+            self.sec as i64 * NS + self.nanosec as i64
         }
 
         /// Rounded to the nanosecond; saturating; NaN gives zero.
         pub fn from_secs_f64(secs: f64) -> Self {
-            Self::from_nanos(secs_f64_to_nanos(secs))
+            Self::from_nanos(nanos(secs))
         }
 
         pub fn as_secs_f64(&self) -> f64 {

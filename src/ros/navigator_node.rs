@@ -268,7 +268,7 @@ impl NavigatorNode {
                         .map_or(o.header.stamp.as_secs_f64(), |t| t.to_nanos() as f64 * 1e-9);
                     s.record(Duration::from_secs_f64((now - since).max(0.0)), 0);
                 }
-                self.control(now, false);
+                self.control(now, ControlTrigger::Odometry);
             }
             Ok(false) => {}
             Err(e) if e.report => report(&self.node, Level::Warn, &e.reason),
@@ -293,7 +293,7 @@ impl NavigatorNode {
             }
         }
         if let Some(now) = self.clock.now() {
-            self.control(now, true);
+            self.control(now, ControlTrigger::Timer);
         }
     }
 
@@ -306,7 +306,7 @@ impl NavigatorNode {
         if t >= *due {
             // Keep the grid; skip missed ticks rather than bursting.
             *due += period * ((t - *due) / period).floor().max(0.0) + period;
-            self.control(t, true);
+            self.control(t, ControlTrigger::Timer);
         }
     }
 
@@ -335,7 +335,7 @@ impl NavigatorNode {
             let _turn = gate
                 .as_ref()
                 .map(|g| g.lock().unwrap_or_else(|p| p.into_inner()));
-            req.plan()
+            req.into_scenario()
         })
     }
 
@@ -399,9 +399,9 @@ impl NavigatorNode {
     }
 
     /// A control cycle at `now` (from the timer or from odometry) and what it publishes.
-    fn control(&mut self, now: f64, timer: bool) {
+    fn control(&mut self, now: f64, started_by: ControlTrigger) {
         self.on_parameters();
-        let Some(c) = self.nav.cycle(now, timer) else {
+        let Some(c) = self.nav.cycle(now, started_by) else {
             return;
         };
         if c.went_stale {
@@ -579,7 +579,7 @@ fn publish_plan(plan: &Publisher<Path>, nav: &Navigator, clock: &RosClock) {
     let p = nav.params();
     let header = Header::new(clock.stamp(), &p.world_frame);
     let poses = nav
-        .plan(p.control_rate, p.plan_horizon)
+        .predicted_path(p.control_rate, p.plan_horizon)
         .iter()
         .map(|z| PoseStamped {
             header: header.clone(),

@@ -79,7 +79,7 @@ impl Default for Tolerances {
 
 /// One accepted step from (t0, y0) to (t1, y1) with its 4th-order dense output.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Step {
+pub struct AcceptedStep {
     pub t0: f64,
     pub t1: f64,
     pub y0: Vector3<f64>,
@@ -88,7 +88,7 @@ pub struct Step {
     rcont: [V3; 4],
 }
 
-impl Step {
+impl AcceptedStep {
     fn constant(t: f64, y: V3) -> Self {
         Self {
             t0: t,
@@ -214,12 +214,12 @@ impl Dopri5 {
         &mut self,
         f: &mut F,
         t_stop: f64,
-    ) -> Result<Step, OdeError> {
+    ) -> Result<AcceptedStep, OdeError> {
         assert!(!t_stop.is_nan(), "Dopri5::step: t_stop is NaN");
         let t = self.t;
         let y = self.y;
         if t_stop == t {
-            return Ok(Step::constant(t, y));
+            return Ok(AcceptedStep::constant(t, y));
         }
         let dir = if t_stop > t { 1.0 } else { -1.0 };
         let k1 = match self.k1 {
@@ -294,7 +294,7 @@ impl Dopri5 {
                     + trial.k6 * D6
                     + trial.k7 * D7)
                     * hs;
-                return Ok(Step {
+                return Ok(AcceptedStep {
                     t0: t,
                     t1,
                     y0: y,
@@ -431,7 +431,7 @@ fn is_finite(v: &V3) -> bool {
 /// A coarse 8-interval scan picks the earliest sign change, then the Illinois (modified
 /// regula falsi) method refines it. The returned time is on the side where g <= 0.
 pub fn locate_crossing<G: FnMut(f64, &Vector3<f64>) -> f64>(
-    step: &Step,
+    step: &AcceptedStep,
     g: &mut G,
     g0: f64,
     g1: f64,

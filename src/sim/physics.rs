@@ -14,7 +14,7 @@ pub fn secs(ns: i64) -> f64 {
     ns as f64 * 1e-9
 }
 
-/// Seconds as whole nanoseconds, rounded (saturating; NaN gives 0).
+/// Seconds as whole nanoseconds, rounded (`as` saturates at the ends of i64 and maps NaN to 0).
 pub fn nanos(s: f64) -> i64 {
     (s * 1e9).round() as i64
 }

@@ -2,8 +2,8 @@
 
 use crate::control::escape::{SaddleEscape, Step, Target, Transition};
 use crate::control::sampled::{arc_checkpoints, SampledController, ARC_CHECKS};
-use crate::control::Feedback;
 pub use crate::control::Scenario;
+use crate::control::{Feedback, Tolerance};
 use crate::model::unicycle::{arc, velocity};
 use crate::sim::ode::{locate_crossing, Dopri5, Tolerances};
 use crate::State;
@@ -30,6 +30,16 @@ pub struct SimOptions {
     pub yaw_tolerance: f64,
     /// Keep a sample at most this often (s); 0 keeps every step.
     pub record_dt: Option<f64>,
+}
+
+impl SimOptions {
+    /// The tolerances of "reached".
+    pub fn tolerance(&self) -> Tolerance {
+        Tolerance {
+            xy: self.xy_tolerance,
+            yaw: self.yaw_tolerance,
+        }
+    }
 }
 
 impl Default for SimOptions {
@@ -138,22 +148,16 @@ impl<'a> Recorder<'a> {
     }
 
     fn errors(&self, z: &State) -> (f64, f64) {
-        let g = self.sc.nf.goal();
-        (
-            (Point2::new(z.x, z.y) - g).norm(),
-            (z.z - self.goal_heading).abs(),
-        )
+        self.sc.goal_errors(self.goal_heading, z)
     }
 
     fn within(&self, z: &State) -> bool {
-        let (p, h) = self.errors(z);
-        p < self.opts.xy_tolerance && h < self.opts.yaw_tolerance
+        self.opts.tolerance().contains(self.errors(z))
     }
 
     /// Settled well inside the tolerances: the run can stop.
     fn settled(&self, z: &State) -> bool {
-        let (p, h) = self.errors(z);
-        p < 0.1 * self.opts.xy_tolerance && h < 0.1 * self.opts.yaw_tolerance
+        self.opts.tolerance().scaled(0.1).contains(self.errors(z))
     }
 
     fn transition(&mut self, tr: Transition) {
@@ -331,10 +335,7 @@ pub fn simulate(sc: &Scenario, start: &State, opts: &SimOptions) -> (RunSummary,
                     };
                 // The first time within tolerance, located on the dense output.
                 if rec.s.time_to_goal_s.is_none() && rec.within(&z_end) {
-                    let mut g = |_: f64, y: &State| {
-                        let (p, h) = rec.errors(y);
-                        (p - opts.xy_tolerance).max(h - opts.yaw_tolerance)
-                    };
+                    let mut g = |_: f64, y: &State| opts.tolerance().excess(rec.errors(y));
                     let a = g(step.t0, &step.y0);
                     let b = g(t_end, &z_end);
                     if a > 0.0 && b <= 0.0 {

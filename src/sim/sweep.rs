@@ -1,5 +1,6 @@
 //! Many closed loops from random starts, in parallel.
 
+use crate::model::world::World;
 use crate::sim::simulate::{simulate, RunSummary, Scenario, SimOptions};
 use crate::State;
 use nalgebra::Point2;
@@ -9,19 +10,31 @@ use rayon::prelude::*;
 use serde::Serialize;
 use std::f64::consts::PI;
 
-/// `n` start poses, uniform over the free space and headings in (-π, π], from `seed`.
-pub fn random_starts(sc: &Scenario, n: usize, seed: u64) -> Vec<State> {
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let (lo, hi) = sc.world.bounds();
-    let mut out = Vec::with_capacity(n);
-    while out.len() < n {
+/// Draws [`random_pose`] makes before it gives up.
+pub const POSE_DRAWS: usize = 10_000;
+
+/// A pose uniform over the world's bounds with its heading in (-π, π], drawn until `accept`
+/// takes its position; `None` after [`POSE_DRAWS`] draws.
+pub fn random_pose(
+    world: &World,
+    rng: &mut impl Rng,
+    accept: impl Fn(&Point2<f64>) -> bool,
+) -> Option<State> {
+    let (lo, hi) = world.bounds();
+    (0..POSE_DRAWS).find_map(|_| {
         let p = Point2::new(rng.random_range(lo.x..hi.x), rng.random_range(lo.y..hi.y));
         let th = PI - rng.random_range(0.0..2.0 * PI);
-        if sc.world.is_free(&p) {
-            out.push(State::new(p.x, p.y, th));
-        }
-    }
-    out
+        accept(&p).then(|| State::new(p.x, p.y, th))
+    })
+}
+
+/// `n` start poses, uniform over the free space and headings in (-π, π], from `seed`; fewer
+/// if the free space is too small to be hit in [`POSE_DRAWS`] draws.
+pub fn random_starts(sc: &Scenario, n: usize, seed: u64) -> Vec<State> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    (0..n)
+        .map_while(|_| random_pose(&sc.world, &mut rng, |p| sc.world.is_free(p)))
+        .collect()
 }
 
 /// What `navfield sweep` prints.
