@@ -29,6 +29,36 @@ pub use sim::{ode, robot, simulate, sweep};
 /// A unicycle state z = (z1, z2, θ) (eq 31), θ continuous (not wrapped).
 pub type State = nalgebra::Vector3<f64>;
 
+/// A pose written `x,y,theta` that is not three finite numbers.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum PoseError {
+    #[error("'{0}': expected three numbers x,y,theta")]
+    Count(String),
+    #[error("{field} = '{text}': not a finite number")]
+    NotFinite { field: &'static str, text: String },
+}
+
+/// Reads a pose written `x,y,theta` (m, m, rad), as the command line takes it.
+pub fn parse_pose(s: &str) -> Result<State, PoseError> {
+    let v: Vec<&str> = s.split(',').map(str::trim).collect();
+    if v.len() != 3 {
+        return Err(PoseError::Count(s.into()));
+    }
+    let mut out = [0.0; 3];
+    for (k, (field, t)) in ["x", "y", "theta"].into_iter().zip(&v).enumerate() {
+        out[k] = t
+            .parse::<f64>()
+            .ok()
+            .filter(|x| x.is_finite())
+            .ok_or_else(|| PoseError::NotFinite {
+                field,
+                text: t.to_string(),
+            })?;
+    }
+    Ok(State::from(out))
+}
+
 /// Numbers the mathematics is generic over: f64 and num-dual's dual numbers on f64.
 pub trait Scalar: num_dual::DualNum<Primitive = f64> + Copy {}
 impl<D: num_dual::DualNum<Primitive = f64> + Copy> Scalar for D {}

@@ -27,9 +27,8 @@
 
 use super::msg::geometry_msgs::{Pose, PoseStamped};
 use super::msg::std_msgs::{Bool, Header, String as RosString};
-use super::navigator_node::{self, NavigatorArgs};
-use super::sim_robot_node::{self, SimRobotArgs};
 use super::{latched, relative_name, reliable, LoopSnapshot, LoopStats, RosClock};
+use super::{navigator_node, sim_robot_node, NodeArgs};
 use crate::model::world::World;
 use crate::sim::simulate::{simulate, Mode, Scenario, SimOptions};
 use crate::sim::sweep::random_pose;
@@ -354,14 +353,14 @@ pub async fn run(a: FleetArgs) -> Result<FleetReport, String> {
         if let Some(h) = a.plan_horizon {
             nav_overrides.push(("plan_horizon".into(), ParameterValue::Double(h)));
         }
-        let nav = navigator_node::configure(&NavigatorArgs {
+        let nav = navigator_node::configure(&NodeArgs {
             params_file: a.navigator_params.clone(),
             world: Some(a.world.clone()),
             namespace: ns.clone(),
             node_name: "navigator".into(),
             overrides: nav_overrides,
         })?;
-        let sim = sim_robot_node::configure(&SimRobotArgs {
+        let sim = sim_robot_node::configure(&NodeArgs {
             params_file: a.sim_robot_params.clone(),
             world: Some(a.world.clone()),
             namespace: ns.clone(),

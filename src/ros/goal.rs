@@ -7,13 +7,20 @@ use std::time::Duration;
 
 /// Arguments of `navfield goal`.
 #[derive(Debug, Clone)]
+#[cfg_attr(feature = "cli", derive(clap::Args))]
 pub struct GoalArgs {
+    #[cfg_attr(feature = "cli", arg(allow_hyphen_values = true))]
     pub x: f64,
+    #[cfg_attr(feature = "cli", arg(allow_hyphen_values = true))]
     pub y: f64,
+    #[cfg_attr(feature = "cli", arg(allow_hyphen_values = true))]
     pub theta: f64,
+    #[cfg_attr(feature = "cli", arg(long, default_value = "odom"))]
     pub frame: String,
+    #[cfg_attr(feature = "cli", arg(long, default_value = ""))]
     pub namespace: String,
-    /// How long to wait for a subscriber, s.
+    /// Seconds to wait for a subscriber.
+    #[cfg_attr(feature = "cli", arg(long, default_value_t = 10.0))]
     pub timeout: f64,
 }
 

@@ -13,28 +13,64 @@ use super::msg::geometry_msgs::{
 use super::msg::nav_msgs::Odometry;
 use super::msg::std_msgs::{Header, String as RosString};
 use super::{latched, private_topic, relative_name, reliable, RosClock};
+use crate::model::world::World;
 use crate::State;
 use futures::StreamExt;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
+use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
 /// Arguments of `navfield latency`.
 #[derive(Debug, Clone)]
+#[cfg_attr(feature = "cli", derive(clap::Args))]
 pub struct LatencyArgs {
+    #[cfg_attr(feature = "cli", arg(long, default_value = ""))]
     pub namespace: String,
+    #[cfg_attr(feature = "cli", arg(long, default_value = "navigator"))]
     pub navigator: String,
-    pub samples: usize,
-    /// Pose A; B is A turned by `turn` rad.
-    pub pose: State,
+    /// The navigator's world (for the default pose and goal).
+    #[cfg_attr(feature = "cli", arg(long, default_value = "config/worlds/case2.yaml"))]
+    pub world: PathBuf,
+    /// Pose A x,y,theta (default: the world file's start); B is A turned by --turn.
+    #[cfg_attr(feature = "cli", arg(long, value_parser = crate::parse_pose, allow_hyphen_values = true))]
+    pub pose: Option<State>,
+    #[cfg_attr(feature = "cli", arg(long, default_value_t = 0.05))]
     pub turn: f64,
-    pub goal: State,
+    /// Goal x,y,theta (default: the world file's goal).
+    #[cfg_attr(feature = "cli", arg(long, value_parser = crate::parse_pose, allow_hyphen_values = true))]
+    pub goal: Option<State>,
     /// Frame of odometry and goal (the navigator's `world_frame`).
+    #[cfg_attr(feature = "cli", arg(long, default_value = "odom"))]
     pub frame: String,
-    /// Mean pause between samples, ms (a random part of ±40 % spreads the phase).
+    #[cfg_attr(feature = "cli", arg(long, default_value_t = 1000))]
+    pub samples: usize,
+    /// Mean pause between samples, ms (at least 0.6 of it: above the navigator's shortest
+    /// time between commands, 15 ms at 50 Hz; a random part of ±40 % spreads the phase).
+    #[cfg_attr(feature = "cli", arg(long, default_value_t = 30.0))]
     pub period_ms: f64,
+    /// Seconds to wait for the navigator.
+    #[cfg_attr(feature = "cli", arg(long, default_value_t = 30.0))]
     pub timeout: f64,
+}
+
+impl LatencyArgs {
+    /// Pose A and the goal: as given, else the world file's start and goal, each checked.
+    pub fn poses(&self) -> Result<(State, State), String> {
+        let w =
+            World::from_file(&self.world).map_err(|e| format!("{}: {e}", self.world.display()))?;
+        let pose = self
+            .pose
+            .or(w.start)
+            .ok_or("no pose: give --pose X,Y,THETA or a `start` in the world file")?;
+        w.check_pose("--pose", &pose).map_err(|e| e.to_string())?;
+        let goal = self
+            .goal
+            .or(w.goal)
+            .ok_or("no goal: give --goal X,Y,THETA or a `goal` in the world file")?;
+        Ok((pose, goal))
+    }
 }
 
 /// `name` in namespace `ns` ("/" or "/a/b") as `ros2 topic list` shows it.
@@ -113,8 +149,9 @@ fn quantile(sorted: &[f64], q: f64) -> f64 {
     sorted[k - 1]
 }
 
-/// Runs the probe against the navigator in `namespace`.
-pub async fn run(a: LatencyArgs) -> Result<LatencyReport, String> {
+/// Runs the probe against the navigator in `namespace`, from pose A `pose` to `goal`
+/// ([`LatencyArgs::poses`]).
+pub async fn run(a: LatencyArgs, (pose, goal): (State, State)) -> Result<LatencyReport, String> {
     if a.samples == 0 {
         return Err("--samples = 0: must be at least 1".into());
     }
@@ -158,8 +195,8 @@ pub async fn run(a: LatencyArgs) -> Result<LatencyReport, String> {
     tokio::time::timeout(left(), odom_pub.wait_for_subscription(&node))
         .await
         .map_err(|_| format!("no navigator subscribes {}", topic(&ns, "odom")))?;
-    let a_pose = a.pose;
-    let b_pose = State::new(a.pose.x, a.pose.y, a.pose.z + a.turn);
+    let a_pose = pose;
+    let b_pose = State::new(pose.x, pose.y, pose.z + a.turn);
     let publish = |z: &State| {
         odom_pub
             .publish(odom(&a.frame, z))
@@ -169,7 +206,7 @@ pub async fn run(a: LatencyArgs) -> Result<LatencyReport, String> {
     goal_pub
         .publish(PoseStamped {
             header: Header::new(RosClock::wall().stamp(), a.frame.clone()),
-            pose: Pose::planar(a.goal.x, a.goal.y, a.goal.z),
+            pose: Pose::planar(goal.x, goal.y, goal.z),
         })
         .map_err(|e| format!("goal_pose: {e:?}"))?;
     // Until the navigator drives: odometry at 50 Hz keeps it fresh.

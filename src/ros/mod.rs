@@ -72,6 +72,22 @@ pub fn context() -> Result<Context, String> {
 }
 
 /// A node for a command-line tool (probe, watcher, goal sender, fleet supervisor): no
+/// How a node (`navfield navigator`, `navfield sim-robot`) is started.
+#[derive(Debug, Clone, Default)]
+pub struct NodeArgs {
+    /// A ROS 2 parameter file (`/**:` / `<node>:` then `ros__parameters:`).
+    pub params_file: Option<std::path::PathBuf>,
+    /// A world file; overrides the parameter `world_file`.
+    pub world: Option<std::path::PathBuf>,
+    /// The node's namespace (`""` = `/`).
+    pub namespace: String,
+    /// The node's name.
+    pub node_name: String,
+    /// Parameter values that override the file's and `--world` (as `-p name:=value` would),
+    /// checked alike.
+    pub overrides: Vec<(String, ros2_client::ParameterValue)>,
+}
+
 /// `/rosout`, no parameter services.
 pub fn tool_node(context: &Context, ns: &str, name: &str) -> Result<Node, String> {
     let node_name = NodeName::new(ns, name).map_err(|e| format!("node {ns} {name}: {e:?}"))?;

@@ -11,7 +11,7 @@ use super::msg::std_srvs::{Trigger, TriggerResponse};
 use super::msg::visualization_msgs::{Marker, MarkerArray};
 use super::msg::RosServiceType;
 use super::params::{self, ParamExt, ParamSpec};
-use super::{best_effort, latched, relative_name, reliable, report, LoopStats, RosClock};
+use super::{best_effort, latched, relative_name, reliable, report, LoopStats, NodeArgs, RosClock};
 use crate::control::navigator::{ControlTrigger, GoalRequest, Navigator, NavigatorParams};
 use crate::control::Scenario;
 use crate::model::critical::CriticalKind;
@@ -34,17 +34,6 @@ use tokio::task::JoinHandle;
 /// The navigator's ROS 2 parameters, from [`NavigatorParams`]'s definitions.
 pub fn specs() -> Vec<ParamSpec> {
     params::specs_of::<NavigatorParams>()
-}
-
-/// Command-line arguments of `navfield navigator`.
-#[derive(Debug, Clone)]
-pub struct NavigatorArgs {
-    pub params_file: Option<PathBuf>,
-    pub world: Option<PathBuf>,
-    pub namespace: String,
-    pub node_name: String,
-    /// Parameter values that override the file's (as `-p name:=value` would), checked alike.
-    pub overrides: Vec<(String, ParameterValue)>,
 }
 
 /// A goal being planned off the control loop, with its pose.
@@ -111,7 +100,7 @@ pub struct NavigatorSetup {
 
 /// Reads the parameter file, applies `overrides` and loads the world: every check that needs
 /// no DDS, so bad input is reported before a participant starts.
-pub fn configure(args: &NavigatorArgs) -> Result<NavigatorSetup, String> {
+pub fn configure(args: &NodeArgs) -> Result<NavigatorSetup, String> {
     let ns = super::namespace(&args.namespace)?;
     let node_name = NodeName::new(&ns, &args.node_name)
         .map_err(|e| format!("node name '{}': {e:?}", args.node_name))?;
@@ -146,7 +135,7 @@ pub fn configure(args: &NavigatorArgs) -> Result<NavigatorSetup, String> {
 }
 
 /// Runs the navigator until Ctrl-C or SIGTERM.
-pub async fn run(args: NavigatorArgs) -> Result<(), String> {
+pub async fn run(args: NodeArgs) -> Result<(), String> {
     let setup = configure(&args)?;
     let context = super::context()?;
     serve(setup, context, super::shutdown_signal(), Hooks::default()).await

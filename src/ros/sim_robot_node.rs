@@ -54,7 +54,7 @@ use crate::ros::msg::RosServiceType;
 use crate::ros::params::{self, ParamExt, ParamSpec};
 use crate::ros::{
     best_effort, context, latched, namespace, private_topic, publisher, relative_name, reliable,
-    report, shutdown_signal, subscription, RosClock,
+    report, shutdown_signal, subscription, NodeArgs, RosClock,
 };
 use crate::sim::physics::{nanos, secs, Event, Physics};
 use crate::sim::robot::{show_pose, SimRobot, SimRobotConfig};
@@ -65,7 +65,6 @@ use nalgebra::Vector2;
 use ros2_client::{
     Context, Node, NodeName, NodeOptions, ParameterValue, Publisher, ServiceMapping,
 };
-use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{mpsc, Arc};
 use std::time::{Duration, Instant};
@@ -74,33 +73,6 @@ use tokio::time::MissedTickBehavior;
 /// The parameters of `sim_robot`, from [`SimRobotConfig`]'s definitions.
 pub fn specs() -> Vec<ParamSpec> {
     params::specs_of::<SimRobotConfig>()
-}
-
-/// How `sim_robot` is started.
-#[derive(Debug, Clone)]
-pub struct SimRobotArgs {
-    /// A ROS 2 parameter file (`/**:` / `<node>:` then `ros__parameters:`).
-    pub params_file: Option<PathBuf>,
-    /// A world file; overrides the parameter `world_file`.
-    pub world: Option<PathBuf>,
-    /// The node's namespace (`""` = `/`).
-    pub namespace: String,
-    /// The node's name.
-    pub node_name: String,
-    /// Parameter values that override the file's and `--world` (as `-p name:=value` would).
-    pub overrides: Vec<(String, ParameterValue)>,
-}
-
-impl Default for SimRobotArgs {
-    fn default() -> Self {
-        SimRobotArgs {
-            params_file: None,
-            world: None,
-            namespace: String::new(),
-            node_name: "sim_robot".into(),
-            overrides: Vec::new(),
-        }
-    }
 }
 
 /// Limits repeated warnings to one per `every`, counting the ones left out.
@@ -245,7 +217,7 @@ pub struct SimRobotSetup {
 
 /// Reads the parameter file, applies `--world` and the overrides, loads the world and checks
 /// the start: every check that needs no DDS, so bad input is reported before a participant starts.
-pub fn configure(args: &SimRobotArgs) -> Result<SimRobotSetup, String> {
+pub fn configure(args: &NodeArgs) -> Result<SimRobotSetup, String> {
     let specs = specs();
     let ns = namespace(&args.namespace)?;
     let node_name = NodeName::new(&ns, &args.node_name)
@@ -353,7 +325,7 @@ pub fn configure(args: &SimRobotArgs) -> Result<SimRobotSetup, String> {
 }
 
 /// Runs the `sim_robot` node until Ctrl-C / SIGTERM.
-pub async fn run(args: SimRobotArgs) -> Result<(), String> {
+pub async fn run(args: NodeArgs) -> Result<(), String> {
     let setup = configure(&args)?;
     let ctx = context()?;
     serve(setup, ctx, shutdown_signal()).await

@@ -5,23 +5,31 @@ use super::msg::nav_msgs::Odometry;
 use super::msg::std_msgs::{Bool, Float64, String as RosString};
 use super::{best_effort, latched, private_topic, relative_name, reliable};
 use crate::sim::simulate::Sample;
+use crate::State;
 use futures::StreamExt;
 use serde::Serialize;
 use std::time::{Duration, Instant};
 
 /// Arguments of `navfield watch`.
 #[derive(Debug, Clone)]
+#[cfg_attr(feature = "cli", derive(clap::Args))]
 pub struct WatchArgs {
+    #[cfg_attr(feature = "cli", arg(long, default_value = ""))]
     pub namespace: String,
     /// Name of the navigator node (for `~/state`, `~/potential`).
+    #[cfg_attr(feature = "cli", arg(long, default_value = "navigator"))]
     pub navigator: String,
     /// Name of the simulated robot (for `~/collision`).
+    #[cfg_attr(feature = "cli", arg(long, default_value = "sim_robot"))]
     pub sim_robot: String,
-    /// Goal position, for the distance shown.
-    pub goal: Option<[f64; 3]>,
+    /// Goal x,y,theta, for the distance shown.
+    #[cfg_attr(feature = "cli", arg(long, value_parser = crate::parse_pose, allow_hyphen_values = true))]
+    pub goal: Option<State>,
     /// Wall-clock limit, s.
+    #[cfg_attr(feature = "cli", arg(long, default_value_t = 300.0))]
     pub timeout: f64,
-    /// Print a progress line this often (s of wall time); 0 for none.
+    /// Seconds between progress lines on stderr (0: none).
+    #[cfg_attr(feature = "cli", arg(long, default_value_t = 1.0))]
     pub progress: f64,
 }
 
@@ -113,7 +121,7 @@ pub async fn run(a: WatchArgs) -> Result<WatchResult, String> {
                 }
                 if a.progress > 0.0 && last_print.elapsed().as_secs_f64() >= a.progress {
                     last_print = Instant::now();
-                    let d = a.goal.map(|g| ((x - g[0]).powi(2) + (y - g[1]).powi(2)).sqrt());
+                    let d = a.goal.map(|g| (x - g.x).hypot(y - g.y));
                     eprintln!(
                         "t={:7.2}s  state={:<16} pose=({:6.3}, {:6.3}, {:6.3})  distance={}  V={:.3e}",
                         t, r.states.last().map(String::as_str).unwrap_or("?"), x, y, th,

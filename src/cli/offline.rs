@@ -1,0 +1,313 @@
+//! The offline commands: `world`, `simulate`, `sweep`, `control`.
+
+use crate::{bad, print_json, Failure};
+use clap::Args;
+use indicatif::{ProgressBar, ProgressStyle};
+use nalgebra::Point2;
+use navfield::control::ControllerConfig;
+use navfield::critical::{critical_points, CriticalPoint};
+use navfield::model::navigation_function::NavigationFunction;
+use navfield::ode::Tolerances;
+use navfield::sampled::SampledDesign;
+use navfield::simulate::{simulate, Mode, Sample, Scenario, SimOptions};
+use navfield::sweep::{random_starts, sweep, SweepSummary};
+use navfield::world::World;
+use navfield::{parse_pose, plot, State};
+use serde_json::json;
+use std::path::{Path, PathBuf};
+
+#[derive(Args)]
+pub struct CommonArgs {
+    #[arg(long)]
+    world: PathBuf,
+    /// Goal pose x,y,theta (default: the world file's goal).
+    #[arg(long, value_parser = parse_pose, allow_hyphen_values = true)]
+    goal: Option<State>,
+    /// Controller parameter file (YAML; see config/controller.yaml).
+    #[arg(long)]
+    params: Option<PathBuf>,
+    /// Turn the saddle escape of Sect. 3.3 off.
+    #[arg(long)]
+    no_saddle_escape: bool,
+    /// Radius τ of the saddle neighbourhoods R_i (eq 52).
+    #[arg(long)]
+    tau: Option<f64>,
+    /// Close the loop at this rate (Hz), holding the command; default continuous (adaptive).
+    #[arg(long)]
+    rate: Option<f64>,
+    /// Sampled design with --rate: `retimed` (default) or `paper` (eq 54 held as it is).
+    #[arg(long)]
+    sampled_design: Option<String>,
+    /// Simulated time limit, s.
+    #[arg(long, default_value_t = 400.0)]
+    t_max: f64,
+    /// Position tolerance of "reached", m.
+    #[arg(long, default_value_t = 0.01)]
+    xy_tolerance: f64,
+    /// Heading tolerance of "reached", rad.
+    #[arg(long, default_value_t = 0.01)]
+    yaw_tolerance: f64,
+}
+
+#[derive(Args)]
+pub struct SimulateArgs {
+    #[command(flatten)]
+    common: CommonArgs,
+    /// Start pose x,y,theta (default: the world file's start).
+    #[arg(long, value_parser = parse_pose, allow_hyphen_values = true)]
+    start: Option<State>,
+    /// Write the trajectory as CSV.
+    #[arg(long)]
+    csv: Option<PathBuf>,
+    /// Plot the run: the path on the world (FILE) and time histories (FILE with `_time`).
+    #[arg(long)]
+    plot: Option<PathBuf>,
+}
+
+/// Arguments of `navfield sweep`.
+#[derive(Args)]
+pub struct SweepArgs {
+    #[command(flatten)]
+    common: CommonArgs,
+    /// Number of random start poses.
+    #[arg(long, default_value_t = 200)]
+    starts: usize,
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Sweep at each of these rates (Hz, comma-separated) with both sampled designs and once
+    /// in continuous time; prints one JSON line per sweep.
+    #[arg(long, value_delimiter = ',')]
+    rates: Vec<f64>,
+    /// With --rates: plot arrivals and median time to goal against the rate (PNG).
+    #[arg(long)]
+    plot: Option<PathBuf>,
+}
+
+/// Arguments of `navfield control`.
+#[derive(Args)]
+pub struct ControlArgs {
+    #[command(flatten)]
+    common: CommonArgs,
+    /// Pose x,y,theta.
+    #[arg(long, value_parser = parse_pose, allow_hyphen_values = true)]
+    pose: State,
+}
+
+pub fn load_world(path: &Path) -> Result<World, Failure> {
+    World::from_file(path).map_err(|e| bad(format!("{}: {e}", path.display())))
+}
+
+fn goal_of(world: &World, goal: Option<State>) -> Result<State, Failure> {
+    goal.or(world.goal)
+        .ok_or_else(|| bad("no goal: give --goal X,Y,THETA or a `goal` in the world file"))
+}
+
+fn scenario(c: &CommonArgs) -> Result<Scenario, Failure> {
+    let world = load_world(&c.world)?;
+    let goal = goal_of(&world, c.goal)?;
+    let mut cfg = match &c.params {
+        Some(p) => ControllerConfig::from_file(p).map_err(bad)?,
+        None => ControllerConfig::default(),
+    };
+    if c.no_saddle_escape {
+        cfg.escape.enabled = false;
+    }
+    if let Some(t) = c.tau {
+        cfg.escape.tau = t;
+    }
+    if let Some(d) = &c.sampled_design {
+        cfg.sampled.design = serde_yaml::from_str(d).map_err(|_| {
+            bad(format!(
+                "--sampled-design = '{d}': expected `retimed` or `paper`"
+            ))
+        })?;
+    }
+    cfg.validate().map_err(bad)?;
+    for (name, v) in [
+        ("--t-max", c.t_max),
+        ("--xy-tolerance", c.xy_tolerance),
+        ("--yaw-tolerance", c.yaw_tolerance),
+    ] {
+        if !(v.is_finite() && v > 0.0) {
+            return Err(bad(format!("{name} = {v}: must be finite and > 0")));
+        }
+    }
+    if let Some(r) = c.rate {
+        if !(r.is_finite() && r > 0.0) {
+            return Err(bad(format!("--rate = {r}: must be finite and > 0")));
+        }
+    }
+    Scenario::from_config(world, goal, cfg).map_err(|e| bad(format!("{}: {e}", c.world.display())))
+}
+
+pub fn options(c: &CommonArgs, record: bool) -> SimOptions {
+    SimOptions {
+        mode: match c.rate {
+            Some(rate) => Mode::Sampled { rate },
+            None => Mode::Adaptive(Tolerances::default()),
+        },
+        t_max: c.t_max,
+        xy_tolerance: c.xy_tolerance,
+        yaw_tolerance: c.yaw_tolerance,
+        record_dt: record.then_some(0.01),
+    }
+}
+
+fn warn_critical(sc: &Scenario) {
+    for w in &sc.critical.warnings {
+        eprintln!("warning: {w}");
+    }
+}
+
+/// `navfield world`: the critical points of V_n for a goal, and warnings.
+pub fn world(world: &Path, goal: Option<State>, plot: Option<&Path>) -> Result<(), Failure> {
+    let w = load_world(world)?;
+    let g = goal_of(&w, goal)?;
+    let nf = NavigationFunction::new(&w, Point2::new(g.x, g.y))
+        .map_err(|e| bad(format!("{}: {e}", world.display())))?;
+    let report = critical_points(&w, &nf, g.z);
+    if let Some(p) = plot {
+        plot::world_plot(p, &w, &nf, &report.points, &[], w.start.as_ref(), &g)
+            .map_err(|e| Failure(1, e.to_string()))?;
+    }
+    print_json(&json!({
+        "world": w.name,
+        "goal": [g.x, g.y, g.z],
+        "critical_points": report.points,
+        "warnings": report.warnings,
+    }));
+    Ok(())
+}
+
+/// `navfield simulate`: one closed loop.
+pub fn simulate_one(a: &SimulateArgs) -> Result<(), Failure> {
+    let sc = scenario(&a.common)?;
+    warn_critical(&sc);
+    let start = a
+        .start
+        .or(sc.world.start)
+        .ok_or_else(|| bad("no start: give --start X,Y,THETA or a `start` in the world file"))?;
+    sc.world.check_pose("start", &start).map_err(bad)?;
+    let record = a.csv.is_some() || a.plot.is_some();
+    let (summary, samples) = simulate(&sc, &start, &options(&a.common, record));
+    if let Some(p) = &a.csv {
+        write_csv(p, &samples).map_err(|e| Failure(1, format!("{}: {e}", p.display())))?;
+    }
+    if let Some(p) = &a.plot {
+        plot_run(p, &sc, &samples, &start)?;
+    }
+    print_json(&summary);
+    Ok(())
+}
+
+/// `navfield sweep`: random starts, once or at each rate with both sampled designs.
+pub fn sweep_many(a: &SweepArgs) -> Result<(), Failure> {
+    let sc = scenario(&a.common)?;
+    warn_critical(&sc);
+    let poses = random_starts(&sc, a.starts, a.seed);
+    let run = |sc: &Scenario, opts: &SimOptions| {
+        let bar = ProgressBar::new(poses.len() as u64);
+        bar.set_style(
+            ProgressStyle::with_template("{bar:40} {pos}/{len} runs {elapsed}")
+                .expect("valid template"),
+        );
+        let (summary, _) = sweep(sc, &poses, opts, || bar.inc(1));
+        bar.finish_and_clear();
+        summary
+    };
+    if a.rates.is_empty() {
+        if a.plot.is_some() {
+            return Err(bad("--plot needs --rates"));
+        }
+        print_json(&run(&sc, &options(&a.common, false)));
+        return Ok(());
+    }
+    if let Some(r) = a.rates.iter().find(|r| !(r.is_finite() && **r > 0.0)) {
+        return Err(bad(format!("--rates: {r} is not a rate > 0")));
+    }
+    let pct = |s: &SweepSummary| 100.0 * s.reached as f64 / s.runs.max(1) as f64;
+    let median = |s: &SweepSummary| s.median_time_to_goal_s.unwrap_or(f64::NAN);
+    let mut opts = options(&a.common, false);
+    opts.mode = Mode::Adaptive(Tolerances::default());
+    let cont = run(&sc, &opts);
+    print_json(&json!({"mode": "continuous", "summary": cont}));
+    let mut series = Vec::new();
+    for design in [SampledDesign::Paper, SampledDesign::Retimed] {
+        let mut cfg = sc.config();
+        cfg.sampled.design = design;
+        let sc = sc.with_config(cfg);
+        let mut pts = Vec::new();
+        for &rate in &a.rates {
+            opts.mode = Mode::Sampled { rate };
+            let s = run(&sc, &opts);
+            print_json(&json!({"mode": "sampled", "design": design, "rate": rate, "summary": s}));
+            pts.push((rate, pct(&s), median(&s)));
+        }
+        let name = match design {
+            SampledDesign::Paper => "eq 54 held (paper)",
+            SampledDesign::Retimed => "retimed (navfield)",
+        };
+        series.push((name.to_string(), pts));
+    }
+    if let Some(p) = &a.plot {
+        let title = format!(
+            "{}: {} random starts, seed {}",
+            sc.world.name,
+            poses.len(),
+            a.seed
+        );
+        plot::rate_plot(p, &title, &series, (pct(&cont), median(&cont)))
+            .map_err(|e| Failure(1, e.to_string()))?;
+    }
+    Ok(())
+}
+
+/// `navfield control`: the command at one pose at the start of a goal.
+pub fn control(a: &ControlArgs) -> Result<(), Failure> {
+    let sc = scenario(&a.common)?;
+    sc.world.check_pose("pose", &a.pose).map_err(bad)?;
+    let (u, v) = sc.command_at(&a.pose, a.common.rate);
+    print_json(&json!({ "u1": u.x, "u2": u.y, "v": v }));
+    Ok(())
+}
+
+/// Plots the watched or simulated path on the world with V_n's contours.
+pub fn plot_path(
+    world: &Path,
+    goal: Option<State>,
+    path: &[Sample],
+    p: &Path,
+) -> Result<(), Failure> {
+    let w = load_world(world)?;
+    let g = goal
+        .or(w.goal)
+        .ok_or_else(|| bad("--plot needs --goal or a goal in the world file"))?;
+    let nf = NavigationFunction::new(&w, Point2::new(g.x, g.y)).map_err(bad)?;
+    let crit = critical_points(&w, &nf, g.z);
+    let start = path.first().map(|s| State::new(s.x, s.y, s.theta));
+    plot::world_plot(p, &w, &nf, &crit.points, &[path], start.as_ref(), &g)
+        .map_err(|e| Failure(1, e.to_string()))
+}
+
+fn plot_run(p: &Path, sc: &Scenario, samples: &[Sample], start: &State) -> Result<(), Failure> {
+    let fail = |e: plot::PlotError| Failure(1, e.to_string());
+    let pts: &[CriticalPoint] = &sc.critical.points;
+    plot::world_plot(p, &sc.world, &sc.nf, pts, &[samples], Some(start), &sc.goal).map_err(fail)?;
+    let stem = p.file_stem().and_then(|s| s.to_str()).unwrap_or("run");
+    let time_path = p.with_file_name(format!("{stem}_time.png"));
+    plot::time_plot(&time_path, samples).map_err(fail)
+}
+
+fn write_csv(path: &Path, samples: &[Sample]) -> std::io::Result<()> {
+    use std::io::Write;
+    let mut f = std::io::BufWriter::new(std::fs::File::create(path)?);
+    writeln!(f, "t,x,y,theta,u1,u2,v_tilde,theta_d,step")?;
+    for s in samples {
+        writeln!(
+            f,
+            "{},{},{},{},{},{},{},{},{}",
+            s.t, s.x, s.y, s.theta, s.u1, s.u2, s.v_tilde, s.theta_d, s.step
+        )?;
+    }
+    f.flush()
+}
