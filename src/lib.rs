@@ -1,3 +1,4 @@
+#![warn(missing_docs)]
 //! navfield: pose-stabilizing potential-field navigation for a unicycle among star-shaped
 //! obstacles, after Urakubo, Nonlinear Dynamics 81 (2015).
 //!

@@ -6,7 +6,7 @@ use nalgebra::{Point2, UnitComplex, Vector2};
 use serde::Deserialize;
 use std::f64::consts::PI;
 use std::fmt;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 /// Parameters of the navigation function (eqs 36-41).
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize, serde::Serialize)]
@@ -47,8 +47,11 @@ impl Default for NavigationParams {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum ShapeKind {
+    /// A circle: `radius`.
     Circle,
+    /// An ellipse: `semi_axes`, `rotation`.
     Ellipse,
+    /// |x/a|^n + |y/b|^n = 1: `semi_axes`, `exponent`, `rotation`.
     Superellipse,
 }
 
@@ -56,9 +59,12 @@ pub enum ShapeKind {
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ShapeSpec {
+    /// The shape's name in messages (default O1, O2, ... and `boundary`).
     #[serde(default)]
     pub name: Option<String>,
+    /// Which kind of shape.
     pub shape: ShapeKind,
+    /// Centre (x, y), m.
     pub center: [f64; 2],
     /// Circle only.
     #[serde(default)]
@@ -87,16 +93,21 @@ pub struct ShapeSpec {
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct WorldFile {
+    /// The world's name (default: the file's).
     #[serde(default)]
     pub name: Option<String>,
+    /// κ, λ_s, λ_r and k_w of V (eqs 36-41).
     #[serde(default)]
     pub navigation: NavigationParams,
     /// Obstacles grow and the boundary shrinks by `robot_radius + inflation_margin`.
     #[serde(default)]
     pub robot_radius: f64,
+    /// Extra clearance beyond the robot's radius, m.
     #[serde(default)]
     pub inflation_margin: f64,
+    /// The outer boundary O_0 of the workspace.
     pub boundary: ShapeSpec,
+    /// The obstacles O_1..O_M inside it.
     #[serde(default)]
     pub obstacles: Vec<ShapeSpec>,
     /// `[x, y, theta]`.
@@ -110,7 +121,9 @@ pub struct WorldFile {
 /// A validated world.
 #[derive(Debug, Clone)]
 pub struct World {
+    /// The world's name.
     pub name: String,
+    /// κ, λ_s, λ_r and k_w of V (eqs 36-41).
     pub nav: NavigationParams,
     /// O_0 (the boundary) then O_1..O_M, inflated.
     pub obstacles: Vec<StarObstacle>,
@@ -120,30 +133,59 @@ pub struct World {
     pub robot_radius: f64,
     /// Total inflation: robot radius plus margin, m.
     pub inflation: f64,
+    /// The file's default start pose, if any.
     pub start: Option<State>,
+    /// The file's default goal pose, if any.
     pub goal: Option<State>,
 }
 
 /// Why a world (or a pose in it) was refused.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
 pub enum WorldError {
+    /// The file could not be read.
+    #[error("cannot read world file {}: {source}", path.display())]
     Io {
-        path: String,
-        reason: String,
+        /// The file.
+        path: PathBuf,
+        /// Why it could not be read.
+        source: std::io::Error,
     },
+    /// Not YAML of the world schema; `line` and `column` (1-based) where serde_yaml knows them.
+    #[error("{}", parse_message(source, *line, *column))]
     Parse {
-        reason: String,
+        /// serde_yaml's error.
+        source: serde_yaml::Error,
+        /// Line of the error, 1-based.
         line: Option<usize>,
+        /// Column of the error, 1-based.
         column: Option<usize>,
     },
+    /// A value breaks a rule: the field, its value and the rule.
+    #[error("{field} = {value}: {reason}")]
     Invalid {
+        /// The field, as the file names it (`obstacles[1].radius`).
         field: String,
+        /// Its value as written.
         value: String,
+        /// The rule it breaks.
         reason: String,
     },
 }
 
+/// serde_yaml's message, with the position in front unless it says it already.
+fn parse_message(e: &serde_yaml::Error, line: Option<usize>, column: Option<usize>) -> String {
+    let reason = e.to_string();
+    match (line, column) {
+        (Some(l), Some(c)) if !reason.contains(" at line ") => {
+            format!("line {l}, column {c}: {reason}")
+        }
+        _ => reason,
+    }
+}
+
 impl WorldError {
+    /// A value breaking a rule: `field = value: reason`.
     pub fn invalid(
         field: impl Into<String>,
         value: impl fmt::Debug,
@@ -157,48 +199,27 @@ impl WorldError {
     }
 }
 
-impl fmt::Display for WorldError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            WorldError::Io { path, reason } => write!(f, "cannot read world file {path}: {reason}"),
-            WorldError::Parse {
-                reason,
-                line: Some(l),
-                column: Some(c),
-            } if !reason.contains(" at line ") => write!(f, "line {l}, column {c}: {reason}"),
-            WorldError::Parse { reason, .. } => write!(f, "{reason}"),
-            WorldError::Invalid {
-                field,
-                value,
-                reason,
-            } => write!(f, "{field} = {value}: {reason}"),
-        }
-    }
-}
-
-impl std::error::Error for WorldError {}
-
 /// Angles at which shapes are sampled for the overlap checks.
 const OVERLAP_SAMPLES: usize = 720;
 
 impl World {
     /// Reads and validates a world file.
     pub fn from_file(path: &Path) -> Result<World, WorldError> {
-        let text = std::fs::read_to_string(path).map_err(|e| WorldError::Io {
-            path: path.display().to_string(),
-            reason: e.to_string(),
+        let text = std::fs::read_to_string(path).map_err(|source| WorldError::Io {
+            path: path.into(),
+            source,
         })?;
         World::from_yaml(&text)
     }
 
     /// Parses and validates world YAML.
     pub fn from_yaml(text: &str) -> Result<World, WorldError> {
-        let file: WorldFile = serde_yaml::from_str(text).map_err(|e| {
-            let loc = e.location();
+        let file: WorldFile = serde_yaml::from_str(text).map_err(|source| {
+            let loc = source.location();
             WorldError::Parse {
-                reason: e.to_string(),
                 line: loc.as_ref().map(|l| l.line()),
                 column: loc.as_ref().map(|l| l.column()),
+                source,
             }
         })?;
         World::from_spec(&file)
@@ -295,7 +316,6 @@ impl World {
         self.clearance(p) > 0.0
     }
 
-    /// Refuses a pose that is not finite or not in free space, naming `field`.
     /// Whether the disk of radius `r` around `p` lies in the (inflated) free space, at its
     /// centre and 16 points of its rim.
     pub fn disk_is_free(&self, p: &Point2<f64>, r: f64) -> bool {
@@ -306,6 +326,7 @@ impl World {
             })
     }
 
+    /// Refuses a pose that is not finite or not in free space, naming `field`.
     pub fn check_pose(&self, field: &str, z: &State) -> Result<(), WorldError> {
         let v = [z.x, z.y, z.z];
         if let Some(k) = v.iter().position(|c| !c.is_finite()) {

@@ -47,6 +47,7 @@ use std::time::{Duration, Instant};
 pub const CLEARANCE: f64 = 0.3;
 /// Shortest and longest straight-line distance from a start to its goal, m.
 pub const MIN_TRIP: f64 = 1.5;
+/// Longest straight-line distance from a start to its goal, m.
 pub const MAX_TRIP: f64 = 4.0;
 /// Least distance between two starts and between two goals, m.
 pub const SPACING: f64 = 0.5;
@@ -60,8 +61,10 @@ pub struct FleetArgs {
     /// Number of robots.
     #[cfg_attr(feature = "cli", arg(long, default_value_t = 5))]
     pub robots: usize,
+    /// World file of every robot.
     #[cfg_attr(feature = "cli", arg(long, default_value = "config/worlds/room.yaml"))]
     pub world: PathBuf,
+    /// Seed of the starts and goals.
     #[cfg_attr(feature = "cli", arg(long, default_value_t = 1))]
     pub seed: u64,
     /// Wall-clock limit for all robots to arrive, s.
@@ -93,51 +96,78 @@ pub struct FleetArgs {
 /// One robot's mission and outcome.
 #[derive(Debug, Clone, Serialize)]
 pub struct RobotReport {
+    /// The robot's namespace, `/robot_i`.
     pub namespace: String,
+    /// Start pose (x, y, θ), m and rad.
     pub start: [f64; 3],
+    /// Goal pose (x, y, θ), m and rad.
     pub goal: [f64; 3],
     /// Offline sampled loop at the control rate: time to goal, s.
     pub offline_time_s: f64,
+    /// Whether the navigator reported `succeeded`.
     pub arrived: bool,
     /// Wall time from publishing the goal to receiving `succeeded`, s.
     pub arrival_s: Option<f64>,
+    /// The navigator's last `~/state`.
     pub final_state: String,
+    /// Every `~/state` it showed, in order.
     pub states: Vec<String>,
+    /// Whether the simulated robot reported contact.
     pub collided: bool,
+    /// Control cycles while the goal was active.
     pub cycles: u64,
+    /// Of those, the late ones (see the module docs).
     pub late_cycles: u64,
+    /// Timer deadlines skipped entirely.
     pub missed_cycles: u64,
+    /// The latest cycle start behind its deadline, ms.
     pub max_lateness_ms: f64,
 }
 
 /// What `navfield fleet` prints.
 #[derive(Debug, Clone, Serialize)]
 pub struct FleetReport {
+    /// Robots in the fleet.
     pub robots: usize,
+    /// Robots whose navigator reported `succeeded`.
     pub arrived: usize,
+    /// Robots that touched an obstacle.
     pub collisions: usize,
+    /// The world's name.
     pub world: String,
+    /// Seed of the starts and goals.
     pub seed: u64,
+    /// Control rate of every navigator, Hz.
     pub control_rate_hz: f64,
+    /// What started each control cycle: `odometry` or `timer`.
     pub control_trigger: String,
     /// Lateness beyond which a cycle is late, ms.
     pub late_after_ms: f64,
+    /// Control cycles of all robots while their goals were active.
     pub cycles: u64,
+    /// Of those, the late ones.
     pub late_cycles: u64,
+    /// Late cycles as % of all cycles.
     pub late_percent: f64,
+    /// Timer deadlines skipped entirely, all robots.
     pub missed_cycles: u64,
+    /// Median cycle start behind its deadline, ms.
     pub lateness_median_ms: f64,
+    /// 99th percentile of the same, ms.
     pub lateness_p99_ms: f64,
+    /// The latest, ms.
     pub lateness_max_ms: f64,
     /// Wall time from the first goal to the end (all arrived, or the timeout), s.
     pub wall_s: f64,
     /// Process CPU time (user + system) over `wall_s`, s, and as % of one core.
     pub cpu_s: Option<f64>,
+    /// `cpu_s` as % of one core over `wall_s`.
     pub cpu_percent_of_one_core: Option<f64>,
     /// Process CPU time from start to the end of the run, including set-up, s.
     pub cpu_total_s: Option<f64>,
     /// Peak resident set size of the process (VmHWM), MB, and the resident size at the end.
     pub peak_rss_mb: Option<f64>,
+    /// Resident set size at the end, MB.
     pub rss_mb: Option<f64>,
     /// Goals sent again because a navigator had not taken the first one after 3 s (arrival
     /// times count from the first).
@@ -149,9 +179,13 @@ pub struct FleetReport {
     /// /proc/loadavg (1, 5, 15 min) when the goals went out and at the end: the machine's
     /// load, other processes included.
     pub loadavg_start: Option<[f64; 3]>,
+    /// /proc/loadavg at the end.
     pub loadavg_end: Option<[f64; 3]>,
+    /// Median wall time from goal to `succeeded` of the robots that arrived, s.
     pub arrival_median_s: Option<f64>,
+    /// The longest of those, s.
     pub arrival_max_s: Option<f64>,
+    /// Each robot's mission and outcome.
     pub per_robot: Vec<RobotReport>,
 }
 

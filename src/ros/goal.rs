@@ -9,14 +9,19 @@ use std::time::Duration;
 #[derive(Debug, Clone)]
 #[cfg_attr(feature = "cli", derive(clap::Args))]
 pub struct GoalArgs {
+    /// Goal x, m.
     #[cfg_attr(feature = "cli", arg(allow_hyphen_values = true))]
     pub x: f64,
+    /// Goal y, m.
     #[cfg_attr(feature = "cli", arg(allow_hyphen_values = true))]
     pub y: f64,
+    /// Goal heading, rad.
     #[cfg_attr(feature = "cli", arg(allow_hyphen_values = true))]
     pub theta: f64,
+    /// header.frame_id of the goal.
     #[cfg_attr(feature = "cli", arg(long, default_value = "odom"))]
     pub frame: String,
+    /// Namespace of the navigator's goal_pose.
     #[cfg_attr(feature = "cli", arg(long, default_value = ""))]
     pub namespace: String,
     /// Seconds to wait for a subscriber.

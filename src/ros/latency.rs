@@ -26,8 +26,10 @@ use std::time::{Duration, Instant};
 #[derive(Debug, Clone)]
 #[cfg_attr(feature = "cli", derive(clap::Args))]
 pub struct LatencyArgs {
+    /// Namespace of the navigator.
     #[cfg_attr(feature = "cli", arg(long, default_value = ""))]
     pub namespace: String,
+    /// Name of the navigator node (for `~/state`).
     #[cfg_attr(feature = "cli", arg(long, default_value = "navigator"))]
     pub navigator: String,
     /// The navigator's world (for the default pose and goal).
@@ -36,6 +38,7 @@ pub struct LatencyArgs {
     /// Pose A x,y,theta (default: the world file's start); B is A turned by --turn.
     #[cfg_attr(feature = "cli", arg(long, value_parser = crate::parse_pose, allow_hyphen_values = true))]
     pub pose: Option<State>,
+    /// Heading of pose B minus that of A, rad.
     #[cfg_attr(feature = "cli", arg(long, default_value_t = 0.05))]
     pub turn: f64,
     /// Goal x,y,theta (default: the world file's goal).
@@ -44,6 +47,7 @@ pub struct LatencyArgs {
     /// Frame of odometry and goal (the navigator's `world_frame`).
     #[cfg_attr(feature = "cli", arg(long, default_value = "odom"))]
     pub frame: String,
+    /// Timed samples.
     #[cfg_attr(feature = "cli", arg(long, default_value_t = 1000))]
     pub samples: usize,
     /// Mean pause between samples, ms (at least 0.6 of it: above the navigator's shortest
@@ -81,15 +85,23 @@ fn topic(ns: &str, name: &str) -> String {
 /// What `navfield latency` prints.
 #[derive(Debug, Clone, Serialize)]
 pub struct LatencyReport {
+    /// Samples sent.
     pub samples: usize,
     /// Samples with no matching `cmd_vel` within 0.5 s.
     pub lost: usize,
+    /// Median odometry -> cmd_vel latency, ms.
     pub median_ms: f64,
+    /// 90th percentile, ms.
     pub p90_ms: f64,
+    /// 99th percentile, ms.
     pub p99_ms: f64,
+    /// Largest, ms.
     pub max_ms: f64,
+    /// Smallest, ms.
     pub min_ms: f64,
+    /// The command (v, ω) at pose A.
     pub cmd_a: [f64; 2],
+    /// The command (v, ω) at pose B.
     pub cmd_b: [f64; 2],
 }
 

@@ -182,6 +182,7 @@ pub struct RosClock {
 }
 
 impl RosClock {
+    /// ROS time = the wall clock (system time since the epoch).
     pub fn wall() -> Self {
         RosClock { sim: None }
     }
@@ -193,6 +194,7 @@ impl RosClock {
         }
     }
 
+    /// Whether time comes from `/clock`.
     pub fn is_simulated(&self) -> bool {
         self.sim.is_some()
     }
@@ -254,13 +256,16 @@ pub struct LoopSnapshot {
     pub late: u64,
     /// Deadlines skipped entirely (no cycle ran for them).
     pub missed: u64,
+    /// The latest start behind a deadline.
     pub max_lateness: Duration,
+    /// The sum of all cycles' lateness (for the mean).
     pub sum_lateness: Duration,
     /// Cycles run, by lateness in bins of [`LATENESS_BIN`].
     pub hist: Vec<u64>,
 }
 
 impl LoopStats {
+    /// Counters that call a cycle late when it starts more than `late_after` behind its deadline.
     pub fn new(late_after: Duration) -> Self {
         LoopStats {
             late_after,
@@ -286,6 +291,7 @@ impl LoopStats {
         self.hist[bin as usize].fetch_add(1, Ordering::Relaxed);
     }
 
+    /// The counters now.
     pub fn snapshot(&self) -> LoopSnapshot {
         let ld = |a: &AtomicU64| a.load(Ordering::Relaxed);
         LoopSnapshot {

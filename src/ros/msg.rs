@@ -31,6 +31,10 @@
 //! `Node::create_server::<Req, Resp>` / `create_client` together with
 //! `RosServiceType::type_name()`.
 
+// The message structs mirror the `.msg` files linked above each one, field by field; the
+// fields are documented there.
+#![allow(missing_docs)]
+
 use ros2_client::{Message, MessageTypeName, ServiceTypeName};
 
 /// A message type with its ROS 2 name, e.g. `nav_msgs/msg/Odometry`.

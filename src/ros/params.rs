@@ -11,8 +11,11 @@ type Check = Arc<dyn Fn(&Value) -> Result<Value, ParamError> + Send + Sync>;
 /// One declared parameter, from its [`Param`](crate::params::Param) definition.
 #[derive(Clone)]
 pub struct ParamSpec {
+    /// The parameter's name.
     pub name: &'static str,
+    /// Its default, declared at start-up unless a file or `-p` gives another.
     pub default: ParameterValue,
+    /// What it sets, with its unit.
     pub description: &'static str,
     /// The rule in words ("finite, > 0"; "" for any value of the type).
     pub constraints: String,
@@ -293,6 +296,7 @@ pub fn apply_overrides(
 pub struct RosArgs {
     /// `-p name:=value` in order; each value is YAML, as rcl reads it.
     pub params: Vec<(String, String)>,
+    /// `--params-file FILE`.
     pub params_file: Option<PathBuf>,
     /// `-r __ns:=/ns`.
     pub namespace: Option<String>,
@@ -393,9 +397,13 @@ pub fn value_of(
 
 /// Reading typed values out of a parameter value.
 pub trait ParamExt {
+    /// A double (an integer converted), else NaN.
     fn f64(&self) -> f64;
+    /// True only for a boolean true.
     fn bool(&self) -> bool;
+    /// A string, else empty.
     fn string(&self) -> String;
+    /// A double or integer array, else empty.
     fn f64s(&self) -> Vec<f64>;
 }
 

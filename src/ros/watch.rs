@@ -14,6 +14,7 @@ use std::time::{Duration, Instant};
 #[derive(Debug, Clone)]
 #[cfg_attr(feature = "cli", derive(clap::Args))]
 pub struct WatchArgs {
+    /// Namespace of the navigator and the simulated robot.
     #[cfg_attr(feature = "cli", arg(long, default_value = ""))]
     pub namespace: String,
     /// Name of the navigator node (for `~/state`, `~/potential`).
@@ -36,14 +37,21 @@ pub struct WatchArgs {
 /// How a watched navigation ended.
 #[derive(Debug, Clone, Serialize)]
 pub struct WatchResult {
+    /// Whether the navigator reported `succeeded`.
     pub succeeded: bool,
+    /// Whether the simulated robot reported contact.
     pub collided: bool,
+    /// The navigator's last `~/state`.
     pub final_state: String,
+    /// Every `~/state` seen, in order.
     pub states: Vec<String>,
     /// Odometry time from the first motion to success, s.
     pub time_to_goal_s: Option<f64>,
+    /// The last odometry pose (x, y, θ).
     pub final_pose: Option<[f64; 3]>,
+    /// Odometry messages received.
     pub odom_messages: usize,
+    /// Wall time watched, s.
     pub wall_s: f64,
     /// The driven path (odometry), for plots.
     #[serde(skip)]
