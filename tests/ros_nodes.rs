@@ -17,8 +17,9 @@ use navfield::ros::msg::builtin_interfaces::TimeExt;
 use navfield::ros::msg::geometry_msgs::Twist;
 use navfield::ros::msg::nav_msgs::Odometry;
 use navfield::ros::msg::std_msgs::String as RosString;
-use navfield::ros::{best_effort, latched, private_topic, relative_name, subscription};
-use ros2_client::{Context, Node, NodeName, NodeOptions};
+use navfield::ros::msg::RosMessageType;
+use navfield::ros::{best_effort, latched, private_topic, relative_name, subscription, tool_node};
+use ros2_client::{Context, Name, Node, QosProfile};
 use serde_json::Value;
 use std::f64::consts::PI;
 use std::fs;
@@ -506,6 +507,18 @@ struct OdomSample {
 }
 
 impl OdomSample {
+    fn of(o: Odometry) -> OdomSample {
+        let p = &o.pose.pose;
+        OdomSample {
+            stamp: o.header.stamp.as_secs_f64(),
+            x: p.position.x,
+            y: p.position.y,
+            yaw: p.orientation.yaw(),
+            v: o.twist.twist.linear.x,
+            w: o.twist.twist.angular.z,
+        }
+    }
+
     fn moving(&self) -> bool {
         self.v != 0.0 || self.w != 0.0
     }
@@ -527,6 +540,34 @@ fn snapshot<T: Clone>(log: &Log<T>) -> Vec<(Instant, T)> {
     log.lock().unwrap_or_else(|p| p.into_inner()).clone()
 }
 
+/// Subscribes `node` to `topic` and records every message, as `f` makes it, with its arrival
+/// time; the messages are read on `rt`.
+fn record<M, T>(
+    node: &mut Node,
+    rt: &tokio::runtime::Runtime,
+    topic: &Name,
+    qos: QosProfile,
+    f: impl Fn(M) -> T + Send + 'static,
+) -> Log<T>
+where
+    M: RosMessageType + Send + Sync + 'static,
+    T: Send + 'static,
+{
+    let sub = subscription::<M>(node, topic, qos)
+        .unwrap_or_else(|e| panic!("probe subscription {topic}: {e}"));
+    let log: Log<T> = Default::default();
+    let out = log.clone();
+    rt.spawn(async move {
+        let mut s = Box::pin(sub.async_stream());
+        while let Some(m) = s.next().await {
+            if let Ok((m, _)) = m {
+                push(&out, f(m));
+            }
+        }
+    });
+    log
+}
+
 struct Probe {
     state: Log<String>,
     cmd: Log<(f64, f64)>,
@@ -544,87 +585,40 @@ impl Probe {
             .expect("DDS participant for the probe");
         let context = Context::from_domain_participant(dp).expect("ROS context for the probe");
         let ns = navfield::ros::namespace(ns).expect("valid namespace");
-        let name = NodeName::new(&ns, &format!("probe_{}_{domain}", std::process::id()))
-            .expect("valid node name");
-        let mut node = context
-            .new_node(
-                name,
-                NodeOptions::new()
-                    .enable_rosout(false)
-                    .start_parameter_services(false),
-            )
-            .expect("probe node");
-        let state_sub = subscription::<RosString>(
-            &mut node,
-            &private_topic(&ns, "navigator", "state"),
-            latched(),
+        let mut node = tool_node(
+            &context,
+            &ns,
+            &format!("probe_{}_{domain}", std::process::id()),
         )
-        .expect("~/state subscription");
-        let cmd_sub = subscription::<Twist>(
-            &mut node,
-            &relative_name(&ns, "cmd_vel").unwrap(),
-            best_effort(200),
-        )
-        .expect("cmd_vel subscription");
-        let odom_sub = subscription::<Odometry>(
-            &mut node,
-            &relative_name(&ns, "odom").unwrap(),
-            best_effort(200),
-        )
-        .expect("odom subscription");
+        .expect("probe node");
         let rt = tokio::runtime::Builder::new_multi_thread()
             .worker_threads(1)
             .enable_all()
             .build()
             .expect("tokio runtime for the probe");
+        let state = record(
+            &mut node,
+            &rt,
+            &private_topic(&ns, "navigator", "state"),
+            latched(),
+            |m: RosString| m.data,
+        );
+        let cmd = record(
+            &mut node,
+            &rt,
+            &relative_name(&ns, "cmd_vel").unwrap(),
+            best_effort(200),
+            |m: Twist| (m.linear.x, m.angular.z),
+        );
+        let odom = record(
+            &mut node,
+            &rt,
+            &relative_name(&ns, "odom").unwrap(),
+            best_effort(200),
+            OdomSample::of,
+        );
         let spinner = node.spinner().expect("probe spinner");
         rt.spawn(spinner.spin());
-        let (state, cmd, odom): (Log<String>, Log<(f64, f64)>, Log<OdomSample>) =
-            Default::default();
-        {
-            let log = state.clone();
-            rt.spawn(async move {
-                let mut s = Box::pin(state_sub.async_stream());
-                while let Some(m) = s.next().await {
-                    if let Ok((m, _)) = m {
-                        push(&log, m.data);
-                    }
-                }
-            });
-        }
-        {
-            let log = cmd.clone();
-            rt.spawn(async move {
-                let mut s = Box::pin(cmd_sub.async_stream());
-                while let Some(m) = s.next().await {
-                    if let Ok((m, _)) = m {
-                        push(&log, (m.linear.x, m.angular.z));
-                    }
-                }
-            });
-        }
-        {
-            let log = odom.clone();
-            rt.spawn(async move {
-                let mut s = Box::pin(odom_sub.async_stream());
-                while let Some(m) = s.next().await {
-                    if let Ok((o, _)) = m {
-                        let p = &o.pose.pose;
-                        push(
-                            &log,
-                            OdomSample {
-                                stamp: o.header.stamp.as_secs_f64(),
-                                x: p.position.x,
-                                y: p.position.y,
-                                yaw: p.orientation.yaw(),
-                                v: o.twist.twist.linear.x,
-                                w: o.twist.twist.angular.z,
-                            },
-                        );
-                    }
-                }
-            });
-        }
         Probe {
             state,
             cmd,
