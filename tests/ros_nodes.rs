@@ -771,6 +771,38 @@ fn assert_arrived(what: &str, status: ExitStatus, r: &Value, goal: [f64; 3]) -> 
     [p[0], p[1], p[2]]
 }
 
+/// Asserts that `navfield simulate` reached the goal without a collision too, and that the
+/// time to goal over DDS (sim time) is within 15 % of the offline one.
+fn assert_like_offline(what: &str, r: &Value, offline: &Value) {
+    assert_eq!(
+        offline["reached"],
+        Value::Bool(true),
+        "{what} offline: {offline}"
+    );
+    assert_eq!(
+        offline["collided"],
+        Value::Bool(false),
+        "{what} offline: {offline}"
+    );
+    let t_dds = r["time_to_goal_s"]
+        .as_f64()
+        .unwrap_or_else(|| panic!("{what}: no time_to_goal_s over DDS: {r}"));
+    let t_off = offline["time_to_goal_s"]
+        .as_f64()
+        .unwrap_or_else(|| panic!("{what}: no time_to_goal_s offline: {offline}"));
+    let rel = (t_dds - t_off).abs() / t_off;
+    eprintln!(
+        "[{what}] time to goal: DDS {t_dds:.2} s (sim time, {SPEED}x, {:.1} s wall), offline {t_off:.2} s; difference {:.1} %",
+        r["wall_s"].as_f64().unwrap_or(f64::NAN),
+        100.0 * rel
+    );
+    assert!(
+        rel <= 0.15,
+        "{what}: time to goal over DDS {t_dds} s vs offline {t_off} s: {:.1} % apart",
+        100.0 * rel
+    );
+}
+
 /// The robot stands still at `goal` (within the tolerances) a while after arriving.
 fn assert_settled_at(what: &str, probe: &Probe, goal: [f64; 3]) {
     std::thread::sleep(Duration::from_millis(500));
@@ -814,24 +846,8 @@ fn case2_over_dds_arrives_like_the_offline_simulation() {
     assert_settled_at("case 2", &probe, goal);
 
     let offline = simulate_offline(&mut ros, "case2.yaml", start, goal);
-    assert_eq!(offline["reached"], Value::Bool(true), "offline: {offline}");
-    let t_dds = r["time_to_goal_s"]
-        .as_f64()
-        .expect("time_to_goal_s over DDS");
-    let t_off = offline["time_to_goal_s"]
-        .as_f64()
-        .expect("time_to_goal_s offline");
-    let rel = (t_dds - t_off).abs() / t_off;
-    eprintln!(
-        "[case2] time to goal: DDS {t_dds:.2} s (sim time, {SPEED}x, {:.1} s wall), offline {t_off:.2} s; difference {:.1} %; final pose {fin:?}",
-        r["wall_s"].as_f64().unwrap_or(f64::NAN),
-        100.0 * rel
-    );
-    assert!(
-        rel <= 0.15,
-        "time to goal over DDS {t_dds} s vs offline {t_off} s: {:.1} % apart",
-        100.0 * rel
-    );
+    eprintln!("[case2] offline: {offline}; final pose over DDS {fin:?}");
+    assert_like_offline("case 2", &r, &offline);
 
     // Ctrl-C ends both nodes cleanly.
     for p in [nav, sim] {
@@ -852,7 +868,8 @@ fn case2_over_dds_arrives_like_the_offline_simulation() {
     }
 }
 
-/// Case 1 from a start off the saddle's stable manifold: around the pillar to the goal.
+/// Case 1 from a start off the saddle's stable manifold: around the pillar to the goal without
+/// a collision, in about the time `navfield simulate` takes offline.
 #[test]
 fn case1_off_the_stable_manifold_arrives_without_collision() {
     let start = [-3.85, 0.3, 0.0];
@@ -860,17 +877,18 @@ fn case1_off_the_stable_manifold_arrives_without_collision() {
     let mut ros = Ros::new("case1");
     ros.sim_robot("", "case1.yaml", start, true);
     ros.navigator("", "case1.yaml", true);
+    let probe = ros.probe("");
     let w = ros.watch("", goal, 150.0);
+    probe.wait_ready();
     ros.goal("", goal, None);
     let (status, r) = ros.watch_result(w, Duration::from_secs(200));
     eprintln!("[case1] watch: {r}");
-    assert_arrived("case 1", status, &r, goal);
+    let fin = assert_arrived("case 1", status, &r, goal);
+    assert_settled_at("case 1", &probe, goal);
+
     let offline = simulate_offline(&mut ros, "case1.yaml", start, goal);
-    eprintln!(
-        "[case1] time to goal: DDS {:?} s, offline {:?} s",
-        r["time_to_goal_s"].as_f64(),
-        offline["time_to_goal_s"].as_f64()
-    );
+    eprintln!("[case1] offline: {offline}; final pose over DDS {fin:?}");
+    assert_like_offline("case 1", &r, &offline);
 }
 
 /// Wall time: the sim robot dies mid-run; the navigator reports `stale_odom` within
