@@ -8,7 +8,7 @@
 //! failure the logs of all processes are printed.
 //!
 //! Most tests run the nodes on the sim robot's own simulated time (`publish_clock`, at
-//! [`SPEED`]x real time); the stale-odometry and two-robot tests run in wall time. Topics the
+//! [`SPEED`]x real time); the two-robot test runs in wall time. Topics the
 //! CLI does not show (`cmd_vel`, `odom`, the navigator's `~/state`) are read by a small
 //! in-process probe node built on the library and ros2-client.
 
@@ -33,8 +33,6 @@ use std::time::{Duration, Instant};
 const BIN: &str = env!("CARGO_BIN_EXE_navfield");
 /// Simulated seconds per wall-clock second in the sim-time tests.
 const SPEED: f64 = 4.0;
-/// The navigator's default `odom_timeout`, s.
-const ODOM_TIMEOUT: f64 = 0.5;
 /// The sim robot's default `cmd_vel_timeout`, s.
 const CMD_VEL_TIMEOUT: f64 = 1.0;
 /// The navigator's default goal tolerances.
@@ -889,63 +887,6 @@ fn case1_off_the_stable_manifold_arrives_without_collision() {
     let offline = simulate_offline(&mut ros, "case1.yaml", start, goal);
     eprintln!("[case1] offline: {offline}; final pose over DDS {fin:?}");
     assert_like_offline("case 1", &r, &offline);
-}
-
-/// Wall time: the sim robot dies mid-run; the navigator reports `stale_odom` within
-/// odom_timeout (plus a margin) and from then on commands only zero.
-#[test]
-fn stale_odometry_stops_the_robot() {
-    let mut ros = Ros::new("stale");
-    let sim = ros.sim_robot("", "case1.yaml", [3.5, 3.5, 0.0], false);
-    let nav = ros.navigator("", "case1.yaml", false);
-    let probe = ros.probe("");
-    probe.wait_ready();
-    let sent = Instant::now();
-    ros.goal("", [2.0, -2.0, 0.0], None);
-    probe.wait_state("navigating", sent, STARTUP, |s| s == "navigating");
-    probe.wait_driving(sent, STARTUP);
-    std::thread::sleep(Duration::from_millis(300));
-
-    let killed = Instant::now();
-    ros.crash(sim);
-    let margin = 2.0;
-    let (t_stale, _) = probe.wait_state(
-        "stale_odom",
-        killed,
-        Duration::from_secs_f64(ODOM_TIMEOUT + margin + 10.0),
-        |s| s == "stale_odom",
-    );
-    let latency = (t_stale - killed).as_secs_f64();
-    eprintln!("[stale] stale_odom {latency:.3} s after the sim robot was killed (odom_timeout {ODOM_TIMEOUT} s)");
-    assert!(
-        latency <= ODOM_TIMEOUT + margin,
-        "stale_odom came {latency:.3} s after the odometry stopped (odom_timeout {ODOM_TIMEOUT} s)"
-    );
-    assert!(
-        latency >= ODOM_TIMEOUT * 0.8,
-        "stale_odom came too early: {latency:.3} s"
-    );
-
-    // Commands in flight when the state changed may still arrive; after that, only zeros.
-    std::thread::sleep(Duration::from_millis(1500));
-    ros.assert_running(nav);
-    let after = probe.cmds_since(t_stale + Duration::from_millis(100));
-    eprintln!(
-        "[stale] {} cmd_vel messages in the 1.4 s after stale_odom",
-        after.len()
-    );
-    assert!(
-        after.len() >= 10,
-        "the navigator should keep commanding zero while stale: {after:?}"
-    );
-    assert!(
-        after.iter().all(|c| *c == (0.0, 0.0)),
-        "non-zero cmd_vel while stale: {after:?}"
-    );
-    assert_eq!(
-        probe.states().last().map(String::as_str),
-        Some("stale_odom")
-    );
 }
 
 /// A goal inside obstacle O1 and a goal in frame `map` are refused and stop the robot; a good

@@ -434,102 +434,114 @@ def test_markers_plan_and_potential(nodes, peer):
 
 
 # ------------------------------------------------------------------------------------------
-# 5. Bad input over the wire.
-
-@pytest.mark.time_limit(120)
-def test_bad_input_is_refused_and_the_node_takes_the_next_goal(nodes, peer):
-    nav = nodes.navigator(CASE2)
-    peer.discover(nodes.running_nodes())
-    robot = Robot(peer, odom=False, cmd=True, sim=False)
-    fake = FakeRobot(peer)
-    robot.wait_ready()
-    pose = (3.5, 3.5, 0.0)
-    fake.hold(pose, settle=0.3)
-
-    def good_goal(frame="odom"):
-        n = len(robot.state)
-        robot.send_goal(*GOAL0, frame=frame)
-        robot.wait_state("navigating", 20, since=n)
-        nc = len(robot.cmd)
-        peer.wait_for(lambda: any(not is_zero(t) for t in robot.cmd.since(nc)), 10, "no command while navigating")
-
-    def assert_stopped(what, window=0.5):
-        n = len(robot.cmd)
-        peer.spin_for(window)
-        late = [t for t in robot.cmd.since(n) if not is_zero(t)]
-        assert not late, f"{what}: {len(late)} nonzero cmd_vel, e.g. {late[0]}"
-        assert is_zero(robot.cmd.last), f"{what}: the last cmd_vel is {robot.cmd.last}"
-        assert nav.alive(), f"{what}: the navigator exited ({nav.popen.returncode})"
-
-    good_goal()
-
-    # NaN odometry: ignored; once good odometry stops, stale_odom and zero cmd_vel.
-    n = len(robot.state)
-    t_nan = time.monotonic()
-    fake.hold((float("nan"), 3.5, 0.0))
-    robot.wait_state("stale_odom", 5, since=n)
-    dt = time.monotonic() - t_nan
-    print(f"stale_odom {dt:.3f} s after NaN odometry began")
-    assert 0.4 < dt < 1.5, f"stale_odom {dt:.2f} s after the odometry became NaN (odom_timeout 0.5 s)"
-    assert_stopped("NaN odometry")
-    fake.hold((3.5, float("inf"), float("nan")))
-    assert_stopped("inf/NaN odometry", 0.3)
-    assert robot.state_now() == "stale_odom"
-    n = len(robot.state)
-    fake.hold(pose)
-    robot.wait_state("navigating", 5, since=n)
-
-    refusals = [
-        ("frame map", lambda: robot.send_goal(*GOAL0, frame="map"), ["'map'", "world frame"]),
-        ("inside O1", lambda: robot.send_goal(-1.5, 0.0, 0.0), ["obstacle", "O1"]),
-        ("outside", lambda: robot.send_goal(7.0, 0.0, 0.0), ["outside"]),
-        ("NaN", lambda: robot.send_goal(float("nan"), 0.0, 0.0), ["not finite"]),
-    ]
-    for what, send, words in refusals:
-        n = len(robot.state)
-        send()
-        s = robot.wait_state(lambda s: s.startswith("refused"), 20, since=n)
-        for w in words:
-            assert w in s, f"goal {what}: state {s!r} does not say {w!r}"
-        assert_stopped(f"goal {what}")
-        assert robot.state_now() == s, robot.states()
-        # The next good goal is taken (an empty frame_id counts as the world frame).
-        good_goal(frame="" if what == "NaN" else "odom")
-    assert nav.alive()
-
-
-# ------------------------------------------------------------------------------------------
-# 6. Faults.
+# 5. Faults and bad input: what the robot sees, in shared steps.
 
 WALL_TOL = {"xy_goal_tolerance": 0.02, "yaw_goal_tolerance": 0.02}
+ODOM_TIMEOUT = 0.5  # the navigator's default odom_timeout, s
+
+
+def at_rest(m) -> bool:
+    """An odometry message of a robot that does not move."""
+    return m.twist.twist.linear.x == 0.0 and m.twist.twist.angular.z == 0.0
+
+
+def drive_to(robot, goal=GOAL0, frame="odom", timeout=20.0) -> None:
+    """Sends a goal and waits until the navigator takes it: `navigating`, then a nonzero
+    cmd_vel (and, with odometry recorded, the robot moving)."""
+    n = len(robot.state)
+    robot.send_goal(*goal, frame=frame)
+    robot.wait_state("navigating", timeout, since=n)
+    nc = len(robot.cmd)
+    robot.peer.wait_for(lambda: any(not is_zero(t) for t in robot.cmd.since(nc)), 10, "no command while navigating")
+    if robot.odom is not None:
+        no = len(robot.odom)
+        robot.peer.wait_for(lambda: any(not at_rest(m) for m in robot.odom.since(no)), 10,
+                            lambda: f"the robot does not move: {robot.odom.last.twist.twist}")
+
+
+def assert_commands_stay_zero(robot, nav, what: str, window: float = 0.5) -> None:
+    """For `window` s from now on: no nonzero cmd_vel, the last one zero, the navigator alive."""
+    n = len(robot.cmd)
+    robot.peer.spin_for(window)
+    late = [t for t in robot.cmd.since(n) if not is_zero(t)]
+    assert not late, f"{what}: {len(late)} nonzero cmd_vel, e.g. {late[0]}"
+    assert is_zero(robot.cmd.last), f"{what}: the last cmd_vel is {robot.cmd.last}"
+    assert nav.alive(), f"{what}: the navigator exited ({nav.popen.returncode})"
+
+
+def assert_stale_stop(robot, nav, t_fault: float, n_state: int, n_cmd: int) -> float:
+    """Good odometry ended at `t_fault` (time.monotonic()): the first zero cmd_vel comes
+    odom_timeout later (plus a control period and a margin), `stale_odom` within 1.5 s, and
+    from then on the navigator keeps commanding zero and stays stale and alive. Returns when
+    `stale_odom` arrived."""
+    peer = robot.peer
+    peer.wait_for(lambda: any(is_zero(t) for t in robot.cmd.since(n_cmd)), 3, "no zero cmd_vel after odometry stopped")
+    i = next(i for i, (_, t) in enumerate(robot.cmd.items[n_cmd:], n_cmd) if is_zero(t))
+    dt = robot.cmd.items[i][0] - t_fault
+    print(f"zero cmd_vel {dt:.3f} s after the last good odometry")
+    assert 0.4 < dt < ODOM_TIMEOUT + 0.02 + 0.25, \
+        f"zero cmd_vel {dt:.3f} s after the last good odometry (odom_timeout {ODOM_TIMEOUT} s, period 0.02 s)"
+    robot.wait_state("stale_odom", 3, since=n_state)
+    t_stale = next(t for t, m in robot.state.items[n_state:] if m.data == "stale_odom")
+    dt = t_stale - t_fault
+    print(f"stale_odom {dt:.3f} s after the last good odometry")
+    assert 0.4 < dt < 1.5, f"stale_odom {dt:.2f} s after the last good odometry (odom_timeout {ODOM_TIMEOUT} s)"
+    # While stale: zero commands only, and they keep coming.
+    n = len(robot.cmd)
+    peer.spin_for(1.5)
+    held = robot.cmd.items[n:]
+    assert all(is_zero(t) for _, t in held), f"nonzero cmd_vel while stale: {[t for _, t in held if not is_zero(t)]}"
+    later = [t for t, _ in held if t >= t_stale + 0.1]
+    assert len(later) >= 10, f"only {len(later)} cmd_vel in the 1.4 s after stale_odom: the navigator should keep commanding zero"
+    assert any(t - t_stale < 0.5 for t, _ in held), "no cmd_vel in the 0.5 s after stale_odom"
+    assert robot.state_now() == "stale_odom", robot.states()
+    assert nav.alive(), f"the navigator exited ({nav.popen.returncode})"
+    return t_stale
 
 
 @pytest.mark.time_limit(120)
-def test_odometry_loss_stops_the_robot_and_a_restarted_sim_resumes(nodes, peer):
-    start = (1.0, 0.5, 0.3)
-    sim = nodes.sim_robot(CASE2, name="sim_robot", initial_pose=list(start))
-    nodes.navigator(CASE2, **WALL_TOL)
-    peer.discover(nodes.running_nodes())
-    robot = Robot(peer, cmd=True)
-    robot.wait_ready()
-    robot.send_goal(*GOAL0)
-    robot.wait_state("navigating", 20)
+@pytest.mark.parametrize("fault", ["sim_killed", "nan_odometry"])
+def test_stale_odometry_stops_the_robot_and_good_odometry_resumes(fault, nodes, peer):
+    """Odometry ends (the sim robot dies without a last word) or turns NaN/inf (ignored): the
+    navigator stops the robot and reports `stale_odom`; good odometry again resumes the goal."""
+    if fault == "sim_killed":
+        sim = nodes.sim_robot(CASE2, name="sim_robot", initial_pose=[1.0, 0.5, 0.3])
+        nav = nodes.navigator(CASE2, **WALL_TOL)
+        peer.discover(nodes.running_nodes())
+        robot = Robot(peer, cmd=True)
+        robot.wait_ready()
+    else:
+        pose = (3.5, 3.5, 0.0)
+        nav = nodes.navigator(CASE2)
+        peer.discover(nodes.running_nodes())
+        robot = Robot(peer, odom=False, cmd=True, sim=False)
+        fake = FakeRobot(peer)
+        robot.wait_ready()
+        fake.hold(pose, settle=0.3)
+    drive_to(robot)
     peer.spin_for(1.5)
     assert robot.state_now() == "navigating", robot.states()
     assert speed(robot.cmd.last) > 0.05, f"cmd_vel {robot.cmd.last}"
 
-    sim.kill()  # odometry stops without a last word
-    n_cmd = len(robot.cmd)
-    t_last_odom = robot.odom.items[-1][0]
-    peer.wait_for(lambda: any(is_zero(t) for t in robot.cmd.since(n_cmd)), 3, "no zero cmd_vel after odometry stopped")
-    i = next(i for i, (_, t) in enumerate(robot.cmd.items[n_cmd:], n_cmd) if is_zero(t))
-    dt = robot.cmd.items[i][0] - t_last_odom
-    print(f"zero cmd_vel {dt:.3f} s after the last odometry")
-    assert 0.4 < dt < 0.5 + 0.02 + 0.25, f"zero cmd_vel {dt:.3f} s after the last odometry (odom_timeout 0.5 s, period 0.02 s)"
-    robot.wait_state("stale_odom", 2)
-    n_cmd = len(robot.cmd)
-    peer.spin_for(0.5)
-    assert len(robot.cmd) > n_cmd and all(is_zero(t) for t in robot.cmd.since(n_cmd)), "cmd_vel not held at zero"
+    n_state, n_cmd = len(robot.state), len(robot.cmd)
+    t_kill = time.monotonic()
+    if fault == "sim_killed":
+        sim.kill()  # odometry stops without a last word
+        t_fault = robot.odom.items[-1][0]
+    else:
+        t_fault = t_kill
+        fake.hold((float("nan"), 3.5, 0.0))
+    t_stale = assert_stale_stop(robot, nav, t_fault, n_state, n_cmd)
+    assert t_stale - t_kill >= 0.8 * ODOM_TIMEOUT, f"stale_odom came too early: {t_stale - t_kill:.3f} s after the fault"
+
+    if fault == "nan_odometry":
+        fake.hold((3.5, float("inf"), float("nan")))
+        assert_commands_stay_zero(robot, nav, "inf/NaN odometry", 0.3)
+        assert robot.state_now() == "stale_odom"
+        n = len(robot.state)
+        fake.hold(pose)
+        robot.wait_state("navigating", 5, since=n)
+        return
 
     # The robot is where it stopped; a new sim there brings odometry back.
     here = robot.pose()
@@ -548,6 +560,35 @@ def test_odometry_loss_stops_the_robot_and_a_restarted_sim_resumes(nodes, peer):
     peer.spin_for(0.2)
     assert near_goal(robot.pose(), GOAL0), f"succeeded at {robot.pose()}"
     assert not any(robot.collisions())
+
+
+@pytest.mark.time_limit(120)
+def test_bad_goals_are_refused_and_the_node_takes_the_next_goal(nodes, peer):
+    nav = nodes.navigator(CASE2)
+    peer.discover(nodes.running_nodes())
+    robot = Robot(peer, odom=False, cmd=True, sim=False)
+    fake = FakeRobot(peer)
+    robot.wait_ready()
+    fake.hold((3.5, 3.5, 0.0), settle=0.3)
+    drive_to(robot)
+
+    refusals = [
+        ("frame map", lambda: robot.send_goal(*GOAL0, frame="map"), ["'map'", "world frame"]),
+        ("inside O1", lambda: robot.send_goal(-1.5, 0.0, 0.0), ["obstacle", "O1"]),
+        ("outside", lambda: robot.send_goal(7.0, 0.0, 0.0), ["outside"]),
+        ("NaN", lambda: robot.send_goal(float("nan"), 0.0, 0.0), ["not finite"]),
+    ]
+    for what, send, words in refusals:
+        n = len(robot.state)
+        send()
+        s = robot.wait_state(lambda s: s.startswith("refused"), 20, since=n)
+        for w in words:
+            assert w in s, f"goal {what}: state {s!r} does not say {w!r}"
+        assert_commands_stay_zero(robot, nav, f"goal {what}")
+        assert robot.state_now() == s, robot.states()
+        # The next good goal is taken (an empty frame_id counts as the world frame).
+        drive_to(robot, frame="" if what == "NaN" else "odom")
+    assert nav.alive()
 
 
 @pytest.mark.time_limit(90)
