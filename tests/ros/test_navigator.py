@@ -562,33 +562,74 @@ def test_stale_odometry_stops_the_robot_and_good_odometry_resumes(fault, nodes, 
     assert not any(robot.collisions())
 
 
+def assert_stop_after_goal(robot, nav, what: str, n_cmd: int, window: float = 0.5) -> None:
+    """After a goal the navigator did not take: from its first zero cmd_vel after index `n_cmd`
+    on (the stop it sends on receiving a goal, before it publishes the new state) every
+    command is zero, for `window` s more; the last one is zero; the navigator runs.
+
+    The commands before that stop are not judged by when they were processed: rclpy may run
+    the ~/state callback before that of a cmd_vel message sent earlier."""
+    robot.peer.spin_for(window)
+    cmds = robot.cmd.since(n_cmd)
+    first = next((i for i, t in enumerate(cmds) if is_zero(t)), None)
+    assert first is not None, f"{what}: no zero cmd_vel after the goal: {cmds[-3:]}"
+    late = [t for t in cmds[first:] if not is_zero(t)]
+    assert not late, f"{what}: {len(late)} nonzero cmd_vel after the stop, e.g. {late[0]}"
+    assert is_zero(robot.cmd.last), f"{what}: the last cmd_vel is {robot.cmd.last}"
+    assert nav.alive(), f"{what}: the navigator exited ({nav.popen.returncode})"
+
+
+def assert_robot_stops_and_stays(robot, what: str, n_odom: int, t_ref: float, window: float = 0.3) -> None:
+    """The odometry from index `n_odom` on shows the robot at rest within 0.9 s of `t_ref`
+    (so stopped by a command, not by the sim's 1 s cmd_vel_timeout), and not moving from
+    there for `window` s more."""
+    peer = robot.peer
+    peer.wait_for(lambda: any(at_rest(m) for m in robot.odom.since(n_odom)), 2,
+                  lambda: f"{what}: the robot does not stop: {robot.odom.last.twist.twist}")
+    i = next(i for i, (_, m) in enumerate(robot.odom.items[n_odom:], n_odom) if at_rest(m))
+    t_rest, stop = robot.odom.items[i][0], pose_of_odom(robot.odom.items[i][1])
+    assert t_rest - t_ref < 0.9, f"{what}: at rest only {t_rest - t_ref:.3f} s later: stopped by the timeout"
+    peer.spin_for(window)
+    after = robot.odom.since(i)
+    assert len(after) > 5, f"{what}: {len(after)} odometry messages in {window} s"
+    moved = [pose_of_odom(m) for m in after if not at_rest(m) or pose_of_odom(m) != stop]
+    assert not moved, f"{what}: the robot moved after it stopped at {stop}: {moved[:3]}"
+
+
+# (what, goal, frame, words the refusal must say)
+REFUSED_GOALS = [
+    ("frame map", GOAL0, "map", ["'map'", "world frame"]),
+    ("inside O1", (-1.5, 0.0, 0.0), "odom", ["obstacle", "O1"]),
+    ("outside", (7.0, 0.0, 0.0), "odom", ["outside"]),
+    ("NaN", (float("nan"), 0.0, 0.0), "odom", ["not finite"]),
+]
+
+
 @pytest.mark.time_limit(120)
-def test_bad_goals_are_refused_and_the_node_takes_the_next_goal(nodes, peer):
+def test_refused_goals_stop_the_robot_and_the_next_goal_is_taken(nodes, peer):
+    """Each bad goal is refused while the robot drives, with a reason; the navigator stops the
+    robot at once and it stays put; the next good goal is taken."""
+    nodes.sim_robot(CASE2, initial_pose=[3.5, 3.5, 0.0])
     nav = nodes.navigator(CASE2)
     peer.discover(nodes.running_nodes())
-    robot = Robot(peer, odom=False, cmd=True, sim=False)
-    fake = FakeRobot(peer)
+    robot = Robot(peer, cmd=True)
     robot.wait_ready()
-    fake.hold((3.5, 3.5, 0.0), settle=0.3)
-    drive_to(robot)
+    drive_to(robot)  # moving first, so that "stops" means something
 
-    refusals = [
-        ("frame map", lambda: robot.send_goal(*GOAL0, frame="map"), ["'map'", "world frame"]),
-        ("inside O1", lambda: robot.send_goal(-1.5, 0.0, 0.0), ["obstacle", "O1"]),
-        ("outside", lambda: robot.send_goal(7.0, 0.0, 0.0), ["outside"]),
-        ("NaN", lambda: robot.send_goal(float("nan"), 0.0, 0.0), ["not finite"]),
-    ]
-    for what, send, words in refusals:
-        n = len(robot.state)
-        send()
-        s = robot.wait_state(lambda s: s.startswith("refused"), 20, since=n)
+    for what, goal, frame, words in REFUSED_GOALS:
+        n_state, n_cmd, n_odom = len(robot.state), len(robot.cmd), len(robot.odom)
+        robot.send_goal(*goal, frame=frame)
+        s = robot.wait_state(lambda s: s.startswith("refused"), 20, since=n_state)
+        t_refused = next(t for t, m in robot.state.items[n_state:] if m.data == s)
         for w in words:
             assert w in s, f"goal {what}: state {s!r} does not say {w!r}"
-        assert_commands_stay_zero(robot, nav, f"goal {what}")
+        assert_stop_after_goal(robot, nav, f"goal {what}", n_cmd)
+        assert_robot_stops_and_stays(robot, f"goal {what}", n_odom, t_refused)
         assert robot.state_now() == s, robot.states()
         # The next good goal is taken (an empty frame_id counts as the world frame).
         drive_to(robot, frame="" if what == "NaN" else "odom")
     assert nav.alive()
+    assert not any(robot.collisions())
 
 
 @pytest.mark.time_limit(90)
