@@ -9,12 +9,11 @@
 //!
 //! Most tests run the nodes on the sim robot's own simulated time (`publish_clock`, at
 //! [`SPEED`]x real time); the two-robot test runs in wall time. Topics the
-//! CLI does not show (`cmd_vel`, `odom`, the navigator's `~/state`) are read by a small
+//! CLI does not show (`odom`, the navigator's `~/state`) are read by a small
 //! in-process probe node built on the library and ros2-client.
 
 use futures::StreamExt;
 use navfield::ros::msg::builtin_interfaces::TimeExt;
-use navfield::ros::msg::geometry_msgs::Twist;
 use navfield::ros::msg::nav_msgs::Odometry;
 use navfield::ros::msg::std_msgs::String as RosString;
 use navfield::ros::msg::RosMessageType;
@@ -33,8 +32,6 @@ use std::time::{Duration, Instant};
 const BIN: &str = env!("CARGO_BIN_EXE_navfield");
 /// Simulated seconds per wall-clock second in the sim-time tests.
 const SPEED: f64 = 4.0;
-/// The sim robot's default `cmd_vel_timeout`, s.
-const CMD_VEL_TIMEOUT: f64 = 1.0;
 /// The navigator's default goal tolerances.
 const XY_TOL: f64 = 0.01;
 const YAW_TOL: f64 = 0.01;
@@ -410,31 +407,12 @@ impl Ros {
         })
     }
 
-    fn assert_running(&mut self, p: Pid) {
-        let pr = self.proc(p);
-        assert!(
-            pr.running(),
-            "{} exited: {:?}\n{}",
-            pr.label,
-            pr.status,
-            pr.stderr()
-        );
-    }
-
     /// SIGINT, as Ctrl-C: the exit status (SIGKILL after 10 s, which fails the caller's check).
     fn interrupt(&mut self, p: Pid) -> ExitStatus {
         let pr = self.proc(p);
         assert!(pr.running(), "{} is not running: {:?}", pr.label, pr.status);
         pr.stop(Duration::from_secs(10));
         pr.status.expect("stopped")
-    }
-
-    /// SIGKILL: a crash, no goodbye messages.
-    fn crash(&mut self, p: Pid) {
-        let pr = self.proc(p);
-        assert!(pr.running(), "{} is not running: {:?}", pr.label, pr.status);
-        pr.signal("KILL");
-        let _ = pr.child.wait().map(|s| pr.status = Some(s));
     }
 
     fn probe(&self, ns: &str) -> Probe {
@@ -492,7 +470,7 @@ fn push_ns(args: &mut Vec<String>, ns: &str) {
 }
 
 // ---------------------------------------------------------------------------------------------
-// The probe: an in-process ROS node that records cmd_vel, odom and the navigator's ~/state.
+// The probe: an in-process ROS node that records odom and the navigator's ~/state.
 
 #[derive(Clone, Copy, Debug)]
 struct OdomSample {
@@ -568,7 +546,6 @@ where
 
 struct Probe {
     state: Log<String>,
-    cmd: Log<(f64, f64)>,
     odom: Log<OdomSample>,
     rt: Option<tokio::runtime::Runtime>,
     node: Option<Node>,
@@ -601,13 +578,6 @@ impl Probe {
             latched(),
             |m: RosString| m.data,
         );
-        let cmd = record(
-            &mut node,
-            &rt,
-            &relative_name(&ns, "cmd_vel").unwrap(),
-            best_effort(200),
-            |m: Twist| (m.linear.x, m.angular.z),
-        );
         let odom = record(
             &mut node,
             &rt,
@@ -619,7 +589,6 @@ impl Probe {
         rt.spawn(spinner.spin());
         Probe {
             state,
-            cmd,
             odom,
             rt: Some(rt),
             node: Some(node),
@@ -683,25 +652,6 @@ impl Probe {
                     .find(|(t, o)| *t >= since && pred(o))
             },
         )
-    }
-
-    fn cmds_since(&self, since: Instant) -> Vec<(f64, f64)> {
-        snapshot(&self.cmd)
-            .into_iter()
-            .filter(|(t, _)| *t >= since)
-            .map(|(_, c)| c)
-            .collect()
-    }
-
-    /// Waits until the robot is being driven: a non-zero cmd_vel and moving odometry.
-    fn wait_driving(&self, since: Instant, timeout: Duration) -> OdomSample {
-        wait_for("a non-zero cmd_vel", timeout, || {
-            self.cmds_since(since)
-                .iter()
-                .any(|c| c.0 != 0.0 || c.1 != 0.0)
-                .then_some(())
-        });
-        self.wait_odom("moving", since, timeout, |o| o.moving()).1
     }
 }
 
@@ -925,70 +875,6 @@ fn a_second_goal_preempts_the_first() {
         "{states:?}"
     );
     assert_settled_at("preemption", &probe, second);
-}
-
-/// The navigator dies mid-run (SIGKILL: no stop command); the sim robot stops by itself once
-/// no cmd_vel arrived for cmd_vel_timeout.
-#[test]
-fn the_sim_robot_stops_when_cmd_vel_stops() {
-    let mut ros = Ros::new("cmd_timeout");
-    let sim = ros.sim_robot("", "case1.yaml", [3.5, 3.5, 0.0], true);
-    let nav = ros.navigator("", "case1.yaml", true);
-    let probe = ros.probe("");
-    probe.wait_ready();
-    let t0 = Instant::now();
-    ros.goal("", [2.0, -2.0, 0.0], None);
-    probe.wait_state("navigating", t0, STARTUP, |s| s == "navigating");
-    probe.wait_driving(t0, STARTUP);
-    probe.wait_odom("0.3 m from the start", t0, Duration::from_secs(60), |o| {
-        o.distance_to(3.5, 3.5) >= 0.3
-    });
-
-    let killed = Instant::now();
-    ros.crash(nav);
-    let (_, at_kill) = probe.last_odom().unwrap();
-    assert!(
-        at_kill.moving(),
-        "should be moving when the navigator dies: {at_kill:?}"
-    );
-    let (_, stop) = probe.wait_odom("at rest", killed, Duration::from_secs(30), |o| !o.moving());
-    // When the last command arrived, in sim time: the newest odometry received before it
-    // (an estimate that can only be early).
-    let odom = snapshot(&probe.odom);
-    let last_cmd_at = snapshot(&probe.cmd)
-        .last()
-        .map(|(t, _)| *t)
-        .expect("cmd_vel seen");
-    let t_cmd = odom
-        .iter()
-        .rev()
-        .find(|(t, _)| *t <= last_cmd_at)
-        .map(|(_, o)| o.stamp)
-        .expect("odometry");
-    let (since_kill, since_cmd) = (stop.stamp - at_kill.stamp, stop.stamp - t_cmd);
-    eprintln!(
-        "[cmd_timeout] at rest {since_kill:.3} s (sim) after the last odometry before the kill, {since_cmd:.3} s after the last cmd_vel (cmd_vel_timeout {CMD_VEL_TIMEOUT} s)"
-    );
-    let margin = 0.5;
-    assert!(
-        since_kill <= CMD_VEL_TIMEOUT + margin,
-        "stopped {since_kill:.3} s after the navigator died (cmd_vel_timeout {CMD_VEL_TIMEOUT} s)"
-    );
-    assert!(
-        since_cmd >= 0.5 * CMD_VEL_TIMEOUT,
-        "stopped only {since_cmd:.3} s after the last command: the command should be held until the timeout"
-    );
-    std::thread::sleep(Duration::from_millis(500));
-    let (_, later) = probe.last_odom().unwrap();
-    assert!(
-        later.stamp > stop.stamp + 1.0,
-        "sim time should keep running: {stop:?} -> {later:?}"
-    );
-    assert!(
-        !later.moving() && later.distance_to(stop.x, stop.y) == 0.0 && later.yaw == stop.yaw,
-        "moved after stopping: {stop:?} -> {later:?}"
-    );
-    ros.assert_running(sim);
 }
 
 /// Two robots in namespaces robot1 and robot2 on one domain, each with its own navigator

@@ -30,6 +30,7 @@ from conftest import (
     pose_of_odom,
     qos_latched,
     qos_reliable,
+    stamp_s,
     wrap,
     yaw_of,
 )
@@ -634,33 +635,34 @@ def test_refused_goals_stop_the_robot_and_the_next_goal_is_taken(nodes, peer):
 
 @pytest.mark.time_limit(90)
 def test_sim_stops_the_robot_when_the_navigator_dies(nodes, peer):
-    nodes.sim_robot(CASE2, initial_pose=[1.0, 1.5, 0.0])
+    sim = nodes.sim_robot(CASE2, initial_pose=[1.0, 1.5, 0.0])
     nav = nodes.navigator(CASE2, **WALL_TOL)
     peer.discover(nodes.running_nodes())
     robot = Robot(peer, cmd=True)
     robot.wait_ready()
-    robot.send_goal(*GOAL0)
-    robot.wait_state("navigating", 20)
+    drive_to(robot)
     peer.spin_for(1.5)
     moving = robot.odom.last.twist.twist
-    assert abs(moving.linear.x) + abs(moving.angular.z) > 0.05, f"not moving: {moving}"
+    assert abs(moving.linear.x) + abs(moving.angular.z) > 0.05, f"not moving when the navigator dies: {moving}"
 
     nav.kill()  # no zero command at shutdown: the sim's cmd_vel_timeout (1 s) must stop it
     t_last_cmd = robot.cmd.items[-1][0]
     n = len(robot.odom)
-
-    def stopped():
-        return any(m.twist.twist.linear.x == 0.0 and m.twist.twist.angular.z == 0.0 for m in robot.odom.since(n))
-
-    peer.wait_for(stopped, 3, lambda: f"odometry twist still {robot.odom.last.twist.twist} after the navigator died")
-    i = next(i for i, (_, m) in enumerate(robot.odom.items[n:], n)
-             if m.twist.twist.linear.x == 0.0 and m.twist.twist.angular.z == 0.0)
+    peer.wait_for(lambda: any(at_rest(m) for m in robot.odom.since(n)), 3,
+                  lambda: f"odometry twist still {robot.odom.last.twist.twist} after the navigator died")
+    i = next(i for i, (_, m) in enumerate(robot.odom.items[n:], n) if at_rest(m))
     dt = robot.odom.items[i][0] - t_last_cmd
     print(f"robot stopped {dt:.3f} s after the last cmd_vel")
     assert 0.9 < dt < 1.5, f"the robot stopped {dt:.3f} s after the last cmd_vel (cmd_vel_timeout 1.0 s)"
-    stop_pose = pose_of_odom(robot.odom.items[i][1])
+    stop = robot.odom.items[i][1]
     peer.spin_for(0.5)
-    assert pose_of_odom(robot.odom.last) == stop_pose, "the robot moved after it stopped"
+    # Odometry goes on (the sim runs), and the robot stays exactly where it stopped.
+    after = robot.odom.since(i)
+    span = stamp_s(after[-1].header.stamp) - stamp_s(stop.header.stamp)
+    assert span > 0.4, f"odometry stopped coming: {span:.3f} s of stamps in the 0.5 s after the stop"
+    moved = [pose_of_odom(m) for m in after if not at_rest(m) or pose_of_odom(m) != pose_of_odom(stop)]
+    assert not moved, f"the robot moved after it stopped at {pose_of_odom(stop)}: {moved[:3]}"
+    assert sim.alive(), f"the sim robot exited ({sim.popen.returncode})"
     assert not any(robot.collisions())
 
 
