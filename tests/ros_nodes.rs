@@ -407,14 +407,6 @@ impl Ros {
         })
     }
 
-    /// SIGINT, as Ctrl-C: the exit status (SIGKILL after 10 s, which fails the caller's check).
-    fn interrupt(&mut self, p: Pid) -> ExitStatus {
-        let pr = self.proc(p);
-        assert!(pr.running(), "{} is not running: {:?}", pr.label, pr.status);
-        pr.stop(Duration::from_secs(10));
-        pr.status.expect("stopped")
-    }
-
     fn probe(&self, ns: &str) -> Probe {
         Probe::new(self.domain(), ns)
     }
@@ -782,8 +774,8 @@ fn case2_over_dds_arrives_like_the_offline_simulation() {
     let start = [3.5, 3.5, 0.0];
     let goal = [0.0, 0.0, 0.0];
     let mut ros = Ros::new("case2");
-    let sim = ros.sim_robot("", "case2.yaml", start, true);
-    let nav = ros.navigator("", "case2.yaml", true);
+    ros.sim_robot("", "case2.yaml", start, true);
+    ros.navigator("", "case2.yaml", true);
     let probe = ros.probe("");
     let w = ros.watch("", goal, 150.0);
     probe.wait_ready();
@@ -796,24 +788,6 @@ fn case2_over_dds_arrives_like_the_offline_simulation() {
     let offline = simulate_offline(&mut ros, "case2.yaml", start, goal);
     eprintln!("[case2] offline: {offline}; final pose over DDS {fin:?}");
     assert_like_offline("case 2", &r, &offline);
-
-    // Ctrl-C ends both nodes cleanly.
-    for p in [nav, sim] {
-        let status = ros.interrupt(p);
-        let pr = ros.proc(p);
-        assert!(
-            status.success(),
-            "{} on SIGINT: {status}\n{}",
-            pr.label,
-            pr.stderr()
-        );
-        assert!(
-            pr.stderr().contains("shutting down"),
-            "{}: no shutdown message\n{}",
-            pr.label,
-            pr.stderr()
-        );
-    }
 }
 
 /// Case 1 from a start off the saddle's stable manifold: around the pillar to the goal without

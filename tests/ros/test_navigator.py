@@ -667,23 +667,31 @@ def test_sim_stops_the_robot_when_the_navigator_dies(nodes, peer):
 
 
 @pytest.mark.time_limit(60)
-def test_navigator_shutdown_sends_a_zero_command(nodes, peer):
-    nodes.sim_robot(CASE2, initial_pose=[1.0, 1.5, 0.0])
+def test_ctrl_c_stops_the_robot_and_ends_both_nodes_cleanly(nodes, peer):
+    """SIGINT (Ctrl-C): the navigator sends a zero command before it goes, and exits 0; so does
+    the sim robot; both say that they shut down."""
+    sim = nodes.sim_robot(CASE2, initial_pose=[1.0, 1.5, 0.0])
     nav = nodes.navigator(CASE2)
     peer.discover(nodes.running_nodes())
     robot = Robot(peer, cmd=True)
     robot.wait_ready()
-    robot.send_goal(*GOAL0)
-    robot.wait_state("navigating", 20)
+    drive_to(robot)
     peer.spin_for(1.0)
     n_cmd, n_odom = len(robot.cmd), len(robot.odom)
     nav.signal(signal.SIGINT)
     t = time.monotonic()
     peer.wait_for(lambda: any(is_zero(c) for c in robot.cmd.since(n_cmd)), 5, "no zero cmd_vel at shutdown")
-    peer.wait_for(lambda: any(m.twist.twist.linear.x == 0.0 and m.twist.twist.angular.z == 0.0
-                              for m in robot.odom.since(n_odom)), 5, "the robot did not stop")
+    peer.wait_for(lambda: any(at_rest(m) for m in robot.odom.since(n_odom)), 5, "the robot did not stop")
     assert time.monotonic() - t < 0.9, "stopped by the timeout, not by the navigator's last command"
-    assert nav.popen.wait(10) == 0, f"navigator exit status {nav.popen.returncode}"
+    for p in (nav, sim):
+        if p is sim:
+            p.signal(signal.SIGINT)
+        try:
+            status = p.popen.wait(10)
+        except subprocess.TimeoutExpired:
+            pytest.fail(f"{p.name} still runs 10 s after SIGINT", pytrace=False)
+        assert status == 0, f"{p.name} exit status {status} on SIGINT:\n{p.tail()}"
+        assert "shutting down" in p.log_text(), f"{p.name}: no shutdown message:\n{p.tail()}"
 
 
 @pytest.mark.time_limit(150)
