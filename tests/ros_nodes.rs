@@ -832,6 +832,7 @@ fn a_second_goal_preempts_the_first() {
         o.distance_to(start[0], start[1]) >= 0.5
     });
     eprintln!("[preempt] second goal sent at {mid:?}");
+    let t_second = Instant::now();
     ros.goal("", second, None);
     let (status, r) = ros.watch_result(w, Duration::from_secs(200));
     eprintln!("[preempt] watch: {r}");
@@ -847,6 +848,12 @@ fn a_second_goal_preempts_the_first() {
         states.iter().filter(|s| *s == "succeeded").count(),
         1,
         "{states:?}"
+    );
+    assert!(
+        snapshot(&probe.state)
+            .iter()
+            .all(|(t, s)| *t >= t_second || s != "succeeded"),
+        "succeeded before the second goal: {states:?}"
     );
     assert_settled_at("preemption", &probe, second);
 }

@@ -694,29 +694,6 @@ def test_ctrl_c_stops_the_robot_and_ends_both_nodes_cleanly(nodes, peer):
         assert "shutting down" in p.log_text(), f"{p.name}: no shutdown message:\n{p.tail()}"
 
 
-@pytest.mark.time_limit(150)
-def test_a_new_goal_preempts_the_old_one(nodes, peer):
-    nodes.sim_robot(CASE2, **sim_time_params())
-    nodes.navigator(CASE2, use_sim_time=True)
-    peer.discover(nodes.running_nodes())
-    robot = Robot(peer)
-    robot.wait_ready()
-    first, second = (-3.0, -3.0, 1.0), GOAL0
-    robot.send_goal(*first)
-    robot.wait_state("navigating", 20)
-    peer.spin_for(2.0)
-    mid = robot.pose()
-    assert math.dist(mid[:2], (3.5, 3.5)) > 0.1, f"the robot did not move toward the first goal: {mid}"
-    n = len(robot.state)
-    robot.send_goal(*second)
-    robot.wait_state("planning", 10, since=n)
-    robot.wait_state("succeeded", 120, since=n)
-    assert "succeeded" not in robot.states()[:n], robot.states()
-    peer.spin_for(0.2)
-    assert near_goal(robot.pose(), second), f"succeeded at {robot.pose()}, second goal {second}"
-    assert not any(robot.collisions())
-
-
 # ------------------------------------------------------------------------------------------
 # The interface as the README documents it, seen on the wire by rclpy's graph.
 
