@@ -7,8 +7,8 @@
 //! (SIGINT, then SIGKILL after a grace period) when the test ends, also when it fails; on a
 //! failure the logs of all processes are printed.
 //!
-//! Most tests run the nodes on the sim robot's own simulated time (`publish_clock`, at
-//! [`SPEED`]x real time); the two-robot test runs in wall time. Topics the
+//! The two nodes run on the sim robot's own simulated time (`publish_clock`, at [`SPEED`]x
+//! real time); the fleet test runs `navfield fleet`, all robots in one process. Topics the
 //! CLI does not show (`odom`, the navigator's `~/state`) are read by a small
 //! in-process probe node built on the library and ros2-client.
 
@@ -856,62 +856,6 @@ fn a_second_goal_preempts_the_first() {
         "succeeded before the second goal: {states:?}"
     );
     assert_settled_at("preemption", &probe, second);
-}
-
-/// Two robots in namespaces robot1 and robot2 on one domain, each with its own navigator
-/// (wall time: two sim robots cannot both own the global /clock), reach their own goals.
-#[test]
-fn two_namespaced_robots_reach_their_own_goals_together() {
-    let worlds = "case1.yaml";
-    let robots = [
-        ("robot1", [1.0, 1.0, 0.0], [2.5, 1.0, 0.0]),
-        ("robot2", [1.0, -1.0, 0.0], [2.5, -1.5, 0.0]),
-    ];
-    let mut ros = Ros::new("two_robots");
-    for (ns, start, _) in &robots {
-        ros.sim_robot(ns, worlds, *start, false);
-        ros.navigator(ns, worlds, false);
-    }
-    let watches: Vec<Pid> = robots
-        .iter()
-        .map(|(ns, _, goal)| ros.watch(ns, *goal, 120.0))
-        .collect();
-    let t0 = Instant::now();
-    for (ns, _, goal) in &robots {
-        ros.goal(ns, *goal, None);
-    }
-    let both_sent = t0.elapsed().as_secs_f64();
-    for ((ns, start, goal), w) in robots.iter().zip(&watches) {
-        let (status, r) = ros.watch_result(*w, Duration::from_secs(180));
-        eprintln!("[two_robots] {ns}: {r}");
-        let fin = assert_arrived(ns, status, &r, *goal);
-        let wall = r["wall_s"].as_f64().unwrap_or(f64::NAN);
-        // Each arrival after both goals were out: they navigated at the same time.
-        assert!(
-            wall > both_sent,
-            "{ns} finished before both goals were sent: {wall} s vs {both_sent} s"
-        );
-        let moved = (fin[0] - start[0]).hypot(fin[1] - start[1]);
-        assert!(moved > 1.0, "{ns} did not travel: {fin:?}");
-        let others: Vec<_> = robots.iter().filter(|(o, _, _)| o != ns).collect();
-        for (o, _, g) in others {
-            assert!(
-                (fin[0] - g[0]).hypot(fin[1] - g[1]) > 0.4,
-                "{ns} ended at {o}'s goal: {fin:?}"
-            );
-        }
-        let states: Vec<&str> = r["states"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .filter_map(Value::as_str)
-            .collect();
-        assert_eq!(
-            states.iter().filter(|s| **s == "planning").count(),
-            1,
-            "{ns} took one goal: {states:?}"
-        );
-    }
 }
 
 #[test]

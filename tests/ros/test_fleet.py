@@ -13,14 +13,15 @@ FLEET = {
     "robot1": ((1.0, 0.5, 0.3), (0.0, 0.0, 0.0)),
     "robot2": ((1.0, -1.0, 0.3), (0.0, -1.0, 0.0)),
 }
-TOL = {"xy_goal_tolerance": 0.02, "yaw_goal_tolerance": 0.02}
+# The navigator's default goal tolerances.
+XY_TOL = YAW_TOL = 0.01
 
 
 @pytest.mark.time_limit(120)
 def test_two_namespaced_robots_reach_their_own_goals(nodes, peer):
     for ns, (start, _) in FLEET.items():
         nodes.sim_robot(CASE2, "--namespace", ns, name=f"{ns}_sim", initial_pose=list(start))
-        nodes.navigator(CASE2, "--namespace", ns, name=f"{ns}_navigator", **TOL)
+        nodes.navigator(CASE2, "--namespace", ns, name=f"{ns}_navigator")
     # The peer's participant may have to be made anew (see Peer.discover); the robots are not.
     peer.discover(nodes.running_nodes())
     robots = {ns: Robot(peer, ns) for ns in FLEET}
@@ -62,10 +63,12 @@ def test_two_namespaced_robots_reach_their_own_goals(nodes, peer):
     for ns, r in robots.items():
         goal = FLEET[ns][1]
         x, y, th = r.pose()
-        assert math.hypot(x - goal[0], y - goal[1]) < 0.025 and abs(wrap(th - goal[2])) < 0.025, \
+        assert math.hypot(x - goal[0], y - goal[1]) <= XY_TOL and abs(wrap(th - goal[2])) <= YAW_TOL, \
             f"{ns} succeeded at {(x, y, th)}, its goal is {goal}"
         assert r.collisions() and not any(r.collisions()), f"{ns}: collisions {r.collisions()}"
         assert not any(s.startswith("refused") for s in r.states()), r.states()
+        # Each navigator took its own goal only.
+        assert r.states().count("planning") == 1, f"{ns}: {r.states()}"
     # Each navigator's success came while the other robot was still on its way or done too:
     # the two runs overlapped in time.
     t_nav = {ns: next(t for t, m in r.state.items if m.data == "navigating") for ns, r in robots.items()}
