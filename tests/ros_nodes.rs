@@ -9,13 +9,13 @@
 //!
 //! The two nodes run on the sim robot's own simulated time (`publish_clock`, at [`SPEED`]x
 //! real time); the fleet test runs `navfield fleet`, all robots in one process. Topics the
-//! CLI does not show (`odom`, the navigator's `~/state`) are read by a small
+//! CLI does not show (`odom`, `~/state`, `~/collision`) are read by a small
 //! in-process probe node built on the library and ros2-client.
 
 use futures::StreamExt;
 use navfield::ros::msg::builtin_interfaces::TimeExt;
 use navfield::ros::msg::nav_msgs::Odometry;
-use navfield::ros::msg::std_msgs::String as RosString;
+use navfield::ros::msg::std_msgs::{Bool, String as RosString};
 use navfield::ros::msg::RosMessageType;
 use navfield::ros::{best_effort, latched, private_topic, relative_name, subscription, tool_node};
 use ros2_client::{Context, Name, Node, QosProfile};
@@ -462,7 +462,8 @@ fn push_ns(args: &mut Vec<String>, ns: &str) {
 }
 
 // ---------------------------------------------------------------------------------------------
-// The probe: an in-process ROS node that records odom and the navigator's ~/state.
+// The probe: an in-process ROS node that records odom, the navigator's ~/state and the sim
+// robot's ~/collision.
 
 #[derive(Clone, Copy, Debug)]
 struct OdomSample {
@@ -538,6 +539,7 @@ where
 
 struct Probe {
     state: Log<String>,
+    collision: Log<bool>,
     odom: Log<OdomSample>,
     rt: Option<tokio::runtime::Runtime>,
     node: Option<Node>,
@@ -577,10 +579,18 @@ impl Probe {
             best_effort(200),
             OdomSample::of,
         );
+        let collision = record(
+            &mut node,
+            &rt,
+            &private_topic(&ns, "sim_robot", "collision"),
+            latched(),
+            |m: Bool| m.data,
+        );
         let spinner = node.spinner().expect("probe spinner");
         rt.spawn(spinner.spin());
         Probe {
             state,
+            collision,
             odom,
             rt: Some(rt),
             node: Some(node),
@@ -693,6 +703,17 @@ fn assert_arrived(what: &str, status: ExitStatus, r: &Value, goal: [f64; 3]) -> 
     );
     assert_eq!(r["collided"], Value::Bool(false), "{what}: collision: {r}");
     assert_eq!(r["final_state"], "succeeded", "{what}: {r}");
+    let states: Vec<&str> = r["states"]
+        .as_array()
+        .unwrap_or_else(|| panic!("{what}: no states: {r}"))
+        .iter()
+        .filter_map(Value::as_str)
+        .collect();
+    assert!(states.contains(&"navigating"), "{what}: {states:?}");
+    assert!(
+        !states.iter().any(|s| s.starts_with("refused")),
+        "{what}: {states:?}"
+    );
     assert!(status.success(), "{what}: watch exited with {status}: {r}");
     let p: Vec<f64> = r["final_pose"]
         .as_array()
@@ -762,6 +783,40 @@ fn assert_settled_at(what: &str, probe: &Probe, goal: [f64; 3]) {
         dp <= XY_TOL && dth <= YAW_TOL,
         "{what}: settled {dp:.4} m / {dth:.4} rad from the goal {goal:?}: {b:?}"
     );
+    assert_eq!(
+        probe.states().last().map(String::as_str),
+        Some("succeeded"),
+        "{what}"
+    );
+}
+
+/// The robot really drove from `start` to `goal` over DDS: the first odometry is at the start,
+/// the path is at least 0.9 of the straight distance long, and the sim robot reported no
+/// collision (its latched ~/collision came, and was never true).
+fn assert_drove(what: &str, probe: &Probe, start: [f64; 3], goal: [f64; 3]) {
+    let odom: Vec<OdomSample> = snapshot(&probe.odom).into_iter().map(|(_, o)| o).collect();
+    let first = odom.first().expect("odometry");
+    assert!(
+        first.distance_to(start[0], start[1]) < 1e-9,
+        "{what}: the first odometry {first:?} is not at the start {start:?}"
+    );
+    let path: f64 = odom
+        .windows(2)
+        .map(|w| w[1].distance_to(w[0].x, w[0].y))
+        .sum();
+    let straight = (goal[0] - start[0]).hypot(goal[1] - start[1]);
+    assert!(
+        path > 0.9 * straight,
+        "{what}: path length {path:.3} m, straight distance {straight:.3} m"
+    );
+    let collision: Vec<bool> = snapshot(&probe.collision)
+        .into_iter()
+        .map(|(_, c)| c)
+        .collect();
+    assert!(
+        !collision.is_empty() && !collision.contains(&true),
+        "{what}: ~/collision {collision:?}"
+    );
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -784,6 +839,7 @@ fn case2_over_dds_arrives_like_the_offline_simulation() {
     eprintln!("[case2] watch: {r}");
     let fin = assert_arrived("case 2", status, &r, goal);
     assert_settled_at("case 2", &probe, goal);
+    assert_drove("case 2", &probe, start, goal);
 
     let offline = simulate_offline(&mut ros, "case2.yaml", start, goal);
     eprintln!("[case2] offline: {offline}; final pose over DDS {fin:?}");
@@ -807,6 +863,7 @@ fn case1_off_the_stable_manifold_arrives_without_collision() {
     eprintln!("[case1] watch: {r}");
     let fin = assert_arrived("case 1", status, &r, goal);
     assert_settled_at("case 1", &probe, goal);
+    assert_drove("case 1", &probe, start, goal);
 
     let offline = simulate_offline(&mut ros, "case1.yaml", start, goal);
     eprintln!("[case1] offline: {offline}; final pose over DDS {fin:?}");
