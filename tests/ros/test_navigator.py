@@ -81,6 +81,106 @@ def cancel(peer, ns: str = "") -> Trigger.Response:
 
 
 # ------------------------------------------------------------------------------------------
+# Steps the tests share: taking a goal, and what must follow a fault or a bad goal.
+
+WALL_TOL = {"xy_goal_tolerance": 0.02, "yaw_goal_tolerance": 0.02}
+ODOM_TIMEOUT = 0.5  # the navigator's default odom_timeout, s
+
+
+def at_rest(m) -> bool:
+    """An odometry message of a robot that does not move."""
+    return m.twist.twist.linear.x == 0.0 and m.twist.twist.angular.z == 0.0
+
+
+def drive_to(robot, goal=GOAL0, frame="odom", timeout=20.0) -> None:
+    """Sends a goal and waits until the navigator takes it: `navigating`, then a nonzero
+    cmd_vel (and, with odometry recorded, the robot moving)."""
+    n = len(robot.state)
+    robot.send_goal(*goal, frame=frame)
+    robot.wait_state("navigating", timeout, since=n)
+    nc = len(robot.cmd)
+    robot.peer.wait_for(lambda: any(not is_zero(t) for t in robot.cmd.since(nc)), 10, "no command while navigating")
+    if robot.odom is not None:
+        no = len(robot.odom)
+        robot.peer.wait_for(lambda: any(not at_rest(m) for m in robot.odom.since(no)), 10,
+                            lambda: f"the robot does not move: {robot.odom.last.twist.twist}")
+
+
+def assert_commands_stay_zero(robot, nav, what: str, window: float = 0.5) -> None:
+    """For `window` s from now on: no nonzero cmd_vel, the last one zero, the navigator alive."""
+    n = len(robot.cmd)
+    robot.peer.spin_for(window)
+    late = [t for t in robot.cmd.since(n) if not is_zero(t)]
+    assert not late, f"{what}: {len(late)} nonzero cmd_vel, e.g. {late[0]}"
+    assert is_zero(robot.cmd.last), f"{what}: the last cmd_vel is {robot.cmd.last}"
+    assert nav.alive(), f"{what}: the navigator exited ({nav.popen.returncode})"
+
+
+def assert_stale_stop(robot, nav, t_fault: float, n_state: int, n_cmd: int) -> float:
+    """Good odometry ended at `t_fault` (time.monotonic()): the first zero cmd_vel comes
+    odom_timeout later (plus a control period and a margin), `stale_odom` within 1.5 s, and
+    from then on the navigator keeps commanding zero and stays stale and alive. Returns when
+    `stale_odom` arrived."""
+    peer = robot.peer
+    peer.wait_for(lambda: any(is_zero(t) for t in robot.cmd.since(n_cmd)), 3, "no zero cmd_vel after odometry stopped")
+    i = next(i for i, (_, t) in enumerate(robot.cmd.items[n_cmd:], n_cmd) if is_zero(t))
+    dt = robot.cmd.items[i][0] - t_fault
+    print(f"zero cmd_vel {dt:.3f} s after the last good odometry")
+    assert 0.4 < dt < ODOM_TIMEOUT + 0.02 + 0.25, \
+        f"zero cmd_vel {dt:.3f} s after the last good odometry (odom_timeout {ODOM_TIMEOUT} s, period 0.02 s)"
+    robot.wait_state("stale_odom", 3, since=n_state)
+    t_stale = next(t for t, m in robot.state.items[n_state:] if m.data == "stale_odom")
+    dt = t_stale - t_fault
+    print(f"stale_odom {dt:.3f} s after the last good odometry")
+    assert 0.4 < dt < 1.5, f"stale_odom {dt:.2f} s after the last good odometry (odom_timeout {ODOM_TIMEOUT} s)"
+    # While stale: zero commands only, and they keep coming.
+    n = len(robot.cmd)
+    peer.spin_for(1.5)
+    held = robot.cmd.items[n:]
+    assert all(is_zero(t) for _, t in held), f"nonzero cmd_vel while stale: {[t for _, t in held if not is_zero(t)]}"
+    later = [t for t, _ in held if t >= t_stale + 0.1]
+    assert len(later) >= 10, f"only {len(later)} cmd_vel in the 1.4 s after stale_odom: the navigator should keep commanding zero"
+    assert any(t - t_stale < 0.5 for t, _ in held), "no cmd_vel in the 0.5 s after stale_odom"
+    assert robot.state_now() == "stale_odom", robot.states()
+    assert nav.alive(), f"the navigator exited ({nav.popen.returncode})"
+    return t_stale
+
+
+def assert_stop_after_goal(robot, nav, what: str, n_cmd: int, window: float = 0.5) -> None:
+    """After a goal the navigator did not take: from its first zero cmd_vel after index `n_cmd`
+    on (the stop it sends on receiving a goal, before it publishes the new state) every
+    command is zero, for `window` s more; the last one is zero; the navigator runs.
+
+    The commands before that stop are not judged by when they were processed: rclpy may run
+    the ~/state callback before that of a cmd_vel message sent earlier."""
+    robot.peer.spin_for(window)
+    cmds = robot.cmd.since(n_cmd)
+    first = next((i for i, t in enumerate(cmds) if is_zero(t)), None)
+    assert first is not None, f"{what}: no zero cmd_vel after the goal: {cmds[-3:]}"
+    late = [t for t in cmds[first:] if not is_zero(t)]
+    assert not late, f"{what}: {len(late)} nonzero cmd_vel after the stop, e.g. {late[0]}"
+    assert is_zero(robot.cmd.last), f"{what}: the last cmd_vel is {robot.cmd.last}"
+    assert nav.alive(), f"{what}: the navigator exited ({nav.popen.returncode})"
+
+
+def assert_robot_stops_and_stays(robot, what: str, n_odom: int, t_ref: float, window: float = 0.3) -> None:
+    """The odometry from index `n_odom` on shows the robot at rest within 0.9 s of `t_ref`
+    (so stopped by a command, not by the sim's 1 s cmd_vel_timeout), and not moving from
+    there for `window` s more."""
+    peer = robot.peer
+    peer.wait_for(lambda: any(at_rest(m) for m in robot.odom.since(n_odom)), 2,
+                  lambda: f"{what}: the robot does not stop: {robot.odom.last.twist.twist}")
+    i = next(i for i, (_, m) in enumerate(robot.odom.items[n_odom:], n_odom) if at_rest(m))
+    t_rest, stop = robot.odom.items[i][0], pose_of_odom(robot.odom.items[i][1])
+    assert t_rest - t_ref < 0.9, f"{what}: at rest only {t_rest - t_ref:.3f} s later: stopped by the timeout"
+    peer.spin_for(window)
+    after = robot.odom.since(i)
+    assert len(after) > 5, f"{what}: {len(after)} odometry messages in {window} s"
+    moved = [pose_of_odom(m) for m in after if not at_rest(m) or pose_of_odom(m) != stop]
+    assert not moved, f"{what}: the robot moved after it stopped at {stop}: {moved[:3]}"
+
+
+# ------------------------------------------------------------------------------------------
 # 1. A goal by `scripts/ros2 topic pub --once`, both nodes running: the navigator takes it.
 
 def _goal_from_example(text: str) -> tuple[float, float, float, str]:
@@ -206,9 +306,7 @@ def test_cmd_vel_equals_navfield_control_for_the_same_pose(nodes, peer):
 
     # Warm up the whole chain once.
     fake.hold(poses[0], settle=0.3)
-    robot.send_goal(*GOAL0)
-    robot.wait_state("navigating", 20)
-    peer.wait_for(lambda: any(not is_zero(t) for t in robot.cmd.msgs), 10, "no cmd_vel while navigating")
+    drive_to(robot)
 
     bad = []
     worst = 0.0
@@ -435,70 +533,7 @@ def test_markers_plan_and_potential(nodes, peer):
 
 
 # ------------------------------------------------------------------------------------------
-# 5. Faults and bad input: what the robot sees, in shared steps.
-
-WALL_TOL = {"xy_goal_tolerance": 0.02, "yaw_goal_tolerance": 0.02}
-ODOM_TIMEOUT = 0.5  # the navigator's default odom_timeout, s
-
-
-def at_rest(m) -> bool:
-    """An odometry message of a robot that does not move."""
-    return m.twist.twist.linear.x == 0.0 and m.twist.twist.angular.z == 0.0
-
-
-def drive_to(robot, goal=GOAL0, frame="odom", timeout=20.0) -> None:
-    """Sends a goal and waits until the navigator takes it: `navigating`, then a nonzero
-    cmd_vel (and, with odometry recorded, the robot moving)."""
-    n = len(robot.state)
-    robot.send_goal(*goal, frame=frame)
-    robot.wait_state("navigating", timeout, since=n)
-    nc = len(robot.cmd)
-    robot.peer.wait_for(lambda: any(not is_zero(t) for t in robot.cmd.since(nc)), 10, "no command while navigating")
-    if robot.odom is not None:
-        no = len(robot.odom)
-        robot.peer.wait_for(lambda: any(not at_rest(m) for m in robot.odom.since(no)), 10,
-                            lambda: f"the robot does not move: {robot.odom.last.twist.twist}")
-
-
-def assert_commands_stay_zero(robot, nav, what: str, window: float = 0.5) -> None:
-    """For `window` s from now on: no nonzero cmd_vel, the last one zero, the navigator alive."""
-    n = len(robot.cmd)
-    robot.peer.spin_for(window)
-    late = [t for t in robot.cmd.since(n) if not is_zero(t)]
-    assert not late, f"{what}: {len(late)} nonzero cmd_vel, e.g. {late[0]}"
-    assert is_zero(robot.cmd.last), f"{what}: the last cmd_vel is {robot.cmd.last}"
-    assert nav.alive(), f"{what}: the navigator exited ({nav.popen.returncode})"
-
-
-def assert_stale_stop(robot, nav, t_fault: float, n_state: int, n_cmd: int) -> float:
-    """Good odometry ended at `t_fault` (time.monotonic()): the first zero cmd_vel comes
-    odom_timeout later (plus a control period and a margin), `stale_odom` within 1.5 s, and
-    from then on the navigator keeps commanding zero and stays stale and alive. Returns when
-    `stale_odom` arrived."""
-    peer = robot.peer
-    peer.wait_for(lambda: any(is_zero(t) for t in robot.cmd.since(n_cmd)), 3, "no zero cmd_vel after odometry stopped")
-    i = next(i for i, (_, t) in enumerate(robot.cmd.items[n_cmd:], n_cmd) if is_zero(t))
-    dt = robot.cmd.items[i][0] - t_fault
-    print(f"zero cmd_vel {dt:.3f} s after the last good odometry")
-    assert 0.4 < dt < ODOM_TIMEOUT + 0.02 + 0.25, \
-        f"zero cmd_vel {dt:.3f} s after the last good odometry (odom_timeout {ODOM_TIMEOUT} s, period 0.02 s)"
-    robot.wait_state("stale_odom", 3, since=n_state)
-    t_stale = next(t for t, m in robot.state.items[n_state:] if m.data == "stale_odom")
-    dt = t_stale - t_fault
-    print(f"stale_odom {dt:.3f} s after the last good odometry")
-    assert 0.4 < dt < 1.5, f"stale_odom {dt:.2f} s after the last good odometry (odom_timeout {ODOM_TIMEOUT} s)"
-    # While stale: zero commands only, and they keep coming.
-    n = len(robot.cmd)
-    peer.spin_for(1.5)
-    held = robot.cmd.items[n:]
-    assert all(is_zero(t) for _, t in held), f"nonzero cmd_vel while stale: {[t for _, t in held if not is_zero(t)]}"
-    later = [t for t, _ in held if t >= t_stale + 0.1]
-    assert len(later) >= 10, f"only {len(later)} cmd_vel in the 1.4 s after stale_odom: the navigator should keep commanding zero"
-    assert any(t - t_stale < 0.5 for t, _ in held), "no cmd_vel in the 0.5 s after stale_odom"
-    assert robot.state_now() == "stale_odom", robot.states()
-    assert nav.alive(), f"the navigator exited ({nav.popen.returncode})"
-    return t_stale
-
+# 5. Faults and bad input.
 
 @pytest.mark.time_limit(120)
 @pytest.mark.parametrize("fault", ["sim_killed", "nan_odometry"])
@@ -561,40 +596,6 @@ def test_stale_odometry_stops_the_robot_and_good_odometry_resumes(fault, nodes, 
     peer.spin_for(0.2)
     assert near_goal(robot.pose(), GOAL0), f"succeeded at {robot.pose()}"
     assert not any(robot.collisions())
-
-
-def assert_stop_after_goal(robot, nav, what: str, n_cmd: int, window: float = 0.5) -> None:
-    """After a goal the navigator did not take: from its first zero cmd_vel after index `n_cmd`
-    on (the stop it sends on receiving a goal, before it publishes the new state) every
-    command is zero, for `window` s more; the last one is zero; the navigator runs.
-
-    The commands before that stop are not judged by when they were processed: rclpy may run
-    the ~/state callback before that of a cmd_vel message sent earlier."""
-    robot.peer.spin_for(window)
-    cmds = robot.cmd.since(n_cmd)
-    first = next((i for i, t in enumerate(cmds) if is_zero(t)), None)
-    assert first is not None, f"{what}: no zero cmd_vel after the goal: {cmds[-3:]}"
-    late = [t for t in cmds[first:] if not is_zero(t)]
-    assert not late, f"{what}: {len(late)} nonzero cmd_vel after the stop, e.g. {late[0]}"
-    assert is_zero(robot.cmd.last), f"{what}: the last cmd_vel is {robot.cmd.last}"
-    assert nav.alive(), f"{what}: the navigator exited ({nav.popen.returncode})"
-
-
-def assert_robot_stops_and_stays(robot, what: str, n_odom: int, t_ref: float, window: float = 0.3) -> None:
-    """The odometry from index `n_odom` on shows the robot at rest within 0.9 s of `t_ref`
-    (so stopped by a command, not by the sim's 1 s cmd_vel_timeout), and not moving from
-    there for `window` s more."""
-    peer = robot.peer
-    peer.wait_for(lambda: any(at_rest(m) for m in robot.odom.since(n_odom)), 2,
-                  lambda: f"{what}: the robot does not stop: {robot.odom.last.twist.twist}")
-    i = next(i for i, (_, m) in enumerate(robot.odom.items[n_odom:], n_odom) if at_rest(m))
-    t_rest, stop = robot.odom.items[i][0], pose_of_odom(robot.odom.items[i][1])
-    assert t_rest - t_ref < 0.9, f"{what}: at rest only {t_rest - t_ref:.3f} s later: stopped by the timeout"
-    peer.spin_for(window)
-    after = robot.odom.since(i)
-    assert len(after) > 5, f"{what}: {len(after)} odometry messages in {window} s"
-    moved = [pose_of_odom(m) for m in after if not at_rest(m) or pose_of_odom(m) != stop]
-    assert not moved, f"{what}: the robot moved after it stopped at {stop}: {moved[:3]}"
 
 
 # (what, goal, frame, words the refusal must say)
