@@ -6,6 +6,10 @@ use nalgebra::Point2;
 use navfield::critical::critical_points;
 use navfield::navigation::NavigationFunction;
 use navfield::world::{World, WorldError};
+use proptest::prelude::*;
+use proptest::sample::{select, Index};
+use proptest::test_runner::{RngAlgorithm, TestRng, TestRunner};
+use std::cell::Cell;
 use std::collections::BTreeSet;
 use std::path::Path;
 use std::sync::mpsc;
@@ -338,22 +342,6 @@ fn inflation_of_eccentric_shapes_exceeds_the_robot_radius() {
     assert!((b.disk_radius - 1.6 * b.shape.semi_axes.max()).abs() < 1e-12);
 }
 
-/// A small deterministic generator (Knuth's MMIX LCG), so the mutations need no new crates.
-struct Lcg(u64);
-
-impl Lcg {
-    fn next(&mut self) -> u64 {
-        self.0 = self
-            .0
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        self.0 >> 33
-    }
-    fn below(&mut self, n: usize) -> usize {
-        (self.next() % n as u64) as usize
-    }
-}
-
 /// Replacements that hit the validation paths rather than only the parser.
 const TOKENS: &[&str] = &[
     ".nan",
@@ -382,94 +370,171 @@ const TOKENS: &[&str] = &[
     "9",
 ];
 
-fn mutate(base: &str, rng: &mut Lcg) -> String {
-    let mut bytes = base.as_bytes().to_vec();
-    let mut lines: Vec<String> = base.lines().map(str::to_string).collect();
-    let rounds = 1 + rng.below(3);
-    let line_mode = rng.below(3) != 0;
-    for _ in 0..rounds {
-        if line_mode {
-            let i = rng.below(lines.len());
-            match rng.below(8) {
-                0 => {
-                    lines.remove(i);
+/// Bytes a byte edit may write: YAML's punctuation, digits, and what numbers are made of.
+const BYTES: &[u8] = b" :-[],{}#.0123456789en\n\t";
+
+/// An edit of one line of a world file.
+#[derive(Debug, Clone)]
+enum LineEdit {
+    Remove(Index),
+    /// A copy of the first line, inserted before the second.
+    Duplicate(Index, Index),
+    Swap(Index, Index),
+    /// The line's value (after its last ':', ',' or '[', up to ',', ']', '}' or '#') replaced.
+    ReplaceValue(Index, &'static str),
+    /// The line's indentation set to this many spaces.
+    Reindent(Index, usize),
+}
+
+/// An edit of the file's bytes.
+#[derive(Debug, Clone)]
+enum ByteEdit {
+    Remove(Index),
+    Insert(Index, u8),
+    Set(Index, u8),
+    InsertToken(Index, &'static str),
+}
+
+/// One to three edits of a world file, all of lines or all of bytes.
+#[derive(Debug, Clone)]
+enum Mutation {
+    Lines(Vec<LineEdit>),
+    Bytes(Vec<ByteEdit>),
+}
+
+fn line_edit() -> impl Strategy<Value = LineEdit> {
+    prop_oneof![
+        1 => any::<Index>().prop_map(LineEdit::Remove),
+        1 => any::<(Index, Index)>().prop_map(|(i, j)| LineEdit::Duplicate(i, j)),
+        1 => any::<(Index, Index)>().prop_map(|(i, j)| LineEdit::Swap(i, j)),
+        4 => (any::<Index>(), select(TOKENS)).prop_map(|(i, t)| LineEdit::ReplaceValue(i, t)),
+        1 => (any::<Index>(), 0..6usize).prop_map(|(i, n)| LineEdit::Reindent(i, n)),
+    ]
+}
+
+fn byte_edit() -> impl Strategy<Value = ByteEdit> {
+    prop_oneof![
+        any::<Index>().prop_map(ByteEdit::Remove),
+        any::<(Index, u8)>().prop_map(|(i, b)| ByteEdit::Insert(i, b)),
+        (any::<Index>(), select(BYTES)).prop_map(|(i, b)| ByteEdit::Set(i, b)),
+        (any::<Index>(), select(TOKENS)).prop_map(|(i, t)| ByteEdit::InsertToken(i, t)),
+    ]
+}
+
+fn mutation() -> impl Strategy<Value = Mutation> {
+    prop_oneof![
+        2 => prop::collection::vec(line_edit(), 1..=3).prop_map(Mutation::Lines),
+        1 => prop::collection::vec(byte_edit(), 1..=3).prop_map(Mutation::Bytes),
+    ]
+}
+
+fn mutate(base: &str, m: &Mutation) -> String {
+    match m {
+        Mutation::Lines(edits) => {
+            let mut lines: Vec<String> = base.lines().map(str::to_string).collect();
+            for e in edits {
+                match e {
+                    LineEdit::Remove(i) => {
+                        lines.remove(i.index(lines.len()));
+                    }
+                    LineEdit::Duplicate(i, j) => {
+                        let l = lines[i.index(lines.len())].clone();
+                        lines.insert(j.index(lines.len()), l);
+                    }
+                    LineEdit::Swap(i, j) => {
+                        let (i, j) = (i.index(lines.len()), j.index(lines.len()));
+                        lines.swap(i, j);
+                    }
+                    LineEdit::ReplaceValue(i, t) => {
+                        let i = i.index(lines.len());
+                        let l = &lines[i];
+                        let cut = l.rfind([':', ',', '[']).map_or(0, |k| k + 1);
+                        let tail = l[cut..].trim_start_matches(' ');
+                        let end = tail.find([',', ']', '}', '#']).unwrap_or(tail.len());
+                        let head = &l[..l.len() - tail.len()];
+                        lines[i] = format!("{head}{t}{}", &tail[end..]);
+                    }
+                    LineEdit::Reindent(i, n) => {
+                        let i = i.index(lines.len());
+                        lines[i] = " ".repeat(*n) + lines[i].trim_start();
+                    }
                 }
-                1 => {
-                    let l = lines[i].clone();
-                    lines.insert(rng.below(lines.len()), l);
-                }
-                2 => {
-                    let j = rng.below(lines.len());
-                    lines.swap(i, j);
-                }
-                3..=6 => {
-                    // Replace one value (after a ':' or inside brackets) with a token.
-                    let l = &lines[i];
-                    let cut = l.rfind([':', ',', '[']).map_or(0, |k| k + 1);
-                    let tail = l[cut..].trim_start_matches(' ');
-                    let end = tail.find([',', ']', '}', '#']).unwrap_or(tail.len());
-                    let t = TOKENS[rng.below(TOKENS.len())];
-                    let head = &l[..l.len() - tail.len()];
-                    lines[i] = format!("{head}{t}{}", &tail[end..]);
-                }
-                _ => {
-                    let indent = " ".repeat(rng.below(6));
-                    let l = lines[i].trim_start().to_string();
-                    lines[i] = indent + &l;
+                if lines.is_empty() {
+                    lines.push(String::new());
                 }
             }
-            if lines.is_empty() {
-                lines.push(String::new());
-            }
-        } else {
-            let i = rng.below(bytes.len().max(1));
-            match rng.below(4) {
-                0 if !bytes.is_empty() => {
-                    bytes.remove(i);
-                }
-                1 => bytes.insert(i.min(bytes.len()), rng.next() as u8),
-                2 if !bytes.is_empty() => bytes[i] = b" :-[],{}#.0123456789en\n\t"[rng.below(25)],
-                _ => {
-                    let t = TOKENS[rng.below(TOKENS.len())].as_bytes();
-                    let at = i.min(bytes.len());
-                    bytes.splice(at..at, t.iter().copied());
-                }
-            }
+            lines.join("\n")
         }
-    }
-    if line_mode {
-        lines.join("\n")
-    } else {
-        String::from_utf8_lossy(&bytes).into_owned()
+        Mutation::Bytes(edits) => {
+            let mut bytes = base.as_bytes().to_vec();
+            for e in edits {
+                match e {
+                    ByteEdit::Remove(i) if !bytes.is_empty() => {
+                        bytes.remove(i.index(bytes.len()));
+                    }
+                    ByteEdit::Set(i, b) if !bytes.is_empty() => {
+                        let i = i.index(bytes.len());
+                        bytes[i] = *b;
+                    }
+                    ByteEdit::Insert(i, b) => {
+                        let at = i.index(bytes.len() + 1);
+                        bytes.insert(at, *b);
+                    }
+                    ByteEdit::InsertToken(i, t) => {
+                        let at = i.index(bytes.len() + 1);
+                        bytes.splice(at..at, t.bytes());
+                    }
+                    ByteEdit::Remove(_) | ByteEdit::Set(..) => {}
+                }
+            }
+            String::from_utf8_lossy(&bytes).into_owned()
+        }
     }
 }
 
+/// 200 mutations of Case 2's world file (a fixed seed, so every run tries the same ones), each
+/// loaded in bounded time: loaded, or refused with a message; never a panic or a hang. A failing
+/// mutation is shrunk to a smallest one that still fails.
 #[test]
 fn mutated_worlds_never_panic() {
     let base = std::fs::read_to_string("config/worlds/case2.yaml").unwrap();
-    let mut rng = Lcg(0x5eed_2015);
-    let (mut ok, mut refused, mut invalid) = (0, 0, 0);
-    let mut failures = Vec::new();
-    for k in 0..200 {
-        let text = mutate(&base, &mut rng);
+    let config = ProptestConfig {
+        cases: 200,
+        failure_persistence: None,
+        // A hang costs 30 s a try: shrink for at most a few minutes.
+        max_shrink_time: 180_000,
+        ..ProptestConfig::default()
+    };
+    let mut runner =
+        TestRunner::new_with_rng(config, TestRng::deterministic_rng(RngAlgorithm::ChaCha));
+    let (ok, refused, invalid) = (Cell::new(0), Cell::new(0), Cell::new(0));
+    let result = runner.run(&mutation(), |m| {
+        let text = mutate(&base, &m);
         let t = text.clone();
         match bounded(30, move || World::from_yaml(&t).map(|_| ())) {
-            Ok(Ok(Ok(()))) => ok += 1,
+            Ok(Ok(Ok(()))) => ok.set(ok.get() + 1),
             Ok(Ok(Err(e))) => {
-                refused += 1;
-                invalid += matches!(e, WorldError::Invalid { .. }) as usize;
-                assert!(!e.to_string().is_empty(), "mutation {k}: empty message");
+                refused.set(refused.get() + 1);
+                if matches!(e, WorldError::Invalid { .. }) {
+                    invalid.set(invalid.get() + 1);
+                }
+                prop_assert!(!e.to_string().is_empty(), "empty message for\n{text}");
             }
-            Ok(Err(p)) => failures.push(format!("mutation {k} panicked: {p}\n{text}")),
-            Err(()) => failures.push(format!("mutation {k}: no answer within 30 s\n{text}")),
+            Ok(Err(p)) => prop_assert!(false, "panicked: {p}\n{text}"),
+            Err(()) => prop_assert!(false, "no answer within 30 s\n{text}"),
         }
+        Ok(())
+    });
+    if let Err(e) = result {
+        panic!("{e}");
     }
-    assert!(failures.is_empty(), "{}", failures.join("\n---\n"));
+    let (ok, refused, invalid) = (ok.get(), refused.get(), invalid.get());
     // Both outcomes occur, so the mutations reach the validation as well as the parser.
     assert!(
         ok > 0 && invalid > 0,
         "ok {ok}, refused {refused} ({invalid} invalid)"
     );
+    assert_eq!(ok + refused, 200, "every case ran once");
     eprintln!("mutations: {ok} loaded, {refused} refused ({invalid} by validation)");
 }
 
