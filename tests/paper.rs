@@ -1,5 +1,6 @@
 //! Reproduction of Urakubo (2015), Sect. 3.4, and the library's behaviour beyond it.
 
+use approx::assert_abs_diff_eq;
 use nalgebra::Point2;
 use navfield::control::ControlParams;
 use navfield::critical::{critical_points, CriticalKind};
@@ -39,8 +40,8 @@ fn case1_has_one_saddle_at_the_papers_point() {
     let s = saddles[0];
     // The paper prints (-3.36, 0.0); θ_s = π/2.
     assert_eq!((s.x * 100.0).round() / 100.0, -3.36);
-    assert!(s.y.abs() < 0.005);
-    assert!((s.theta_s.unwrap() - PI / 2.0).abs() < 1e-9);
+    assert_abs_diff_eq!(s.y, 0.0, epsilon = 0.005);
+    assert_abs_diff_eq!(s.theta_s.unwrap(), PI / 2.0, epsilon = 1e-9);
     assert_eq!(s.attracting, Some(true));
     assert!(
         sc.critical.warnings.is_empty(),

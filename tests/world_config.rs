@@ -2,6 +2,7 @@
 //! names the field (and the value, where there is one); the shipped worlds and the good
 //! fixtures load; random mutations of a world never panic.
 
+use approx::assert_abs_diff_eq;
 use nalgebra::Point2;
 use navfield::critical::critical_points;
 use navfield::navigation::NavigationFunction;
@@ -258,7 +259,7 @@ fn room_has_the_advertised_layout() {
     let w = load(Path::new("config/worlds/room.yaml"));
     assert_eq!(w.nav.kappa, 4.0);
     assert_eq!(w.nav.lambda_s, 1e8);
-    assert!((w.inflation - 0.25).abs() < 1e-12);
+    assert_abs_diff_eq!(w.inflation, 0.25, epsilon = 1e-12);
     let fp = &w.footprints;
     assert_eq!(fp[0].exponent, 4.0);
     assert_eq!((fp[0].semi_axes.x, fp[0].semi_axes.y), (6.0, 4.0));
@@ -314,7 +315,7 @@ fn defaults_are_as_documented() {
     let o = &w.inner()[0];
     assert_eq!(o.name, "obstacles[0]");
     assert_eq!(o.shape.rotation.angle(), 0.0);
-    assert!((o.disk_radius - 0.8 * 0.5).abs() < 1e-12);
+    assert_abs_diff_eq!(o.disk_radius, 0.8 * 0.5, epsilon = 1e-12);
     assert_eq!(o.disk_center, Point2::new(1.0, 2.0));
     assert_eq!(o.star_center, Point2::new(1.0, 2.0));
 }
@@ -324,7 +325,7 @@ fn defaults_are_as_documented() {
 #[test]
 fn inflation_of_eccentric_shapes_exceeds_the_robot_radius() {
     let w = load(&Path::new(GOOD).join("inflated.yaml"));
-    assert!((w.inflation - 0.3).abs() < 1e-12);
+    assert_abs_diff_eq!(w.inflation, 0.3, epsilon = 1e-12);
     let circle = &w.inner()[0];
     let grow_c = circle.shape.semi_axes.x - w.footprints[1].semi_axes.x;
     assert!((0.3..0.301).contains(&grow_c), "circle grows by {grow_c}");
@@ -334,12 +335,24 @@ fn inflation_of_eccentric_shapes_exceeds_the_robot_radius() {
         grow_e > 0.35,
         "a 2 x 0.5 ellipse grows by {grow_e}, more than 0.3"
     );
-    assert!((ellipse.shape.semi_axes.y - ellipse.shape.semi_axes.x + 1.5).abs() < 1e-9);
-    assert!((ellipse.disk_radius - 0.8 * ellipse.shape.semi_axes.min()).abs() < 1e-12);
+    assert_abs_diff_eq!(
+        ellipse.shape.semi_axes.y,
+        ellipse.shape.semi_axes.x - 1.5,
+        epsilon = 1e-9
+    );
+    assert_abs_diff_eq!(
+        ellipse.disk_radius,
+        0.8 * ellipse.shape.semi_axes.min(),
+        epsilon = 1e-12
+    );
     let b = w.boundary();
     let shrink = w.footprints[0].semi_axes.x - b.shape.semi_axes.x;
     assert!(shrink >= 0.3, "boundary shrinks by {shrink}");
-    assert!((b.disk_radius - 1.6 * b.shape.semi_axes.max()).abs() < 1e-12);
+    assert_abs_diff_eq!(
+        b.disk_radius,
+        1.6 * b.shape.semi_axes.max(),
+        epsilon = 1e-12
+    );
 }
 
 /// Replacements that hit the validation paths rather than only the parser.
