@@ -7,18 +7,18 @@
 //! (SIGINT, then SIGKILL after a grace period) when the test ends, also when it fails; on a
 //! failure the logs of all processes are printed.
 //!
-//! Most tests run the nodes on the sim robot's own simulated time (`publish_clock`, at
-//! [`SPEED`]x real time); the stale-odometry and two-robot tests run in wall time. Topics the
-//! CLI does not show (`cmd_vel`, `odom`, the navigator's `~/state`) are read by a small
+//! The two nodes run on the sim robot's own simulated time (`publish_clock`, at [`SPEED`]x
+//! real time); the fleet test runs `navfield fleet`, all robots in one process. Topics the
+//! CLI does not show (`odom`, `~/state`, `~/collision`) are read by a small
 //! in-process probe node built on the library and ros2-client.
 
 use futures::StreamExt;
 use navfield::ros::msg::builtin_interfaces::TimeExt;
-use navfield::ros::msg::geometry_msgs::Twist;
 use navfield::ros::msg::nav_msgs::Odometry;
-use navfield::ros::msg::std_msgs::String as RosString;
-use navfield::ros::{best_effort, latched, private_topic, relative_name, subscription};
-use ros2_client::{Context, Node, NodeName, NodeOptions};
+use navfield::ros::msg::std_msgs::{Bool, String as RosString};
+use navfield::ros::msg::RosMessageType;
+use navfield::ros::{best_effort, latched, private_topic, relative_name, subscription, tool_node};
+use ros2_client::{Context, Name, Node, QosProfile};
 use serde_json::Value;
 use std::f64::consts::PI;
 use std::fs;
@@ -32,10 +32,6 @@ use std::time::{Duration, Instant};
 const BIN: &str = env!("CARGO_BIN_EXE_navfield");
 /// Simulated seconds per wall-clock second in the sim-time tests.
 const SPEED: f64 = 4.0;
-/// The navigator's default `odom_timeout`, s.
-const ODOM_TIMEOUT: f64 = 0.5;
-/// The sim robot's default `cmd_vel_timeout`, s.
-const CMD_VEL_TIMEOUT: f64 = 1.0;
 /// The navigator's default goal tolerances.
 const XY_TOL: f64 = 0.01;
 const YAW_TOL: f64 = 0.01;
@@ -411,33 +407,6 @@ impl Ros {
         })
     }
 
-    fn assert_running(&mut self, p: Pid) {
-        let pr = self.proc(p);
-        assert!(
-            pr.running(),
-            "{} exited: {:?}\n{}",
-            pr.label,
-            pr.status,
-            pr.stderr()
-        );
-    }
-
-    /// SIGINT, as Ctrl-C: the exit status (SIGKILL after 10 s, which fails the caller's check).
-    fn interrupt(&mut self, p: Pid) -> ExitStatus {
-        let pr = self.proc(p);
-        assert!(pr.running(), "{} is not running: {:?}", pr.label, pr.status);
-        pr.stop(Duration::from_secs(10));
-        pr.status.expect("stopped")
-    }
-
-    /// SIGKILL: a crash, no goodbye messages.
-    fn crash(&mut self, p: Pid) {
-        let pr = self.proc(p);
-        assert!(pr.running(), "{} is not running: {:?}", pr.label, pr.status);
-        pr.signal("KILL");
-        let _ = pr.child.wait().map(|s| pr.status = Some(s));
-    }
-
     fn probe(&self, ns: &str) -> Probe {
         Probe::new(self.domain(), ns)
     }
@@ -493,7 +462,8 @@ fn push_ns(args: &mut Vec<String>, ns: &str) {
 }
 
 // ---------------------------------------------------------------------------------------------
-// The probe: an in-process ROS node that records cmd_vel, odom and the navigator's ~/state.
+// The probe: an in-process ROS node that records odom, the navigator's ~/state and the sim
+// robot's ~/collision.
 
 #[derive(Clone, Copy, Debug)]
 struct OdomSample {
@@ -506,6 +476,18 @@ struct OdomSample {
 }
 
 impl OdomSample {
+    fn of(o: Odometry) -> OdomSample {
+        let p = &o.pose.pose;
+        OdomSample {
+            stamp: o.header.stamp.as_secs_f64(),
+            x: p.position.x,
+            y: p.position.y,
+            yaw: p.orientation.yaw(),
+            v: o.twist.twist.linear.x,
+            w: o.twist.twist.angular.z,
+        }
+    }
+
     fn moving(&self) -> bool {
         self.v != 0.0 || self.w != 0.0
     }
@@ -527,9 +509,37 @@ fn snapshot<T: Clone>(log: &Log<T>) -> Vec<(Instant, T)> {
     log.lock().unwrap_or_else(|p| p.into_inner()).clone()
 }
 
+/// Subscribes `node` to `topic` and records every message, as `f` makes it, with its arrival
+/// time; the messages are read on `rt`.
+fn record<M, T>(
+    node: &mut Node,
+    rt: &tokio::runtime::Runtime,
+    topic: &Name,
+    qos: QosProfile,
+    f: impl Fn(M) -> T + Send + 'static,
+) -> Log<T>
+where
+    M: RosMessageType + Send + Sync + 'static,
+    T: Send + 'static,
+{
+    let sub = subscription::<M>(node, topic, qos)
+        .unwrap_or_else(|e| panic!("probe subscription {topic}: {e}"));
+    let log: Log<T> = Default::default();
+    let out = log.clone();
+    rt.spawn(async move {
+        let mut s = Box::pin(sub.async_stream());
+        while let Some(m) = s.next().await {
+            if let Ok((m, _)) = m {
+                push(&out, f(m));
+            }
+        }
+    });
+    log
+}
+
 struct Probe {
     state: Log<String>,
-    cmd: Log<(f64, f64)>,
+    collision: Log<bool>,
     odom: Log<OdomSample>,
     rt: Option<tokio::runtime::Runtime>,
     node: Option<Node>,
@@ -544,90 +554,43 @@ impl Probe {
             .expect("DDS participant for the probe");
         let context = Context::from_domain_participant(dp).expect("ROS context for the probe");
         let ns = navfield::ros::namespace(ns).expect("valid namespace");
-        let name = NodeName::new(&ns, &format!("probe_{}_{domain}", std::process::id()))
-            .expect("valid node name");
-        let mut node = context
-            .new_node(
-                name,
-                NodeOptions::new()
-                    .enable_rosout(false)
-                    .start_parameter_services(false),
-            )
-            .expect("probe node");
-        let state_sub = subscription::<RosString>(
-            &mut node,
-            &private_topic(&ns, "navigator", "state"),
-            latched(),
+        let mut node = tool_node(
+            &context,
+            &ns,
+            &format!("probe_{}_{domain}", std::process::id()),
         )
-        .expect("~/state subscription");
-        let cmd_sub = subscription::<Twist>(
-            &mut node,
-            &relative_name(&ns, "cmd_vel").unwrap(),
-            best_effort(200),
-        )
-        .expect("cmd_vel subscription");
-        let odom_sub = subscription::<Odometry>(
-            &mut node,
-            &relative_name(&ns, "odom").unwrap(),
-            best_effort(200),
-        )
-        .expect("odom subscription");
+        .expect("probe node");
         let rt = tokio::runtime::Builder::new_multi_thread()
             .worker_threads(1)
             .enable_all()
             .build()
             .expect("tokio runtime for the probe");
+        let state = record(
+            &mut node,
+            &rt,
+            &private_topic(&ns, "navigator", "state"),
+            latched(),
+            |m: RosString| m.data,
+        );
+        let odom = record(
+            &mut node,
+            &rt,
+            &relative_name(&ns, "odom").unwrap(),
+            best_effort(200),
+            OdomSample::of,
+        );
+        let collision = record(
+            &mut node,
+            &rt,
+            &private_topic(&ns, "sim_robot", "collision"),
+            latched(),
+            |m: Bool| m.data,
+        );
         let spinner = node.spinner().expect("probe spinner");
         rt.spawn(spinner.spin());
-        let (state, cmd, odom): (Log<String>, Log<(f64, f64)>, Log<OdomSample>) =
-            Default::default();
-        {
-            let log = state.clone();
-            rt.spawn(async move {
-                let mut s = Box::pin(state_sub.async_stream());
-                while let Some(m) = s.next().await {
-                    if let Ok((m, _)) = m {
-                        push(&log, m.data);
-                    }
-                }
-            });
-        }
-        {
-            let log = cmd.clone();
-            rt.spawn(async move {
-                let mut s = Box::pin(cmd_sub.async_stream());
-                while let Some(m) = s.next().await {
-                    if let Ok((m, _)) = m {
-                        push(&log, (m.linear.x, m.angular.z));
-                    }
-                }
-            });
-        }
-        {
-            let log = odom.clone();
-            rt.spawn(async move {
-                let mut s = Box::pin(odom_sub.async_stream());
-                while let Some(m) = s.next().await {
-                    if let Ok((o, _)) = m {
-                        let p = &o.pose.pose;
-                        push(
-                            &log,
-                            OdomSample {
-                                stamp: o.header.stamp.as_secs_f64(),
-                                x: p.position.x,
-                                y: p.position.y,
-                                yaw: p.orientation.yaw(),
-                                v: o.twist.twist.linear.x,
-                                w: o.twist.twist.angular.z,
-                            },
-                        );
-                    }
-                }
-            });
-        }
         Probe {
             state,
-            cmd,
+            collision,
             odom,
             rt: Some(rt),
             node: Some(node),
@@ -692,25 +655,6 @@ impl Probe {
             },
         )
     }
-
-    fn cmds_since(&self, since: Instant) -> Vec<(f64, f64)> {
-        snapshot(&self.cmd)
-            .into_iter()
-            .filter(|(t, _)| *t >= since)
-            .map(|(_, c)| c)
-            .collect()
-    }
-
-    /// Waits until the robot is being driven: a non-zero cmd_vel and moving odometry.
-    fn wait_driving(&self, since: Instant, timeout: Duration) -> OdomSample {
-        wait_for("a non-zero cmd_vel", timeout, || {
-            self.cmds_since(since)
-                .iter()
-                .any(|c| c.0 != 0.0 || c.1 != 0.0)
-                .then_some(())
-        });
-        self.wait_odom("moving", since, timeout, |o| o.moving()).1
-    }
 }
 
 impl Drop for Probe {
@@ -759,6 +703,17 @@ fn assert_arrived(what: &str, status: ExitStatus, r: &Value, goal: [f64; 3]) -> 
     );
     assert_eq!(r["collided"], Value::Bool(false), "{what}: collision: {r}");
     assert_eq!(r["final_state"], "succeeded", "{what}: {r}");
+    let states: Vec<&str> = r["states"]
+        .as_array()
+        .unwrap_or_else(|| panic!("{what}: no states: {r}"))
+        .iter()
+        .filter_map(Value::as_str)
+        .collect();
+    assert!(states.contains(&"navigating"), "{what}: {states:?}");
+    assert!(
+        !states.iter().any(|s| s.starts_with("refused")),
+        "{what}: {states:?}"
+    );
     assert!(status.success(), "{what}: watch exited with {status}: {r}");
     let p: Vec<f64> = r["final_pose"]
         .as_array()
@@ -775,6 +730,38 @@ fn assert_arrived(what: &str, status: ExitStatus, r: &Value, goal: [f64; 3]) -> 
         "{what}: final pose {p:?} is {dp:.4} m / {dth:.4} rad from the goal {goal:?}"
     );
     [p[0], p[1], p[2]]
+}
+
+/// Asserts that `navfield simulate` reached the goal without a collision too, and that the
+/// time to goal over DDS (sim time) is within 15 % of the offline one.
+fn assert_like_offline(what: &str, r: &Value, offline: &Value) {
+    assert_eq!(
+        offline["reached"],
+        Value::Bool(true),
+        "{what} offline: {offline}"
+    );
+    assert_eq!(
+        offline["collided"],
+        Value::Bool(false),
+        "{what} offline: {offline}"
+    );
+    let t_dds = r["time_to_goal_s"]
+        .as_f64()
+        .unwrap_or_else(|| panic!("{what}: no time_to_goal_s over DDS: {r}"));
+    let t_off = offline["time_to_goal_s"]
+        .as_f64()
+        .unwrap_or_else(|| panic!("{what}: no time_to_goal_s offline: {offline}"));
+    let rel = (t_dds - t_off).abs() / t_off;
+    eprintln!(
+        "[{what}] time to goal: DDS {t_dds:.2} s (sim time, {SPEED}x, {:.1} s wall), offline {t_off:.2} s; difference {:.1} %",
+        r["wall_s"].as_f64().unwrap_or(f64::NAN),
+        100.0 * rel
+    );
+    assert!(
+        rel <= 0.15,
+        "{what}: time to goal over DDS {t_dds} s vs offline {t_off} s: {:.1} % apart",
+        100.0 * rel
+    );
 }
 
 /// The robot stands still at `goal` (within the tolerances) a while after arriving.
@@ -796,6 +783,40 @@ fn assert_settled_at(what: &str, probe: &Probe, goal: [f64; 3]) {
         dp <= XY_TOL && dth <= YAW_TOL,
         "{what}: settled {dp:.4} m / {dth:.4} rad from the goal {goal:?}: {b:?}"
     );
+    assert_eq!(
+        probe.states().last().map(String::as_str),
+        Some("succeeded"),
+        "{what}"
+    );
+}
+
+/// The robot really drove from `start` to `goal` over DDS: the first odometry is at the start,
+/// the path is at least 0.9 of the straight distance long, and the sim robot reported no
+/// collision (its latched ~/collision came, and was never true).
+fn assert_drove(what: &str, probe: &Probe, start: [f64; 3], goal: [f64; 3]) {
+    let odom: Vec<OdomSample> = snapshot(&probe.odom).into_iter().map(|(_, o)| o).collect();
+    let first = odom.first().expect("odometry");
+    assert!(
+        first.distance_to(start[0], start[1]) < 1e-9,
+        "{what}: the first odometry {first:?} is not at the start {start:?}"
+    );
+    let path: f64 = odom
+        .windows(2)
+        .map(|w| w[1].distance_to(w[0].x, w[0].y))
+        .sum();
+    let straight = (goal[0] - start[0]).hypot(goal[1] - start[1]);
+    assert!(
+        path > 0.9 * straight,
+        "{what}: path length {path:.3} m, straight distance {straight:.3} m"
+    );
+    let collision: Vec<bool> = snapshot(&probe.collision)
+        .into_iter()
+        .map(|(_, c)| c)
+        .collect();
+    assert!(
+        !collision.is_empty() && !collision.contains(&true),
+        "{what}: ~/collision {collision:?}"
+    );
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -808,8 +829,8 @@ fn case2_over_dds_arrives_like_the_offline_simulation() {
     let start = [3.5, 3.5, 0.0];
     let goal = [0.0, 0.0, 0.0];
     let mut ros = Ros::new("case2");
-    let sim = ros.sim_robot("", "case2.yaml", start, true);
-    let nav = ros.navigator("", "case2.yaml", true);
+    ros.sim_robot("", "case2.yaml", start, true);
+    ros.navigator("", "case2.yaml", true);
     let probe = ros.probe("");
     let w = ros.watch("", goal, 150.0);
     probe.wait_ready();
@@ -818,47 +839,15 @@ fn case2_over_dds_arrives_like_the_offline_simulation() {
     eprintln!("[case2] watch: {r}");
     let fin = assert_arrived("case 2", status, &r, goal);
     assert_settled_at("case 2", &probe, goal);
+    assert_drove("case 2", &probe, start, goal);
 
     let offline = simulate_offline(&mut ros, "case2.yaml", start, goal);
-    assert_eq!(offline["reached"], Value::Bool(true), "offline: {offline}");
-    let t_dds = r["time_to_goal_s"]
-        .as_f64()
-        .expect("time_to_goal_s over DDS");
-    let t_off = offline["time_to_goal_s"]
-        .as_f64()
-        .expect("time_to_goal_s offline");
-    let rel = (t_dds - t_off).abs() / t_off;
-    eprintln!(
-        "[case2] time to goal: DDS {t_dds:.2} s (sim time, {SPEED}x, {:.1} s wall), offline {t_off:.2} s; difference {:.1} %; final pose {fin:?}",
-        r["wall_s"].as_f64().unwrap_or(f64::NAN),
-        100.0 * rel
-    );
-    assert!(
-        rel <= 0.15,
-        "time to goal over DDS {t_dds} s vs offline {t_off} s: {:.1} % apart",
-        100.0 * rel
-    );
-
-    // Ctrl-C ends both nodes cleanly.
-    for p in [nav, sim] {
-        let status = ros.interrupt(p);
-        let pr = ros.proc(p);
-        assert!(
-            status.success(),
-            "{} on SIGINT: {status}\n{}",
-            pr.label,
-            pr.stderr()
-        );
-        assert!(
-            pr.stderr().contains("shutting down"),
-            "{}: no shutdown message\n{}",
-            pr.label,
-            pr.stderr()
-        );
-    }
+    eprintln!("[case2] offline: {offline}; final pose over DDS {fin:?}");
+    assert_like_offline("case 2", &r, &offline);
 }
 
-/// Case 1 from a start off the saddle's stable manifold: around the pillar to the goal.
+/// Case 1 from a start off the saddle's stable manifold: around the pillar to the goal without
+/// a collision, in about the time `navfield simulate` takes offline.
 #[test]
 fn case1_off_the_stable_manifold_arrives_without_collision() {
     let start = [-3.85, 0.3, 0.0];
@@ -866,151 +855,19 @@ fn case1_off_the_stable_manifold_arrives_without_collision() {
     let mut ros = Ros::new("case1");
     ros.sim_robot("", "case1.yaml", start, true);
     ros.navigator("", "case1.yaml", true);
+    let probe = ros.probe("");
     let w = ros.watch("", goal, 150.0);
+    probe.wait_ready();
     ros.goal("", goal, None);
     let (status, r) = ros.watch_result(w, Duration::from_secs(200));
     eprintln!("[case1] watch: {r}");
-    assert_arrived("case 1", status, &r, goal);
+    let fin = assert_arrived("case 1", status, &r, goal);
+    assert_settled_at("case 1", &probe, goal);
+    assert_drove("case 1", &probe, start, goal);
+
     let offline = simulate_offline(&mut ros, "case1.yaml", start, goal);
-    eprintln!(
-        "[case1] time to goal: DDS {:?} s, offline {:?} s",
-        r["time_to_goal_s"].as_f64(),
-        offline["time_to_goal_s"].as_f64()
-    );
-}
-
-/// Wall time: the sim robot dies mid-run; the navigator reports `stale_odom` within
-/// odom_timeout (plus a margin) and from then on commands only zero.
-#[test]
-fn stale_odometry_stops_the_robot() {
-    let mut ros = Ros::new("stale");
-    let sim = ros.sim_robot("", "case1.yaml", [3.5, 3.5, 0.0], false);
-    let nav = ros.navigator("", "case1.yaml", false);
-    let probe = ros.probe("");
-    probe.wait_ready();
-    let sent = Instant::now();
-    ros.goal("", [2.0, -2.0, 0.0], None);
-    probe.wait_state("navigating", sent, STARTUP, |s| s == "navigating");
-    probe.wait_driving(sent, STARTUP);
-    std::thread::sleep(Duration::from_millis(300));
-
-    let killed = Instant::now();
-    ros.crash(sim);
-    let margin = 2.0;
-    let (t_stale, _) = probe.wait_state(
-        "stale_odom",
-        killed,
-        Duration::from_secs_f64(ODOM_TIMEOUT + margin + 10.0),
-        |s| s == "stale_odom",
-    );
-    let latency = (t_stale - killed).as_secs_f64();
-    eprintln!("[stale] stale_odom {latency:.3} s after the sim robot was killed (odom_timeout {ODOM_TIMEOUT} s)");
-    assert!(
-        latency <= ODOM_TIMEOUT + margin,
-        "stale_odom came {latency:.3} s after the odometry stopped (odom_timeout {ODOM_TIMEOUT} s)"
-    );
-    assert!(
-        latency >= ODOM_TIMEOUT * 0.8,
-        "stale_odom came too early: {latency:.3} s"
-    );
-
-    // Commands in flight when the state changed may still arrive; after that, only zeros.
-    std::thread::sleep(Duration::from_millis(1500));
-    ros.assert_running(nav);
-    let after = probe.cmds_since(t_stale + Duration::from_millis(100));
-    eprintln!(
-        "[stale] {} cmd_vel messages in the 1.4 s after stale_odom",
-        after.len()
-    );
-    assert!(
-        after.len() >= 10,
-        "the navigator should keep commanding zero while stale: {after:?}"
-    );
-    assert!(
-        after.iter().all(|c| *c == (0.0, 0.0)),
-        "non-zero cmd_vel while stale: {after:?}"
-    );
-    assert_eq!(
-        probe.states().last().map(String::as_str),
-        Some("stale_odom")
-    );
-}
-
-/// A goal inside obstacle O1 and a goal in frame `map` are refused and stop the robot; a good
-/// goal after them is taken.
-#[test]
-fn refused_goals_stop_the_robot_and_a_good_goal_is_taken_after() {
-    let mut ros = Ros::new("refused");
-    ros.sim_robot("", "case1.yaml", [3.5, 3.5, 0.0], true);
-    let nav = ros.navigator("", "case1.yaml", true);
-    let probe = ros.probe("");
-    probe.wait_ready();
-
-    // Moving first, so that "stops" means something.
-    let t0 = Instant::now();
-    ros.goal("", [2.0, -2.0, 0.0], None);
-    probe.wait_state("navigating", t0, STARTUP, |s| s == "navigating");
-    probe.wait_driving(t0, STARTUP);
-
-    // Inside O1.
-    let t1 = Instant::now();
-    ros.goal("", [-1.5, 0.0, 0.0], None);
-    let (t_ref, reason) = probe.wait_state("refused:", t1, STARTUP, |s| s.starts_with("refused:"));
-    eprintln!("[refused] goal in O1: '{reason}'");
-    assert!(
-        reason.contains("O1"),
-        "the reason should name the obstacle: '{reason}'"
-    );
-    // Well past cmd_vel_timeout of sim time; the stop command should act at once anyway.
-    std::thread::sleep(Duration::from_secs_f64(2.0 * CMD_VEL_TIMEOUT / SPEED + 0.5));
-    let (_, stop) = probe.wait_odom("at rest after the refusal", t_ref, STARTUP, |o| !o.moving());
-    let later = probe.cmds_since(t_ref + Duration::from_millis(50));
-    assert!(
-        later.iter().all(|c| *c == (0.0, 0.0)),
-        "non-zero cmd_vel after the refusal: {later:?}"
-    );
-    let last_cmd = snapshot(&probe.cmd).last().map(|(_, c)| *c);
-    assert_eq!(
-        last_cmd,
-        Some((0.0, 0.0)),
-        "the last command must be a stop"
-    );
-    let (_, now) = probe.last_odom().unwrap();
-    assert!(!now.moving(), "still moving after the refusal: {now:?}");
-    assert!(
-        now.distance_to(stop.x, stop.y) < 1e-9,
-        "the robot moved after it stopped: {stop:?} -> {now:?}"
-    );
-
-    // Another frame.
-    let t2 = Instant::now();
-    ros.goal("", [0.0, 0.0, 0.0], Some("map"));
-    let (t_map, reason) = probe.wait_state("refused: (frame)", t2, STARTUP, |s| {
-        s.starts_with("refused:") && s.contains("map")
-    });
-    eprintln!("[refused] goal in 'map': '{reason}'");
-    std::thread::sleep(Duration::from_millis(500));
-    let later = probe.cmds_since(t_map);
-    assert!(
-        later.iter().all(|c| *c == (0.0, 0.0)),
-        "non-zero cmd_vel after the refusal: {later:?}"
-    );
-    let (_, still) = probe.last_odom().unwrap();
-    assert!(
-        !still.moving() && still.distance_to(stop.x, stop.y) < 1e-9,
-        "moved after the refusal: {still:?}"
-    );
-
-    // A good goal is taken again.
-    let t3 = Instant::now();
-    ros.goal("", [0.0, 0.0, 0.0], None);
-    probe.wait_state("navigating", t3, STARTUP, |s| s == "navigating");
-    let moving = probe.wait_driving(t3, STARTUP);
-    eprintln!(
-        "[refused] states: {:?}; moving again: {moving:?}",
-        probe.states()
-    );
-    ros.assert_running(nav);
+    eprintln!("[case1] offline: {offline}; final pose over DDS {fin:?}");
+    assert_like_offline("case 1", &r, &offline);
 }
 
 /// A second goal mid-run replaces the first; the robot arrives at the second.
@@ -1032,6 +889,7 @@ fn a_second_goal_preempts_the_first() {
         o.distance_to(start[0], start[1]) >= 0.5
     });
     eprintln!("[preempt] second goal sent at {mid:?}");
+    let t_second = Instant::now();
     ros.goal("", second, None);
     let (status, r) = ros.watch_result(w, Duration::from_secs(200));
     eprintln!("[preempt] watch: {r}");
@@ -1048,127 +906,13 @@ fn a_second_goal_preempts_the_first() {
         1,
         "{states:?}"
     );
-    assert_settled_at("preemption", &probe, second);
-}
-
-/// The navigator dies mid-run (SIGKILL: no stop command); the sim robot stops by itself once
-/// no cmd_vel arrived for cmd_vel_timeout.
-#[test]
-fn the_sim_robot_stops_when_cmd_vel_stops() {
-    let mut ros = Ros::new("cmd_timeout");
-    let sim = ros.sim_robot("", "case1.yaml", [3.5, 3.5, 0.0], true);
-    let nav = ros.navigator("", "case1.yaml", true);
-    let probe = ros.probe("");
-    probe.wait_ready();
-    let t0 = Instant::now();
-    ros.goal("", [2.0, -2.0, 0.0], None);
-    probe.wait_state("navigating", t0, STARTUP, |s| s == "navigating");
-    probe.wait_driving(t0, STARTUP);
-    probe.wait_odom("0.3 m from the start", t0, Duration::from_secs(60), |o| {
-        o.distance_to(3.5, 3.5) >= 0.3
-    });
-
-    let killed = Instant::now();
-    ros.crash(nav);
-    let (_, at_kill) = probe.last_odom().unwrap();
     assert!(
-        at_kill.moving(),
-        "should be moving when the navigator dies: {at_kill:?}"
-    );
-    let (_, stop) = probe.wait_odom("at rest", killed, Duration::from_secs(30), |o| !o.moving());
-    // When the last command arrived, in sim time: the newest odometry received before it
-    // (an estimate that can only be early).
-    let odom = snapshot(&probe.odom);
-    let last_cmd_at = snapshot(&probe.cmd)
-        .last()
-        .map(|(t, _)| *t)
-        .expect("cmd_vel seen");
-    let t_cmd = odom
-        .iter()
-        .rev()
-        .find(|(t, _)| *t <= last_cmd_at)
-        .map(|(_, o)| o.stamp)
-        .expect("odometry");
-    let (since_kill, since_cmd) = (stop.stamp - at_kill.stamp, stop.stamp - t_cmd);
-    eprintln!(
-        "[cmd_timeout] at rest {since_kill:.3} s (sim) after the last odometry before the kill, {since_cmd:.3} s after the last cmd_vel (cmd_vel_timeout {CMD_VEL_TIMEOUT} s)"
-    );
-    let margin = 0.5;
-    assert!(
-        since_kill <= CMD_VEL_TIMEOUT + margin,
-        "stopped {since_kill:.3} s after the navigator died (cmd_vel_timeout {CMD_VEL_TIMEOUT} s)"
-    );
-    assert!(
-        since_cmd >= 0.5 * CMD_VEL_TIMEOUT,
-        "stopped only {since_cmd:.3} s after the last command: the command should be held until the timeout"
-    );
-    std::thread::sleep(Duration::from_millis(500));
-    let (_, later) = probe.last_odom().unwrap();
-    assert!(
-        later.stamp > stop.stamp + 1.0,
-        "sim time should keep running: {stop:?} -> {later:?}"
-    );
-    assert!(
-        !later.moving() && later.distance_to(stop.x, stop.y) == 0.0 && later.yaw == stop.yaw,
-        "moved after stopping: {stop:?} -> {later:?}"
-    );
-    ros.assert_running(sim);
-}
-
-/// Two robots in namespaces robot1 and robot2 on one domain, each with its own navigator
-/// (wall time: two sim robots cannot both own the global /clock), reach their own goals.
-#[test]
-fn two_namespaced_robots_reach_their_own_goals_together() {
-    let worlds = "case1.yaml";
-    let robots = [
-        ("robot1", [1.0, 1.0, 0.0], [2.5, 1.0, 0.0]),
-        ("robot2", [1.0, -1.0, 0.0], [2.5, -1.5, 0.0]),
-    ];
-    let mut ros = Ros::new("two_robots");
-    for (ns, start, _) in &robots {
-        ros.sim_robot(ns, worlds, *start, false);
-        ros.navigator(ns, worlds, false);
-    }
-    let watches: Vec<Pid> = robots
-        .iter()
-        .map(|(ns, _, goal)| ros.watch(ns, *goal, 120.0))
-        .collect();
-    let t0 = Instant::now();
-    for (ns, _, goal) in &robots {
-        ros.goal(ns, *goal, None);
-    }
-    let both_sent = t0.elapsed().as_secs_f64();
-    for ((ns, start, goal), w) in robots.iter().zip(&watches) {
-        let (status, r) = ros.watch_result(*w, Duration::from_secs(180));
-        eprintln!("[two_robots] {ns}: {r}");
-        let fin = assert_arrived(ns, status, &r, *goal);
-        let wall = r["wall_s"].as_f64().unwrap_or(f64::NAN);
-        // Each arrival after both goals were out: they navigated at the same time.
-        assert!(
-            wall > both_sent,
-            "{ns} finished before both goals were sent: {wall} s vs {both_sent} s"
-        );
-        let moved = (fin[0] - start[0]).hypot(fin[1] - start[1]);
-        assert!(moved > 1.0, "{ns} did not travel: {fin:?}");
-        let others: Vec<_> = robots.iter().filter(|(o, _, _)| o != ns).collect();
-        for (o, _, g) in others {
-            assert!(
-                (fin[0] - g[0]).hypot(fin[1] - g[1]) > 0.4,
-                "{ns} ended at {o}'s goal: {fin:?}"
-            );
-        }
-        let states: Vec<&str> = r["states"]
-            .as_array()
-            .unwrap()
+        snapshot(&probe.state)
             .iter()
-            .filter_map(Value::as_str)
-            .collect();
-        assert_eq!(
-            states.iter().filter(|s| **s == "planning").count(),
-            1,
-            "{ns} took one goal: {states:?}"
-        );
-    }
+            .all(|(t, s)| *t >= t_second || s != "succeeded"),
+        "succeeded before the second goal: {states:?}"
+    );
+    assert_settled_at("preemption", &probe, second);
 }
 
 #[test]

@@ -21,7 +21,6 @@ from std_srvs.srv import Trigger
 from visualization_msgs.msg import Marker, MarkerArray
 
 from conftest import (
-    CASE1,
     CASE2,
     REPO,
     Robot,
@@ -30,6 +29,7 @@ from conftest import (
     pose_of_odom,
     qos_latched,
     qos_reliable,
+    stamp_s,
     wrap,
     yaw_of,
 )
@@ -81,7 +81,107 @@ def cancel(peer, ns: str = "") -> Trigger.Response:
 
 
 # ------------------------------------------------------------------------------------------
-# 1. A goal by `scripts/ros2 topic pub --once`, both nodes running: the robot arrives.
+# Steps the tests share: taking a goal, and what must follow a fault or a bad goal.
+
+WALL_TOL = {"xy_goal_tolerance": 0.02, "yaw_goal_tolerance": 0.02}
+ODOM_TIMEOUT = 0.5  # the navigator's default odom_timeout, s
+
+
+def at_rest(m) -> bool:
+    """An odometry message of a robot that does not move."""
+    return m.twist.twist.linear.x == 0.0 and m.twist.twist.angular.z == 0.0
+
+
+def drive_to(robot, goal=GOAL0, frame="odom", timeout=20.0) -> None:
+    """Sends a goal and waits until the navigator takes it: `navigating`, then a nonzero
+    cmd_vel (and, with odometry recorded, the robot moving)."""
+    n = len(robot.state)
+    robot.send_goal(*goal, frame=frame)
+    robot.wait_state("navigating", timeout, since=n)
+    nc = len(robot.cmd)
+    robot.peer.wait_for(lambda: any(not is_zero(t) for t in robot.cmd.since(nc)), 10, "no command while navigating")
+    if robot.odom is not None:
+        no = len(robot.odom)
+        robot.peer.wait_for(lambda: any(not at_rest(m) for m in robot.odom.since(no)), 10,
+                            lambda: f"the robot does not move: {robot.odom.last.twist.twist}")
+
+
+def assert_commands_stay_zero(robot, nav, what: str, window: float = 0.5) -> None:
+    """For `window` s from now on: no nonzero cmd_vel, the last one zero, the navigator alive."""
+    n = len(robot.cmd)
+    robot.peer.spin_for(window)
+    late = [t for t in robot.cmd.since(n) if not is_zero(t)]
+    assert not late, f"{what}: {len(late)} nonzero cmd_vel, e.g. {late[0]}"
+    assert is_zero(robot.cmd.last), f"{what}: the last cmd_vel is {robot.cmd.last}"
+    assert nav.alive(), f"{what}: the navigator exited ({nav.popen.returncode})"
+
+
+def assert_stale_stop(robot, nav, t_fault: float, n_state: int, n_cmd: int) -> float:
+    """Good odometry ended at `t_fault` (time.monotonic()): the first zero cmd_vel comes
+    odom_timeout later (plus a control period and a margin), `stale_odom` within 1.5 s, and
+    from then on the navigator keeps commanding zero and stays stale and alive. Returns when
+    `stale_odom` arrived."""
+    peer = robot.peer
+    peer.wait_for(lambda: any(is_zero(t) for t in robot.cmd.since(n_cmd)), 3, "no zero cmd_vel after odometry stopped")
+    i = next(i for i, (_, t) in enumerate(robot.cmd.items[n_cmd:], n_cmd) if is_zero(t))
+    dt = robot.cmd.items[i][0] - t_fault
+    print(f"zero cmd_vel {dt:.3f} s after the last good odometry")
+    assert 0.4 < dt < ODOM_TIMEOUT + 0.02 + 0.25, \
+        f"zero cmd_vel {dt:.3f} s after the last good odometry (odom_timeout {ODOM_TIMEOUT} s, period 0.02 s)"
+    robot.wait_state("stale_odom", 3, since=n_state)
+    t_stale = next(t for t, m in robot.state.items[n_state:] if m.data == "stale_odom")
+    dt = t_stale - t_fault
+    print(f"stale_odom {dt:.3f} s after the last good odometry")
+    assert 0.4 < dt < 1.5, f"stale_odom {dt:.2f} s after the last good odometry (odom_timeout {ODOM_TIMEOUT} s)"
+    # While stale: zero commands only, and they keep coming.
+    n = len(robot.cmd)
+    peer.spin_for(1.5)
+    held = robot.cmd.items[n:]
+    assert all(is_zero(t) for _, t in held), f"nonzero cmd_vel while stale: {[t for _, t in held if not is_zero(t)]}"
+    later = [t for t, _ in held if t >= t_stale + 0.1]
+    assert len(later) >= 10, f"only {len(later)} cmd_vel in the 1.4 s after stale_odom: the navigator should keep commanding zero"
+    assert any(t - t_stale < 0.5 for t, _ in held), "no cmd_vel in the 0.5 s after stale_odom"
+    assert robot.state_now() == "stale_odom", robot.states()
+    assert nav.alive(), f"the navigator exited ({nav.popen.returncode})"
+    return t_stale
+
+
+def assert_stop_after_goal(robot, nav, what: str, n_cmd: int, window: float = 0.5) -> None:
+    """After a goal the navigator did not take: from its first zero cmd_vel after index `n_cmd`
+    on (the stop it sends on receiving a goal, before it publishes the new state) every
+    command is zero, for `window` s more; the last one is zero; the navigator runs.
+
+    The commands before that stop are not judged by when they were processed: rclpy may run
+    the ~/state callback before that of a cmd_vel message sent earlier."""
+    robot.peer.spin_for(window)
+    cmds = robot.cmd.since(n_cmd)
+    first = next((i for i, t in enumerate(cmds) if is_zero(t)), None)
+    assert first is not None, f"{what}: no zero cmd_vel after the goal: {cmds[-3:]}"
+    late = [t for t in cmds[first:] if not is_zero(t)]
+    assert not late, f"{what}: {len(late)} nonzero cmd_vel after the stop, e.g. {late[0]}"
+    assert is_zero(robot.cmd.last), f"{what}: the last cmd_vel is {robot.cmd.last}"
+    assert nav.alive(), f"{what}: the navigator exited ({nav.popen.returncode})"
+
+
+def assert_robot_stops_and_stays(robot, what: str, n_odom: int, t_ref: float, window: float = 0.3) -> None:
+    """The odometry from index `n_odom` on shows the robot at rest within 0.9 s of `t_ref`
+    (so stopped by a command, not by the sim's 1 s cmd_vel_timeout), and not moving from
+    there for `window` s more."""
+    peer = robot.peer
+    peer.wait_for(lambda: any(at_rest(m) for m in robot.odom.since(n_odom)), 2,
+                  lambda: f"{what}: the robot does not stop: {robot.odom.last.twist.twist}")
+    i = next(i for i, (_, m) in enumerate(robot.odom.items[n_odom:], n_odom) if at_rest(m))
+    t_rest, stop = robot.odom.items[i][0], pose_of_odom(robot.odom.items[i][1])
+    assert t_rest - t_ref < 0.9, f"{what}: at rest only {t_rest - t_ref:.3f} s later: stopped by the timeout"
+    peer.spin_for(window)
+    after = robot.odom.since(i)
+    assert len(after) > 5, f"{what}: {len(after)} odometry messages in {window} s"
+    moved = [pose_of_odom(m) for m in after if not at_rest(m) or pose_of_odom(m) != stop]
+    assert not moved, f"{what}: the robot moved after it stopped at {stop}: {moved[:3]}"
+
+
+# ------------------------------------------------------------------------------------------
+# 1. A goal by `scripts/ros2 topic pub --once`, both nodes running: the navigator takes it.
 
 def _goal_from_example(text: str) -> tuple[float, float, float, str]:
     doc = yaml.safe_load(text) or {}
@@ -99,9 +199,11 @@ def _goal_from_example(text: str) -> tuple[float, float, float, str]:
     return float(pos.get("x", 0.0)), float(pos.get("y", 0.0)), yaw_of(Q), frame
 
 
-@pytest.mark.time_limit(120)
-@pytest.mark.parametrize("case", ["case1_from_-3.85_0.3", "case2_from_file_start"])
-def test_goal_by_ros2_topic_pub_reaches_the_goal(case, nodes, peer, ros_env):
+@pytest.mark.time_limit(90)
+def test_goal_by_ros2_topic_pub_is_taken(nodes, peer, ros_env):
+    """The goal of msg_examples/goal_pose.yaml, sent as the README says, is the one the
+    navigator takes, and the robot sets off. That the robot then arrives, as `navfield
+    simulate` does, is asserted by tests/ros_nodes.rs (case 1 and case 2)."""
     shim = REPO / "scripts" / "ros2"
     example = REPO / "msg_examples" / "goal_pose.yaml"
     missing = [str(p.relative_to(REPO)) for p in (shim, example) if not p.is_file()]
@@ -113,15 +215,12 @@ def test_goal_by_ros2_topic_pub_reaches_the_goal(case, nodes, peer, ros_env):
     gx, gy, gyaw, gframe = _goal_from_example(text)
     assert gframe in ("", "odom"), f"msg_examples/goal_pose.yaml has frame_id {gframe!r}; the navigator's world_frame is 'odom'"
 
-    if case.startswith("case1"):
-        world, start = CASE1, (-3.85, 0.3, 0.0)
-        nodes.sim_robot(world, **sim_time_params(initial_pose=list(start)))
-    else:
-        world, start = CASE2, (3.5, 3.5, 0.0)  # config/worlds/case2.yaml's start
-        nodes.sim_robot(world, **sim_time_params())
-    nodes.navigator(world, use_sim_time=True)
+    start = (3.5, 3.5, 0.0)  # config/worlds/case2.yaml's start
+    nodes.sim_robot(CASE2, **sim_time_params())
+    nodes.navigator(CASE2, use_sim_time=True)
     peer.discover(nodes.running_nodes())
     robot = Robot(peer)
+    markers = peer.record(MarkerArray, "/navigator/markers", qos_latched())
     robot.wait_ready()
     peer.wait_for(lambda: math.dist(robot.pose()[:2], start[:2]) < 1e-9, 10,
                   lambda: f"the sim robot is at {robot.pose()}, not at its start {start}")
@@ -148,19 +247,21 @@ def test_goal_by_ros2_topic_pub_reaches_the_goal(case, nodes, peer, ros_env):
     assert proc.returncode == 0, f"scripts/ros2 topic pub --once exited {proc.returncode}:\n{out}"
 
     robot.wait_state(lambda s: s != "idle", 15)
-    robot.wait_state("succeeded", 90)
-    peer.spin_for(0.3)
-    final = robot.pose()
-    assert near_goal(final, (gx, gy, gyaw)), f"state succeeded but the robot is at {final}, goal ({gx}, {gy}, {gyaw})"
-    assert robot.state_now() == "succeeded", robot.states()
+    robot.wait_state("navigating", 15)
     assert not any(s.startswith("refused") for s in robot.states()), robot.states()
-    assert "navigating" in robot.states(), robot.states()
-    assert robot.collisions() and not any(robot.collisions()), f"collision: {robot.collisions()}"
-    # It really drove: from the start to the goal over DDS.
-    xs = [pose_of_odom(m) for m in robot.odom.msgs]
-    assert math.dist(xs[0][:2], start[:2]) < 1e-9
-    path = sum(math.dist(a[:2], b[:2]) for a, b in zip(xs, xs[1:]))
-    assert path > 0.9 * math.dist(start[:2], (gx, gy)), f"path length {path}"
+    # The goal the navigator holds (its ~/markers goal arrow) is the file's.
+
+    def goal_markers():
+        return [] if markers.last is None else [m for m in markers.last.markers if m.ns == "goal" and m.action == Marker.ADD]
+
+    peer.wait_for(lambda: goal_markers(), 10, "no goal marker on ~/markers")
+    g = goal_markers()[0].pose
+    held = (g.position.x, g.position.y, yaw_of(g.orientation))
+    assert max(abs(held[0] - gx), abs(held[1] - gy), abs(wrap(held[2] - gyaw))) < 1e-12, \
+        f"the navigator holds the goal {held}, the file says ({gx}, {gy}, {gyaw})"
+    # The robot sets off from the start.
+    peer.wait_for(lambda: math.dist(robot.pose()[:2], start[:2]) > 0.05, 15,
+                  lambda: f"the robot does not leave its start: at {robot.pose()}")
 
 
 # ------------------------------------------------------------------------------------------
@@ -205,9 +306,7 @@ def test_cmd_vel_equals_navfield_control_for_the_same_pose(nodes, peer):
 
     # Warm up the whole chain once.
     fake.hold(poses[0], settle=0.3)
-    robot.send_goal(*GOAL0)
-    robot.wait_state("navigating", 20)
-    peer.wait_for(lambda: any(not is_zero(t) for t in robot.cmd.msgs), 10, "no cmd_vel while navigating")
+    drive_to(robot)
 
     bad = []
     worst = 0.0
@@ -434,102 +533,51 @@ def test_markers_plan_and_potential(nodes, peer):
 
 
 # ------------------------------------------------------------------------------------------
-# 5. Bad input over the wire.
+# 5. Faults and bad input.
 
 @pytest.mark.time_limit(120)
-def test_bad_input_is_refused_and_the_node_takes_the_next_goal(nodes, peer):
-    nav = nodes.navigator(CASE2)
-    peer.discover(nodes.running_nodes())
-    robot = Robot(peer, odom=False, cmd=True, sim=False)
-    fake = FakeRobot(peer)
-    robot.wait_ready()
-    pose = (3.5, 3.5, 0.0)
-    fake.hold(pose, settle=0.3)
-
-    def good_goal(frame="odom"):
-        n = len(robot.state)
-        robot.send_goal(*GOAL0, frame=frame)
-        robot.wait_state("navigating", 20, since=n)
-        nc = len(robot.cmd)
-        peer.wait_for(lambda: any(not is_zero(t) for t in robot.cmd.since(nc)), 10, "no command while navigating")
-
-    def assert_stopped(what, window=0.5):
-        n = len(robot.cmd)
-        peer.spin_for(window)
-        late = [t for t in robot.cmd.since(n) if not is_zero(t)]
-        assert not late, f"{what}: {len(late)} nonzero cmd_vel, e.g. {late[0]}"
-        assert is_zero(robot.cmd.last), f"{what}: the last cmd_vel is {robot.cmd.last}"
-        assert nav.alive(), f"{what}: the navigator exited ({nav.popen.returncode})"
-
-    good_goal()
-
-    # NaN odometry: ignored; once good odometry stops, stale_odom and zero cmd_vel.
-    n = len(robot.state)
-    t_nan = time.monotonic()
-    fake.hold((float("nan"), 3.5, 0.0))
-    robot.wait_state("stale_odom", 5, since=n)
-    dt = time.monotonic() - t_nan
-    print(f"stale_odom {dt:.3f} s after NaN odometry began")
-    assert 0.4 < dt < 1.5, f"stale_odom {dt:.2f} s after the odometry became NaN (odom_timeout 0.5 s)"
-    assert_stopped("NaN odometry")
-    fake.hold((3.5, float("inf"), float("nan")))
-    assert_stopped("inf/NaN odometry", 0.3)
-    assert robot.state_now() == "stale_odom"
-    n = len(robot.state)
-    fake.hold(pose)
-    robot.wait_state("navigating", 5, since=n)
-
-    refusals = [
-        ("frame map", lambda: robot.send_goal(*GOAL0, frame="map"), ["'map'", "world frame"]),
-        ("inside O1", lambda: robot.send_goal(-1.5, 0.0, 0.0), ["obstacle", "O1"]),
-        ("outside", lambda: robot.send_goal(7.0, 0.0, 0.0), ["outside"]),
-        ("NaN", lambda: robot.send_goal(float("nan"), 0.0, 0.0), ["not finite"]),
-    ]
-    for what, send, words in refusals:
-        n = len(robot.state)
-        send()
-        s = robot.wait_state(lambda s: s.startswith("refused"), 20, since=n)
-        for w in words:
-            assert w in s, f"goal {what}: state {s!r} does not say {w!r}"
-        assert_stopped(f"goal {what}")
-        assert robot.state_now() == s, robot.states()
-        # The next good goal is taken (an empty frame_id counts as the world frame).
-        good_goal(frame="" if what == "NaN" else "odom")
-    assert nav.alive()
-
-
-# ------------------------------------------------------------------------------------------
-# 6. Faults.
-
-WALL_TOL = {"xy_goal_tolerance": 0.02, "yaw_goal_tolerance": 0.02}
-
-
-@pytest.mark.time_limit(120)
-def test_odometry_loss_stops_the_robot_and_a_restarted_sim_resumes(nodes, peer):
-    start = (1.0, 0.5, 0.3)
-    sim = nodes.sim_robot(CASE2, name="sim_robot", initial_pose=list(start))
-    nodes.navigator(CASE2, **WALL_TOL)
-    peer.discover(nodes.running_nodes())
-    robot = Robot(peer, cmd=True)
-    robot.wait_ready()
-    robot.send_goal(*GOAL0)
-    robot.wait_state("navigating", 20)
+@pytest.mark.parametrize("fault", ["sim_killed", "nan_odometry"])
+def test_stale_odometry_stops_the_robot_and_good_odometry_resumes(fault, nodes, peer):
+    """Odometry ends (the sim robot dies without a last word) or turns NaN/inf (ignored): the
+    navigator stops the robot and reports `stale_odom`; good odometry again resumes the goal."""
+    if fault == "sim_killed":
+        sim = nodes.sim_robot(CASE2, name="sim_robot", initial_pose=[1.0, 0.5, 0.3])
+        nav = nodes.navigator(CASE2, **WALL_TOL)
+        peer.discover(nodes.running_nodes())
+        robot = Robot(peer, cmd=True)
+        robot.wait_ready()
+    else:
+        pose = (3.5, 3.5, 0.0)
+        nav = nodes.navigator(CASE2)
+        peer.discover(nodes.running_nodes())
+        robot = Robot(peer, odom=False, cmd=True, sim=False)
+        fake = FakeRobot(peer)
+        robot.wait_ready()
+        fake.hold(pose, settle=0.3)
+    drive_to(robot)
     peer.spin_for(1.5)
     assert robot.state_now() == "navigating", robot.states()
     assert speed(robot.cmd.last) > 0.05, f"cmd_vel {robot.cmd.last}"
 
-    sim.kill()  # odometry stops without a last word
-    n_cmd = len(robot.cmd)
-    t_last_odom = robot.odom.items[-1][0]
-    peer.wait_for(lambda: any(is_zero(t) for t in robot.cmd.since(n_cmd)), 3, "no zero cmd_vel after odometry stopped")
-    i = next(i for i, (_, t) in enumerate(robot.cmd.items[n_cmd:], n_cmd) if is_zero(t))
-    dt = robot.cmd.items[i][0] - t_last_odom
-    print(f"zero cmd_vel {dt:.3f} s after the last odometry")
-    assert 0.4 < dt < 0.5 + 0.02 + 0.25, f"zero cmd_vel {dt:.3f} s after the last odometry (odom_timeout 0.5 s, period 0.02 s)"
-    robot.wait_state("stale_odom", 2)
-    n_cmd = len(robot.cmd)
-    peer.spin_for(0.5)
-    assert len(robot.cmd) > n_cmd and all(is_zero(t) for t in robot.cmd.since(n_cmd)), "cmd_vel not held at zero"
+    n_state, n_cmd = len(robot.state), len(robot.cmd)
+    t_kill = time.monotonic()
+    if fault == "sim_killed":
+        sim.kill()  # odometry stops without a last word
+        t_fault = robot.odom.items[-1][0]
+    else:
+        t_fault = t_kill
+        fake.hold((float("nan"), 3.5, 0.0))
+    t_stale = assert_stale_stop(robot, nav, t_fault, n_state, n_cmd)
+    assert t_stale - t_kill >= 0.8 * ODOM_TIMEOUT, f"stale_odom came too early: {t_stale - t_kill:.3f} s after the fault"
+
+    if fault == "nan_odometry":
+        fake.hold((3.5, float("inf"), float("nan")))
+        assert_commands_stay_zero(robot, nav, "inf/NaN odometry", 0.3)
+        assert robot.state_now() == "stale_odom"
+        n = len(robot.state)
+        fake.hold(pose)
+        robot.wait_state("navigating", 5, since=n)
+        return
 
     # The robot is where it stopped; a new sim there brings odometry back.
     here = robot.pose()
@@ -550,79 +598,101 @@ def test_odometry_loss_stops_the_robot_and_a_restarted_sim_resumes(nodes, peer):
     assert not any(robot.collisions())
 
 
-@pytest.mark.time_limit(90)
-def test_sim_stops_the_robot_when_the_navigator_dies(nodes, peer):
-    nodes.sim_robot(CASE2, initial_pose=[1.0, 1.5, 0.0])
-    nav = nodes.navigator(CASE2, **WALL_TOL)
-    peer.discover(nodes.running_nodes())
-    robot = Robot(peer, cmd=True)
-    robot.wait_ready()
-    robot.send_goal(*GOAL0)
-    robot.wait_state("navigating", 20)
-    peer.spin_for(1.5)
-    moving = robot.odom.last.twist.twist
-    assert abs(moving.linear.x) + abs(moving.angular.z) > 0.05, f"not moving: {moving}"
-
-    nav.kill()  # no zero command at shutdown: the sim's cmd_vel_timeout (1 s) must stop it
-    t_last_cmd = robot.cmd.items[-1][0]
-    n = len(robot.odom)
-
-    def stopped():
-        return any(m.twist.twist.linear.x == 0.0 and m.twist.twist.angular.z == 0.0 for m in robot.odom.since(n))
-
-    peer.wait_for(stopped, 3, lambda: f"odometry twist still {robot.odom.last.twist.twist} after the navigator died")
-    i = next(i for i, (_, m) in enumerate(robot.odom.items[n:], n)
-             if m.twist.twist.linear.x == 0.0 and m.twist.twist.angular.z == 0.0)
-    dt = robot.odom.items[i][0] - t_last_cmd
-    print(f"robot stopped {dt:.3f} s after the last cmd_vel")
-    assert 0.9 < dt < 1.5, f"the robot stopped {dt:.3f} s after the last cmd_vel (cmd_vel_timeout 1.0 s)"
-    stop_pose = pose_of_odom(robot.odom.items[i][1])
-    peer.spin_for(0.5)
-    assert pose_of_odom(robot.odom.last) == stop_pose, "the robot moved after it stopped"
-    assert not any(robot.collisions())
+# (what, goal, frame, words the refusal must say)
+REFUSED_GOALS = [
+    ("frame map", GOAL0, "map", ["'map'", "world frame"]),
+    ("inside O1", (-1.5, 0.0, 0.0), "odom", ["obstacle", "O1"]),
+    ("outside", (7.0, 0.0, 0.0), "odom", ["outside"]),
+    ("NaN", (float("nan"), 0.0, 0.0), "odom", ["not finite"]),
+]
 
 
-@pytest.mark.time_limit(60)
-def test_navigator_shutdown_sends_a_zero_command(nodes, peer):
-    nodes.sim_robot(CASE2, initial_pose=[1.0, 1.5, 0.0])
+@pytest.mark.time_limit(120)
+def test_refused_goals_stop_the_robot_and_the_next_goal_is_taken(nodes, peer):
+    """Each bad goal is refused while the robot drives, with a reason; the navigator stops the
+    robot at once and it stays put; the next good goal is taken."""
+    nodes.sim_robot(CASE2, initial_pose=[3.5, 3.5, 0.0])
     nav = nodes.navigator(CASE2)
     peer.discover(nodes.running_nodes())
     robot = Robot(peer, cmd=True)
     robot.wait_ready()
-    robot.send_goal(*GOAL0)
-    robot.wait_state("navigating", 20)
+    drive_to(robot)  # moving first, so that "stops" means something
+
+    for what, goal, frame, words in REFUSED_GOALS:
+        n_state, n_cmd, n_odom = len(robot.state), len(robot.cmd), len(robot.odom)
+        robot.send_goal(*goal, frame=frame)
+        s = robot.wait_state(lambda s: s.startswith("refused"), 20, since=n_state)
+        t_refused = next(t for t, m in robot.state.items[n_state:] if m.data == s)
+        for w in words:
+            assert w in s, f"goal {what}: state {s!r} does not say {w!r}"
+        assert_stop_after_goal(robot, nav, f"goal {what}", n_cmd)
+        assert_robot_stops_and_stays(robot, f"goal {what}", n_odom, t_refused)
+        assert robot.state_now() == s, robot.states()
+        # The next good goal is taken (an empty frame_id counts as the world frame).
+        drive_to(robot, frame="" if what == "NaN" else "odom")
+    assert nav.alive()
+    assert not any(robot.collisions())
+
+
+@pytest.mark.time_limit(90)
+def test_sim_stops_the_robot_when_the_navigator_dies(nodes, peer):
+    sim = nodes.sim_robot(CASE2, initial_pose=[1.0, 1.5, 0.0])
+    nav = nodes.navigator(CASE2, **WALL_TOL)
+    peer.discover(nodes.running_nodes())
+    robot = Robot(peer, cmd=True)
+    robot.wait_ready()
+    drive_to(robot)
+    peer.spin_for(1.5)
+    moving = robot.odom.last.twist.twist
+    assert abs(moving.linear.x) + abs(moving.angular.z) > 0.05, f"not moving when the navigator dies: {moving}"
+
+    nav.kill()  # no zero command at shutdown: the sim's cmd_vel_timeout (1 s) must stop it
+    t_last_cmd = robot.cmd.items[-1][0]
+    n = len(robot.odom)
+    peer.wait_for(lambda: any(at_rest(m) for m in robot.odom.since(n)), 3,
+                  lambda: f"odometry twist still {robot.odom.last.twist.twist} after the navigator died")
+    i = next(i for i, (_, m) in enumerate(robot.odom.items[n:], n) if at_rest(m))
+    dt = robot.odom.items[i][0] - t_last_cmd
+    print(f"robot stopped {dt:.3f} s after the last cmd_vel")
+    assert 0.9 < dt < 1.5, f"the robot stopped {dt:.3f} s after the last cmd_vel (cmd_vel_timeout 1.0 s)"
+    stop = robot.odom.items[i][1]
+    peer.spin_for(0.5)
+    # Odometry goes on (the sim runs), and the robot stays exactly where it stopped.
+    after = robot.odom.since(i)
+    span = stamp_s(after[-1].header.stamp) - stamp_s(stop.header.stamp)
+    assert span > 0.4, f"odometry stopped coming: {span:.3f} s of stamps in the 0.5 s after the stop"
+    moved = [pose_of_odom(m) for m in after if not at_rest(m) or pose_of_odom(m) != pose_of_odom(stop)]
+    assert not moved, f"the robot moved after it stopped at {pose_of_odom(stop)}: {moved[:3]}"
+    assert sim.alive(), f"the sim robot exited ({sim.popen.returncode})"
+    assert not any(robot.collisions())
+
+
+@pytest.mark.time_limit(60)
+def test_ctrl_c_stops_the_robot_and_ends_both_nodes_cleanly(nodes, peer):
+    """SIGINT (Ctrl-C): the navigator sends a zero command before it goes, and exits 0; so does
+    the sim robot; both say that they shut down."""
+    sim = nodes.sim_robot(CASE2, initial_pose=[1.0, 1.5, 0.0])
+    nav = nodes.navigator(CASE2)
+    peer.discover(nodes.running_nodes())
+    robot = Robot(peer, cmd=True)
+    robot.wait_ready()
+    drive_to(robot)
     peer.spin_for(1.0)
     n_cmd, n_odom = len(robot.cmd), len(robot.odom)
     nav.signal(signal.SIGINT)
     t = time.monotonic()
     peer.wait_for(lambda: any(is_zero(c) for c in robot.cmd.since(n_cmd)), 5, "no zero cmd_vel at shutdown")
-    peer.wait_for(lambda: any(m.twist.twist.linear.x == 0.0 and m.twist.twist.angular.z == 0.0
-                              for m in robot.odom.since(n_odom)), 5, "the robot did not stop")
+    peer.wait_for(lambda: any(at_rest(m) for m in robot.odom.since(n_odom)), 5, "the robot did not stop")
     assert time.monotonic() - t < 0.9, "stopped by the timeout, not by the navigator's last command"
-    assert nav.popen.wait(10) == 0, f"navigator exit status {nav.popen.returncode}"
-
-
-@pytest.mark.time_limit(150)
-def test_a_new_goal_preempts_the_old_one(nodes, peer):
-    nodes.sim_robot(CASE2, **sim_time_params())
-    nodes.navigator(CASE2, use_sim_time=True)
-    peer.discover(nodes.running_nodes())
-    robot = Robot(peer)
-    robot.wait_ready()
-    first, second = (-3.0, -3.0, 1.0), GOAL0
-    robot.send_goal(*first)
-    robot.wait_state("navigating", 20)
-    peer.spin_for(2.0)
-    mid = robot.pose()
-    assert math.dist(mid[:2], (3.5, 3.5)) > 0.1, f"the robot did not move toward the first goal: {mid}"
-    n = len(robot.state)
-    robot.send_goal(*second)
-    robot.wait_state("planning", 10, since=n)
-    robot.wait_state("succeeded", 120, since=n)
-    assert "succeeded" not in robot.states()[:n], robot.states()
-    peer.spin_for(0.2)
-    assert near_goal(robot.pose(), second), f"succeeded at {robot.pose()}, second goal {second}"
-    assert not any(robot.collisions())
+    for p in (nav, sim):
+        if p is sim:
+            p.signal(signal.SIGINT)
+        try:
+            status = p.popen.wait(10)
+        except subprocess.TimeoutExpired:
+            pytest.fail(f"{p.name} still runs 10 s after SIGINT", pytrace=False)
+        assert status == 0, f"{p.name} exit status {status} on SIGINT:\n{p.tail()}"
+        assert "shutting down" in p.log_text(), f"{p.name}: no shutdown message:\n{p.tail()}"
 
 
 # ------------------------------------------------------------------------------------------
