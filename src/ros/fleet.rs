@@ -354,256 +354,37 @@ pub async fn run(a: FleetArgs) -> Result<FleetReport, String> {
     let t_setup = Instant::now();
     let missions = missions(&world, &a)?;
     let missions_s = t_setup.elapsed().as_secs_f64();
-    let period = 1.0 / a.control_rate;
-    let late_after = Duration::from_secs_f64(period * a.late_fraction);
-
-    // Three participants: one for every navigator, one for every simulated robot, one for the
-    // supervisor. rustdds (0.15) with localhost-only discovery does not deliver samples
-    // between a writer and a reader of the same participant (`examples/same_participant.rs`
-    // shows it), so each pair's navigator and robot must sit on different participants.
-    let nav_context = super::context()?;
-    let sim_context = super::context()?;
-    let (stop_tx, stop_rx) = tokio::sync::watch::channel(false);
-    let stopped = |mut rx: tokio::sync::watch::Receiver<bool>| async move {
-        let _ = rx.wait_for(|v| *v).await;
-    };
-    let mut tasks = Vec::new();
-    let mut stats = Vec::new();
-    // Goals are planned one at a time: on 2 cores, 50 concurrent critical-point searches
-    // would starve every control loop for seconds.
-    let planning_gate = Arc::new(std::sync::Mutex::new(()));
-    for (i, m) in missions.iter().enumerate() {
-        let ns = format!("robot_{i}");
-        let mut nav_overrides = vec![
-            (
-                "control_rate".to_string(),
-                ParameterValue::Double(a.control_rate),
-            ),
-            (
-                "control_trigger".to_string(),
-                ParameterValue::String(a.control_trigger.clone()),
-            ),
-        ];
-        if let Some(h) = a.plan_horizon {
-            nav_overrides.push(("plan_horizon".into(), ParameterValue::Double(h)));
-        }
-        let nav = navigator_node::configure(&NodeArgs {
-            params_file: a.navigator_params.clone(),
-            world: Some(a.world.clone()),
-            namespace: ns.clone(),
-            node_name: "navigator".into(),
-            overrides: nav_overrides,
-        })?;
-        let sim = sim_robot_node::configure(&NodeArgs {
-            params_file: a.sim_robot_params.clone(),
-            world: Some(a.world.clone()),
-            namespace: ns.clone(),
-            node_name: "sim_robot".into(),
-            overrides: vec![(
-                "initial_pose".into(),
-                ParameterValue::DoubleArray(vec![m.start.x, m.start.y, m.start.z]),
-            )],
-        })?;
-        let s = Arc::new(LoopStats::new(late_after));
-        stats.push(s.clone());
-        let hooks = navigator_node::Hooks {
-            stats: Some(s),
-            planning_gate: Some(planning_gate.clone()),
-        };
-        let (ctx, rx) = (nav_context.clone(), stop_rx.clone());
-        let label = ns.clone();
-        tasks.push(tokio::spawn(async move {
-            navigator_node::serve(nav, ctx, stopped(rx), hooks)
-                .await
-                .map_err(|e| format!("{label}/navigator: {e}"))
-        }));
-        let (ctx, rx) = (sim_context.clone(), stop_rx.clone());
-        let label = ns.clone();
-        tasks.push(tokio::spawn(async move {
-            sim_robot_node::serve(sim, ctx, stopped(rx))
-                .await
-                .map_err(|e| format!("{label}/sim_robot: {e}"))
-        }));
-    }
-
-    // The supervisor: goals out, states and collisions in.
-    let sup_context = super::context()?;
-    let mut node = super::tool_node(&sup_context, "/", "fleet")?;
-    // The spinner runs before the endpoints exist: a match inside this participant happens
-    // when the second endpoint is created, and the node learns of it only through the spinner.
-    let spinner = node.spinner().map_err(|e| format!("spinner: {e:?}"))?;
-    tokio::spawn(spinner.spin());
-    let seen: Arc<Mutex<Vec<Seen>>> = Arc::new(Mutex::new(vec![Seen::default(); a.robots]));
-    let mut goal_pubs = Vec::new();
-    let mut readers = Vec::new();
-    for i in 0..a.robots {
-        let ns = format!("/robot_{i}");
-        goal_pubs.push(super::publisher::<PoseStamped>(
-            &mut node,
-            &relative_name(&ns, "goal_pose")?,
-            reliable(5),
-        )?);
-        let state_sub = super::subscription::<RosString>(
-            &mut node,
-            &super::private_topic(&ns, "navigator", "state"),
-            latched(),
-        )?;
-        let coll_sub = super::subscription::<Bool>(
-            &mut node,
-            &super::private_topic(&ns, "sim_robot", "collision"),
-            latched(),
-        )?;
-        let seen_s = seen.clone();
-        readers.push(tokio::spawn(async move {
-            let mut s = std::pin::pin!(state_sub.async_stream());
-            while let Some(m) = s.next().await {
-                if let Ok((m, _)) = m {
-                    let mut g = seen_s.lock().unwrap_or_else(|p| p.into_inner());
-                    let r = &mut g[i];
-                    if m.data == "succeeded" && r.succeeded_at.is_none() {
-                        r.succeeded_at = Some(Instant::now());
-                    }
-                    r.states.push(m.data);
-                }
-            }
-        }));
-        let seen_c = seen.clone();
-        readers.push(tokio::spawn(async move {
-            let mut s = std::pin::pin!(coll_sub.async_stream());
-            while let Some(m) = s.next().await {
-                if let Ok((m, _)) = m {
-                    if m.data {
-                        seen_c.lock().unwrap_or_else(|p| p.into_inner())[i].collided = true;
-                    }
-                }
-            }
-        }));
-    }
-    // Every navigator's goal subscription matched before the first goal goes out, as far as
-    // the node can tell: ros2-client learns of matches from participant status events, which
-    // rustdds drops when thousands of endpoints are discovered at once (its channel holds 2048),
-    // so this waits at most 10 s, and a goal that a navigator does not take is sent again below.
+    let late_after = Duration::from_secs_f64(a.late_fraction / a.control_rate);
+    let robots = Robots::spawn(&a, &missions, late_after)?;
+    let sup = Supervisor::new(a.robots)?;
     let deadline = Instant::now() + Duration::from_secs_f64(a.timeout);
-    let matched_by = Instant::now() + Duration::from_secs(10);
-    while goal_pubs
-        .iter()
-        .any(|p| p.get_subscription_count(&node) == 0)
-        && Instant::now() < matched_by
-    {
-        tokio::time::sleep(Duration::from_millis(50)).await;
-    }
-    // Wait for "idle" from every navigator too (its latched state), so that all are serving.
-    while seen
-        .lock()
-        .unwrap_or_else(|p| p.into_inner())
-        .iter()
-        .any(|s| s.states.is_empty())
-    {
-        if Instant::now() > deadline {
-            return Err("not every navigator published its state in time".into());
-        }
-        tokio::time::sleep(Duration::from_millis(20)).await;
-    }
+    sup.wait_ready(deadline).await?;
     let startup_s = t_setup.elapsed().as_secs_f64() - missions_s;
 
-    let load0 = loadavg();
-    let cpu0 = process_cpu_s();
+    let (load0, cpu0) = (loadavg(), process_cpu_s());
     let t0 = Instant::now();
-    let mut sent = Vec::new();
-    let mut last_sent = Vec::new();
-    let mut resends = 0usize;
-    let clock = RosClock::wall();
-    let goal_msg = |m: &Mission| PoseStamped {
-        header: Header::new(clock.stamp(), "odom"),
-        pose: Pose::planar(m.goal.x, m.goal.y, m.goal.z),
-    };
-    for (p, m) in goal_pubs.iter().zip(&missions) {
-        sent.push(Instant::now());
-        last_sent.push(Instant::now());
-        p.publish(goal_msg(m))
-            .map_err(|e| format!("goal_pose: {e:?}"))?;
-    }
-    let end_by = t0 + Duration::from_secs_f64(a.timeout);
-    // Ctrl-C or SIGTERM ends the run early, with a report.
-    let interrupted = super::shutdown_signal();
-    tokio::pin!(interrupted);
-    loop {
-        let done = seen
-            .lock()
-            .unwrap_or_else(|p| p.into_inner())
-            .iter()
-            .all(Seen::finished);
-        if done || Instant::now() > end_by {
-            break;
-        }
-        // A navigator still idle 3 s after its goal did not get it: send it again.
-        let idle: Vec<usize> = seen
-            .lock()
-            .unwrap_or_else(|p| p.into_inner())
-            .iter()
-            .enumerate()
-            .filter(|(i, s)| {
-                s.states.iter().all(|x| x == "idle")
-                    && last_sent[*i].elapsed() > Duration::from_secs(3)
-            })
-            .map(|(i, _)| i)
-            .collect();
-        for i in idle {
-            log::warn!("/robot_{i}: goal not taken after 3 s, sending it again");
-            resends += 1;
-            last_sent[i] = Instant::now();
-            goal_pubs[i]
-                .publish(goal_msg(&missions[i]))
-                .map_err(|e| format!("goal_pose: {e:?}"))?;
-        }
-        tokio::select! {
-            _ = &mut interrupted => break,
-            _ = tokio::time::sleep(Duration::from_millis(20)) => {}
-        }
-    }
+    let (sent, resends) = sup
+        .drive(&missions, t0 + Duration::from_secs_f64(a.timeout))
+        .await?;
     let wall_s = t0.elapsed().as_secs_f64();
-    let cpu1 = process_cpu_s();
-    let load1 = loadavg();
-    let rss_mb = status_mb("self", "VmRSS:");
-    let snaps: Vec<LoopSnapshot> = stats.iter().map(|s| s.snapshot()).collect();
-    let seen = seen.lock().unwrap_or_else(|p| p.into_inner()).clone();
-
-    let _ = stop_tx.send(true);
-    for t in tasks {
-        match tokio::time::timeout(Duration::from_secs(10), t).await {
-            Ok(Ok(Err(e))) => log::warn!("{e}"),
-            Ok(Err(e)) => log::warn!("a robot task failed: {e}"),
-            _ => {}
-        }
-    }
-    for r in readers {
-        r.abort();
-    }
+    let (cpu1, load1, rss_mb) = (process_cpu_s(), loadavg(), status_mb("self", "VmRSS:"));
+    let snaps: Vec<LoopSnapshot> = robots.stats.iter().map(|s| s.snapshot()).collect();
+    let seen = sup.seen.lock().unwrap_or_else(|p| p.into_inner()).clone();
+    robots.stop().await;
+    sup.stop();
     let peak_rss_mb = status_mb("self", "VmHWM:");
 
     let mut all = LoopSnapshot::default();
-    let mut per_robot = Vec::new();
-    for (i, ((m, s), snap)) in missions.iter().zip(&seen).zip(&snaps).enumerate() {
-        all.merge(snap);
-        let arrival = s
-            .succeeded_at
-            .map(|t| t.saturating_duration_since(sent[i]).as_secs_f64());
-        per_robot.push(RobotReport {
-            namespace: format!("/robot_{i}"),
-            start: [m.start.x, m.start.y, m.start.z],
-            goal: [m.goal.x, m.goal.y, m.goal.z],
-            offline_time_s: m.offline_time,
-            arrived: arrival.is_some() && !s.collided,
-            arrival_s: arrival,
-            final_state: s.states.last().cloned().unwrap_or_default(),
-            states: s.states.clone(),
-            collided: s.collided,
-            cycles: snap.cycles,
-            late_cycles: snap.late,
-            missed_cycles: snap.missed,
-            max_lateness_ms: snap.max_lateness.as_secs_f64() * 1e3,
-        });
-    }
+    let per_robot: Vec<RobotReport> = missions
+        .iter()
+        .zip(&seen)
+        .zip(&snaps)
+        .enumerate()
+        .map(|(i, ((m, s), snap))| {
+            all.merge(snap);
+            robot_report(i, m, s, snap, sent[i])
+        })
+        .collect();
     let mut arrivals: Vec<f64> = per_robot
         .iter()
         .filter(|r| r.arrived)
@@ -646,6 +427,315 @@ pub async fn run(a: FleetArgs) -> Result<FleetReport, String> {
         arrival_max_s: arrivals.last().copied(),
         per_robot,
     })
+}
+
+/// One robot's report from what the supervisor saw and its navigator's loop counters.
+fn robot_report(
+    i: usize,
+    m: &Mission,
+    s: &Seen,
+    snap: &LoopSnapshot,
+    sent: Instant,
+) -> RobotReport {
+    let arrival = s
+        .succeeded_at
+        .map(|t| t.saturating_duration_since(sent).as_secs_f64());
+    RobotReport {
+        namespace: format!("/robot_{i}"),
+        start: [m.start.x, m.start.y, m.start.z],
+        goal: [m.goal.x, m.goal.y, m.goal.z],
+        offline_time_s: m.offline_time,
+        arrived: arrival.is_some() && !s.collided,
+        arrival_s: arrival,
+        final_state: s.states.last().cloned().unwrap_or_default(),
+        states: s.states.clone(),
+        collided: s.collided,
+        cycles: snap.cycles,
+        late_cycles: snap.late,
+        missed_cycles: snap.missed,
+        max_lateness_ms: snap.max_lateness.as_secs_f64() * 1e3,
+    }
+}
+
+/// Every robot pair's two nodes, running as tasks.
+struct Robots {
+    tasks: Vec<tokio::task::JoinHandle<Result<(), String>>>,
+    /// Each navigator's control-loop counters.
+    stats: Vec<Arc<LoopStats>>,
+    stop: tokio::sync::watch::Sender<bool>,
+}
+
+impl Robots {
+    /// Configures and starts a navigator and a simulated robot per mission.
+    ///
+    /// Two participants: one for every navigator, one for every simulated robot (the
+    /// supervisor has a third). rustdds (0.15) with localhost-only discovery does not deliver
+    /// samples between a writer and a reader of the same participant
+    /// (`examples/same_participant.rs` shows it), so each pair's navigator and robot must sit
+    /// on different participants.
+    fn spawn(a: &FleetArgs, missions: &[Mission], late_after: Duration) -> Result<Self, String> {
+        let nav_context = super::context()?;
+        let sim_context = super::context()?;
+        let (stop, stop_rx) = tokio::sync::watch::channel(false);
+        let stopped = |mut rx: tokio::sync::watch::Receiver<bool>| async move {
+            let _ = rx.wait_for(|v| *v).await;
+        };
+        let mut robots = Robots {
+            tasks: Vec::new(),
+            stats: Vec::new(),
+            stop,
+        };
+        // Goals are planned one at a time: on 2 cores, 50 concurrent critical-point searches
+        // would starve every control loop for seconds.
+        let planning_gate = Arc::new(std::sync::Mutex::new(()));
+        for (i, m) in missions.iter().enumerate() {
+            let ns = format!("robot_{i}");
+            let (nav, sim) = configure_pair(a, &ns, m)?;
+            let s = Arc::new(LoopStats::new(late_after));
+            robots.stats.push(s.clone());
+            let hooks = navigator_node::Hooks {
+                stats: Some(s),
+                planning_gate: Some(planning_gate.clone()),
+            };
+            let (ctx, rx, label) = (nav_context.clone(), stop_rx.clone(), ns.clone());
+            robots.tasks.push(tokio::spawn(async move {
+                navigator_node::serve(nav, ctx, stopped(rx), hooks)
+                    .await
+                    .map_err(|e| format!("{label}/navigator: {e}"))
+            }));
+            let (ctx, rx, label) = (sim_context.clone(), stop_rx.clone(), ns);
+            robots.tasks.push(tokio::spawn(async move {
+                sim_robot_node::serve(sim, ctx, stopped(rx))
+                    .await
+                    .map_err(|e| format!("{label}/sim_robot: {e}"))
+            }));
+        }
+        Ok(robots)
+    }
+
+    /// Stops every node and waits (up to 10 s each) for it to end.
+    async fn stop(self) {
+        let _ = self.stop.send(true);
+        for t in self.tasks {
+            match tokio::time::timeout(Duration::from_secs(10), t).await {
+                Ok(Ok(Err(e))) => log::warn!("{e}"),
+                Ok(Err(e)) => log::warn!("a robot task failed: {e}"),
+                _ => {}
+            }
+        }
+    }
+}
+
+/// The navigator and simulated robot of namespace `ns` for mission `m`, configured.
+fn configure_pair(
+    a: &FleetArgs,
+    ns: &str,
+    m: &Mission,
+) -> Result<
+    (
+        navigator_node::NavigatorSetup,
+        sim_robot_node::SimRobotSetup,
+    ),
+    String,
+> {
+    let mut nav_overrides = vec![
+        (
+            "control_rate".to_string(),
+            ParameterValue::Double(a.control_rate),
+        ),
+        (
+            "control_trigger".to_string(),
+            ParameterValue::String(a.control_trigger.clone()),
+        ),
+    ];
+    if let Some(h) = a.plan_horizon {
+        nav_overrides.push(("plan_horizon".into(), ParameterValue::Double(h)));
+    }
+    let nav = navigator_node::configure(&NodeArgs {
+        params_file: a.navigator_params.clone(),
+        world: Some(a.world.clone()),
+        namespace: ns.into(),
+        node_name: "navigator".into(),
+        overrides: nav_overrides,
+    })?;
+    let sim = sim_robot_node::configure(&NodeArgs {
+        params_file: a.sim_robot_params.clone(),
+        world: Some(a.world.clone()),
+        namespace: ns.into(),
+        node_name: "sim_robot".into(),
+        overrides: vec![(
+            "initial_pose".into(),
+            ParameterValue::DoubleArray(vec![m.start.x, m.start.y, m.start.z]),
+        )],
+    })?;
+    Ok((nav, sim))
+}
+
+/// The supervisor node `/fleet`: goals out, states and collisions in.
+struct Supervisor {
+    node: ros2_client::Node,
+    goal_pubs: Vec<ros2_client::Publisher<PoseStamped>>,
+    readers: Vec<tokio::task::JoinHandle<()>>,
+    seen: Arc<Mutex<Vec<Seen>>>,
+}
+
+impl Supervisor {
+    /// The node on a participant of its own, with a goal publisher and state and collision
+    /// readers for each of `robots` robots.
+    fn new(robots: usize) -> Result<Self, String> {
+        let sup_context = super::context()?;
+        let mut node = super::tool_node(&sup_context, "/", "fleet")?;
+        // The spinner runs before the endpoints exist: a match inside this participant happens
+        // when the second endpoint is created, and the node learns of it only through the spinner.
+        let spinner = node.spinner().map_err(|e| format!("spinner: {e:?}"))?;
+        tokio::spawn(spinner.spin());
+        let seen: Arc<Mutex<Vec<Seen>>> = Arc::new(Mutex::new(vec![Seen::default(); robots]));
+        let mut sup = Supervisor {
+            goal_pubs: Vec::new(),
+            readers: Vec::new(),
+            seen,
+            node,
+        };
+        for i in 0..robots {
+            sup.add_robot(i)?;
+        }
+        Ok(sup)
+    }
+
+    fn add_robot(&mut self, i: usize) -> Result<(), String> {
+        let ns = format!("/robot_{i}");
+        let node = &mut self.node;
+        self.goal_pubs.push(super::publisher::<PoseStamped>(
+            node,
+            &relative_name(&ns, "goal_pose")?,
+            reliable(5),
+        )?);
+        let state_sub = super::subscription::<RosString>(
+            node,
+            &super::private_topic(&ns, "navigator", "state"),
+            latched(),
+        )?;
+        let coll_sub = super::subscription::<Bool>(
+            node,
+            &super::private_topic(&ns, "sim_robot", "collision"),
+            latched(),
+        )?;
+        let seen_s = self.seen.clone();
+        self.readers.push(tokio::spawn(async move {
+            let mut s = std::pin::pin!(state_sub.async_stream());
+            while let Some(m) = s.next().await {
+                if let Ok((m, _)) = m {
+                    let mut g = seen_s.lock().unwrap_or_else(|p| p.into_inner());
+                    let r = &mut g[i];
+                    if m.data == "succeeded" && r.succeeded_at.is_none() {
+                        r.succeeded_at = Some(Instant::now());
+                    }
+                    r.states.push(m.data);
+                }
+            }
+        }));
+        let seen_c = self.seen.clone();
+        self.readers.push(tokio::spawn(async move {
+            let mut s = std::pin::pin!(coll_sub.async_stream());
+            while let Some(m) = s.next().await {
+                if let Ok((m, _)) = m {
+                    if m.data {
+                        seen_c.lock().unwrap_or_else(|p| p.into_inner())[i].collided = true;
+                    }
+                }
+            }
+        }));
+        Ok(())
+    }
+
+    fn seen(&self) -> std::sync::MutexGuard<'_, Vec<Seen>> {
+        self.seen.lock().unwrap_or_else(|p| p.into_inner())
+    }
+
+    /// Waits until every navigator's goal subscription is matched, as far as the node can
+    /// tell, and every navigator has shown its (latched) state.
+    ///
+    /// ros2-client learns of matches from participant status events, which rustdds drops
+    /// when thousands of endpoints are discovered at once (its channel holds 2048), so the
+    /// first wait is at most 10 s, and a goal that a navigator does not take is sent again
+    /// ([`drive`](Self::drive)).
+    async fn wait_ready(&self, deadline: Instant) -> Result<(), String> {
+        let matched_by = Instant::now() + Duration::from_secs(10);
+        while self
+            .goal_pubs
+            .iter()
+            .any(|p| p.get_subscription_count(&self.node) == 0)
+            && Instant::now() < matched_by
+        {
+            tokio::time::sleep(Duration::from_millis(50)).await;
+        }
+        while self.seen().iter().any(|s| s.states.is_empty()) {
+            if Instant::now() > deadline {
+                return Err("not every navigator published its state in time".into());
+            }
+            tokio::time::sleep(Duration::from_millis(20)).await;
+        }
+        Ok(())
+    }
+
+    /// Sends every goal and waits until all robots are done, `end_by`, or Ctrl-C / SIGTERM;
+    /// returns when each goal was first sent and how many were sent again.
+    async fn drive(
+        &self,
+        missions: &[Mission],
+        end_by: Instant,
+    ) -> Result<(Vec<Instant>, usize), String> {
+        let clock = RosClock::wall();
+        let goal_msg = |m: &Mission| PoseStamped {
+            header: Header::new(clock.stamp(), "odom"),
+            pose: Pose::planar(m.goal.x, m.goal.y, m.goal.z),
+        };
+        let mut sent = Vec::new();
+        for (p, m) in self.goal_pubs.iter().zip(missions) {
+            sent.push(Instant::now());
+            p.publish(goal_msg(m))
+                .map_err(|e| format!("goal_pose: {e:?}"))?;
+        }
+        let mut last_sent = sent.clone();
+        let mut resends = 0usize;
+        let interrupted = super::shutdown_signal();
+        tokio::pin!(interrupted);
+        loop {
+            if self.seen().iter().all(Seen::finished) || Instant::now() > end_by {
+                break;
+            }
+            // A navigator still idle 3 s after its goal did not get it: send it again.
+            let idle: Vec<usize> = self
+                .seen()
+                .iter()
+                .enumerate()
+                .filter(|(i, s)| {
+                    s.states.iter().all(|x| x == "idle")
+                        && last_sent[*i].elapsed() > Duration::from_secs(3)
+                })
+                .map(|(i, _)| i)
+                .collect();
+            for i in idle {
+                log::warn!("/robot_{i}: goal not taken after 3 s, sending it again");
+                resends += 1;
+                last_sent[i] = Instant::now();
+                self.goal_pubs[i]
+                    .publish(goal_msg(&missions[i]))
+                    .map_err(|e| format!("goal_pose: {e:?}"))?;
+            }
+            tokio::select! {
+                _ = &mut interrupted => break,
+                _ = tokio::time::sleep(Duration::from_millis(20)) => {}
+            }
+        }
+        Ok((sent, resends))
+    }
+
+    fn stop(self) {
+        for r in self.readers {
+            r.abort();
+        }
+    }
 }
 
 /// The report for people.
