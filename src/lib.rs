@@ -33,10 +33,17 @@ pub type State = nalgebra::Vector3<f64>;
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[non_exhaustive]
 pub enum PoseError {
+    /// Not three comma-separated fields; holds the text as given.
     #[error("'{0}': expected three numbers x,y,theta")]
     Count(String),
+    /// A field that does not read as a finite number.
     #[error("{field} = '{text}': not a finite number")]
-    NotFinite { field: &'static str, text: String },
+    NotFinite {
+        /// Which field: `x`, `y` or `theta`.
+        field: &'static str,
+        /// The field's text, trimmed.
+        text: String,
+    },
 }
 
 /// Reads a pose written `x,y,theta` (m, m, rad), as the command line takes it.

@@ -14,15 +14,21 @@ use std::sync::Arc;
 /// A parameter's value, as a parameter file or a ROS 2 parameter holds it.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Value {
+    /// A boolean.
     Bool(bool),
+    /// An integer; taken where a double is declared ([`Param::coerce`]).
     Integer(i64),
+    /// A floating-point number.
     Double(f64),
+    /// A string, also the serde name of a unit-variant enum ([`enum_name`]).
     Text(String),
+    /// An array of floating-point numbers, e.g. a pose `[x, y, yaw]`.
     Doubles(Vec<f64>),
 }
 
 impl Value {
-    /// The type's name, as errors give it.
+    /// The type's name, as errors give it: `bool`, `integer`, `double`, `string`,
+    /// `double array`.
     pub fn type_name(&self) -> &'static str {
         match self {
             Value::Bool(_) => "bool",
@@ -114,7 +120,8 @@ impl Rule {
         }
     }
 
-    /// The closed numeric range a ROS 2 descriptor can state, where the rule has one.
+    /// The closed numeric range a ROS 2 descriptor can state, where the rule has one (the
+    /// open low end of [`Rule::AboveUpTo`] is stated as closed).
     pub fn range(&self) -> Option<(f64, f64)> {
         match *self {
             Rule::Within(lo, hi) | Rule::AboveUpTo(lo, hi) => Some((lo, hi)),
@@ -127,23 +134,44 @@ impl Rule {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[non_exhaustive]
 pub enum ParamError {
+    /// No parameter has that name.
     #[error("unknown parameter '{name}' (known: {known})")]
-    Unknown { name: String, known: String },
+    Unknown {
+        /// The name asked for.
+        name: String,
+        /// Every known name, comma-separated.
+        known: String,
+    },
+    /// The value is not of the parameter's type.
     #[error("parameter {name} = {value}: expected {expected}, got {got}")]
     Type {
+        /// The parameter's name.
         name: String,
+        /// The value offered, after [`Param::coerce`].
         value: Value,
+        /// The parameter's type name ([`Value::type_name`]).
         expected: &'static str,
+        /// The value's type name.
         got: &'static str,
     },
+    /// The value breaks the parameter's [`Rule`], or does not fit its field (e.g. a negative
+    /// integer for a `u32`).
     #[error("parameter {name} = {value}: {rule}")]
     Rule {
+        /// The parameter's name, or its key in the controller file where
+        /// [`ControllerConfig::validate`](crate::control::ControllerConfig::validate) names it.
         name: String,
+        /// The value offered, after [`Param::coerce`].
         value: Value,
+        /// What the value must be, in words.
         rule: String,
     },
+    /// A run-time change of a read-only parameter.
     #[error("{name} is read-only: restart the node to change it")]
-    ReadOnly { name: String },
+    ReadOnly {
+        /// The parameter's name.
+        name: String,
+    },
 }
 
 impl ParamError {
@@ -162,7 +190,9 @@ impl ParamError {
 pub trait ParamType: Sized {
     /// The [`Value`] variant's type name, for errors.
     const TYPE: &'static str;
+    /// The value as the [`Value`] variant of [`TYPE`](Self::TYPE).
     fn to_value(&self) -> Value;
+    /// The Rust value of `v`; `None` if `v` is another variant or out of the type's range.
     fn from_value(v: &Value) -> Option<Self>;
 }
 
@@ -268,14 +298,17 @@ type Setter<T> = Arc<dyn Fn(&mut T, &Value) -> Option<()> + Send + Sync>;
 
 /// One parameter of the struct `T`.
 pub struct Param<T> {
+    /// The name of the ROS 2 parameter, and the name errors give.
     pub name: &'static str,
     /// Where a nested file (the offline controller file) holds it, e.g. `control.alpha`.
     pub key: &'static str,
+    /// One line for the ROS 2 descriptor: what the parameter is, with its unit.
     pub description: &'static str,
     /// Taken once, at start-up; changes at run time are refused.
     pub read_only: bool,
     /// Only in files (the offline controller file), not a node's ROS 2 parameter.
     pub file_only: bool,
+    /// What a value must be beyond its type.
     pub rule: Rule,
     type_name: &'static str,
     get: Getter<T>,
@@ -362,7 +395,7 @@ impl<T: 'static> Param<T> {
         (self.get)(t)
     }
 
-    /// The type's name.
+    /// The type's name ([`ParamType::TYPE`]).
     pub fn type_name(&self) -> &'static str {
         self.type_name
     }
