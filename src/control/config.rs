@@ -15,8 +15,11 @@ enum_param_type!(Saturation, SampledDesign);
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ControllerConfig {
+    /// The law of eqs 42-43 and its saturation (section `control`).
     pub control: ControlParams,
+    /// The saddle-escape supervisor of Sect. 3.3 (section `escape`).
     pub escape: EscapeParams,
+    /// The sampled-data controller (section `sampled`).
     pub sampled: SampledParams,
 }
 
@@ -24,19 +27,28 @@ pub struct ControllerConfig {
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
 pub enum ConfigError {
+    /// The file could not be read.
     #[error("cannot read parameter file {}: {source}", path.display())]
     Read {
+        /// The file.
         path: PathBuf,
+        /// The I/O error.
         source: std::io::Error,
     },
+    /// Not YAML, or not of the file's schema (an unknown key, a value of the wrong type).
     #[error("{}{source}", path.as_ref().map(|p| format!("{}: ", p.display())).unwrap_or_default())]
     Parse {
+        /// The file; `None` for text given directly ([`ControllerConfig::from_yaml`]).
         path: Option<PathBuf>,
+        /// The YAML error, with its line and column.
         source: serde_yaml::Error,
     },
+    /// A value breaks its parameter's rule.
     #[error("{}{source}", path.as_ref().map(|p| format!("{}: ", p.display())).unwrap_or_default())]
     Invalid {
+        /// The file; `None` for text given directly ([`ControllerConfig::from_yaml`]).
         path: Option<PathBuf>,
+        /// The first value out of range, named by its key in the file.
         source: ParamError,
     },
 }
@@ -99,7 +111,7 @@ impl ControllerConfig {
         })
     }
 
-    /// Parses and validates parameter YAML.
+    /// Parses and validates parameter YAML; empty text is all defaults.
     pub fn from_yaml(text: &str) -> Result<Self, ConfigError> {
         // An empty file is all defaults.
         let cfg: ControllerConfig = if text.trim().is_empty() {

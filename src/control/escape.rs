@@ -12,10 +12,12 @@ use std::f64::consts::PI;
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct EscapeParams {
+    /// Whether steps 2-4 follow from their conditions; off, step 1 (θ_d = 0) is never left by
+    /// itself.
     pub enabled: bool,
-    /// τ: radius of R_i (eq 52).
+    /// τ: radius of R_i (eq 52), m.
     pub tau: f64,
-    /// T: duration of the turns of eqs 56-57.
+    /// T: duration of the turns of eqs 56-57, s.
     pub turn_time: f64,
 }
 
@@ -33,15 +35,19 @@ impl Default for EscapeParams {
 /// A point the supervisor escapes from: a saddle S_i, or a stall of a sampled loop.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct EscapePoint {
+    /// The point's position (z_si1, z_si2), m.
     pub position: Point2<f64>,
-    /// V(z_si) = V_n at the point.
+    /// What step 1 and step 3 compare V and Ṽ with: V(z_si) = V_n at a saddle, Ṽ where a
+    /// stall began.
     pub value: f64,
-    /// θ_si - θ_goal wrapped into (-π/2, π/2]: the θ_d of step 3.
+    /// The θ_d of step 3, rad, relative to the goal heading: θ_si - θ_goal wrapped into
+    /// (-π/2, π/2] by [`EscapePoint::new`] (a stall may set another direction of the same axis).
     pub theta_d: f64,
 }
 
 impl EscapePoint {
-    /// From the negative-curvature direction `theta_s` (either sign) and the goal heading.
+    /// From the negative-curvature direction `theta_s` (rad, the axis either way) and the goal
+    /// heading (rad): θ_d is the direction of that axis nearest the goal heading.
     pub fn new(position: Point2<f64>, value: f64, theta_s: f64, goal_heading: f64) -> Self {
         let mut d = wrap_angle(2.0 * (theta_s - goal_heading)) / 2.0;
         if d <= -PI / 2.0 {
@@ -78,11 +84,26 @@ pub enum Step {
     /// Step 1: θ_d = 0.
     Descend,
     /// Step 2: θ_d rises to θ_si (eq 56).
-    TurnIn { target: Target, t0: f64 },
+    TurnIn {
+        /// What the turn escapes from.
+        target: Target,
+        /// t_0 of eq 56: when the step began, s on the supervisor's clock.
+        t0: f64,
+    },
     /// Step 3: θ_d = θ_si.
-    Escape { target: Target, t0: f64 },
+    Escape {
+        /// What the step escapes from.
+        target: Target,
+        /// When the step began, s on the supervisor's clock.
+        t0: f64,
+    },
     /// Step 4: θ_d returns to 0 (eq 57).
-    TurnOut { target: Target, t0: f64 },
+    TurnOut {
+        /// What the turn escaped from.
+        target: Target,
+        /// t_0 of eq 57: when the step began, s on the supervisor's clock.
+        t0: f64,
+    },
 }
 
 impl Step {
@@ -110,16 +131,22 @@ impl Step {
 /// A change of step, at time `t`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Transition {
+    /// When, s on the supervisor's clock.
     pub t: f64,
+    /// The step left.
     pub from: Step,
+    /// The step entered.
     pub to: Step,
 }
 
 /// The supervisor: its saddles and its current step.
 #[derive(Debug, Clone)]
 pub struct SaddleEscape {
+    /// τ, T, and whether the escape runs.
     pub params: EscapeParams,
+    /// The saddles S_i of V for this run's goal, each with its θ_d.
     pub saddles: Vec<EscapePoint>,
+    /// The current step.
     pub step: Step,
     /// Extension for sampled loops: step 3 also waits until z is this far from its point
     /// (0: the paper's step 3).

@@ -13,7 +13,8 @@ pub enum Saturation {
     None,
     /// Eq 51: ‖u‖ < k_L.
     Bounded,
-    /// Eq 59: ‖u‖ = k1 tanh(‖z‖²/k2).
+    /// Eq 59: ‖u‖ = k1 tanh(‖z‖²/k2), z measured from the goal pose (position offset and
+    /// heading error).
     Normalized,
 }
 
@@ -27,6 +28,7 @@ pub struct ControlParams {
     pub beta: f64,
     /// ε_g of eq 43.
     pub eps_g: f64,
+    /// How ‖u‖ is limited: eq 42 as it stands, eq 51 or eq 59.
     pub saturation: Saturation,
     /// k_L of eq 51.
     pub k_l: f64,
@@ -54,11 +56,11 @@ impl Default for ControlParams {
 /// One evaluation of the law at a state.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Feedback {
-    /// u = (u1, u2): forward speed and turn rate.
+    /// u = (u1, u2): forward speed (m/s) and turn rate (rad/s).
     pub u: Vector2<f64>,
     /// Ṽ at the state (eq 53).
     pub v: f64,
-    /// ∇Ṽ with respect to z.
+    /// ∇Ṽ with respect to z = (z1, z2, θ).
     pub grad: Vector3<f64>,
     /// g = ‖Bᵀ∇Ṽ‖ (eq 12).
     pub g: f64,

@@ -24,13 +24,18 @@ pub struct NavigatorParams {
     pub world_frame: String,
     /// Command rate, Hz (with [`ControlTrigger::Odometry`], at most 1/([`MIN_SPACING_IN_PERIODS`]/`control_rate`)).
     pub control_rate: f64,
+    /// What starts a control cycle (`control_trigger`).
     pub trigger: ControlTrigger,
     /// Publish TwistStamped instead of Twist.
     pub stamped_cmd_vel: bool,
+    /// Position tolerance of success, m.
     pub xy_goal_tolerance: f64,
+    /// Heading tolerance of success, rad.
     pub yaw_goal_tolerance: f64,
     /// Odometry older than this (s) stops the robot.
     pub odom_timeout: f64,
+    /// The law, the supervisor and the sampled controller; the file-only ones are not node
+    /// parameters.
     pub controller: ControllerConfig,
     /// How often the predicted path is published, Hz.
     pub plan_rate: f64,
@@ -118,17 +123,23 @@ impl Parameters for NavigatorParams {
 /// What the navigator is doing, as `~/state` shows it.
 #[derive(Debug, Clone, PartialEq)]
 pub enum NavState {
+    /// No goal has been given yet.
     Idle,
+    /// Driving to the goal in step 1 (θ_d = 0).
     Navigating,
+    /// Steps 2-4 of Sect. 3.3 at a saddle S_i.
     EscapingSaddle,
     /// The sampled controller's watchdog found no descent and is turning away (steps 2-4).
     EscapingStall,
+    /// The goal was reached within the tolerances; the robot stops.
     Succeeded,
+    /// The goal was canceled; the robot stops.
     Canceled,
     /// A goal was taken; its critical points are being computed. The robot stands still.
     Planning,
     /// Waiting for (good) odometry while a goal is active.
     StaleOdom,
+    /// The last goal was refused, for the reason given; the robot stops.
     Refused(String),
 }
 
@@ -181,8 +192,9 @@ struct ActiveGoal {
 /// One control cycle's output.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Tick {
-    /// (v, ω); zero unless navigating.
+    /// (v, ω), m/s and rad/s; zero unless a goal is being driven.
     pub u: Vector2<f64>,
+    /// What the navigator is doing after the cycle.
     pub state: NavState,
     /// Ṽ at the pose, while a goal is active.
     pub potential: Option<f64>,
@@ -237,12 +249,14 @@ pub struct Cycle {
 /// Odometry that was not taken.
 #[derive(Debug, Clone, PartialEq)]
 pub struct OdomRejected {
+    /// Why, for the log: the field that is not finite.
     pub reason: String,
     /// Whether to report it now ([`ODOM_REPORT_INTERVAL`] since the last report).
     pub report: bool,
 }
 
 impl Navigator {
+    /// A navigator in `world` with the settings `params`, idle.
     pub fn new(world: World, params: NavigatorParams) -> Self {
         Navigator {
             world,
@@ -259,14 +273,17 @@ impl Navigator {
         }
     }
 
+    /// The world goals are planned in.
     pub fn world(&self) -> &World {
         &self.world
     }
 
+    /// The settings in force.
     pub fn params(&self) -> &NavigatorParams {
         &self.params
     }
 
+    /// What the navigator is doing now.
     pub fn state(&self) -> &NavState {
         &self.state
     }
@@ -378,7 +395,9 @@ impl Navigator {
         })
     }
 
-    /// Second half of [`on_goal`](Self::on_goal): takes the planned goal, or refuses it.
+    /// Second half of [`on_goal`](Self::on_goal): takes the planned goal, or refuses it. Takes
+    /// it even after a [`cancel`](Self::cancel) during planning: a canceled or superseded plan
+    /// is the caller's to drop.
     pub fn finish_goal(
         &mut self,
         planned: Result<Scenario, String>,
@@ -461,7 +480,8 @@ impl Navigator {
 
     /// How long the next command will be held, s: 1/`control_rate` on the timer; with
     /// odometry, until the first odometry message (period P) at least
-    /// [`MIN_SPACING_IN_PERIODS`]/`control_rate` later, P ⌈MIN_SPACING_IN_PERIODS/(P control_rate)⌉.
+    /// [`MIN_SPACING_IN_PERIODS`]/`control_rate` later, P ⌈MIN_SPACING_IN_PERIODS/(P control_rate)⌉
+    /// (at least P, at most `odom_timeout`).
     pub fn hold_time(&self) -> f64 {
         let period = 1.0 / self.params.control_rate;
         match (self.params.trigger, self.odom_period) {

@@ -47,10 +47,11 @@ pub enum SampledDesign {
     Retimed,
 }
 
-/// Parameters of the sampled controller.
+/// Parameters of the sampled controller; all but `design` apply to the retimed design only.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SampledParams {
+    /// How a sample's command is chosen: eq 54 held, or retimed.
     pub design: SampledDesign,
     /// ρ: largest relative change of the law's command over one held arc.
     pub max_command_change: f64,
@@ -60,7 +61,7 @@ pub struct SampledParams {
     pub descent_window: f64,
     /// Step 3 lasts until z is at least this far from S_i, m.
     pub exit_radius: f64,
-    /// A sample with s below this is slow.
+    /// A sample with retiming factor s below this is slow (counts towards a stall).
     pub stall_scale: f64,
     /// In a stall's step 3, Ṽ must fall by this fraction of itself every `stall_time` s.
     pub stall_progress: f64,
@@ -114,7 +115,8 @@ pub struct SampledCommand {
     pub u: Vector2<f64>,
     /// Ṽ at the sampled state (eq 53).
     pub v: f64,
-    /// The retiming factor s (1 for the paper's design, 0 when no held arc qualifies).
+    /// The retiming factor s (1 for the paper's design; 0 when no held arc qualifies or the
+    /// feedback is zero, and only θ̇_d is held).
     pub scale: f64,
     /// The state after holding `u` for h, by the model.
     pub next: State,
@@ -124,6 +126,7 @@ pub struct SampledCommand {
 #[derive(Debug, Clone)]
 pub struct SampledController {
     params: SampledParams,
+    /// The saddle-escape supervisor of Sect. 3.3, run on [`clock`](Self::clock).
     pub supervisor: SaddleEscape,
     /// The supervisor's time: advances by h per sample.
     pub clock: f64,
@@ -157,11 +160,13 @@ impl SampledController {
         }
     }
 
+    /// The parameters it was built with.
     pub fn params(&self) -> &SampledParams {
         &self.params
     }
 
-    /// The command being held: the last one [`sample`](Self::sample) returned.
+    /// The command being held: the last one [`sample`](Self::sample) returned in the retimed
+    /// design. The paper's design does not record it, so there it stays zero.
     pub fn held(&self) -> Vector2<f64> {
         self.last_u
     }

@@ -47,10 +47,15 @@ pub const KAPPA_MAX: f64 = 8.0;
 #[derive(Debug, Clone)]
 #[non_exhaustive]
 pub struct Scenario {
+    /// The world, obstacles inflated.
     pub world: World,
+    /// V for the goal's position, with κ as raised for it.
     pub nf: NavigationFunction,
+    /// The critical points of V_n for the goal, and the warnings about them.
     pub critical: CriticalReport,
+    /// The law's gains and saturation (eqs 42-43, 51, 59).
     pub control: ControlParams,
+    /// The saddle-escape supervisor's τ and T (Sect. 3.3).
     pub escape: EscapeParams,
     /// How the sampled loop chooses its commands.
     pub sampled: SampledParams,

@@ -13,19 +13,24 @@ use std::f64::consts::PI;
 pub enum CriticalKind {
     /// The minimum at the goal.
     Goal,
+    /// A saddle S_i: the Hessian of V_n has one negative eigenvalue.
     Saddle,
     /// A minimum other than the goal: a defect of the world.
     LocalMinimum,
+    /// A maximum of V_n: both eigenvalues of its Hessian negative.
     Maximum,
-    /// A singular Hessian.
+    /// A singular Hessian of V_n: V_n is not a Morse function there.
     Degenerate,
 }
 
 /// One critical point of V_n, as `navfield world` reports it.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct CriticalPoint {
+    /// What the point is, by the eigenvalues of the Hessian of V_n.
     pub kind: CriticalKind,
+    /// Position z1, m.
     pub x: f64,
+    /// Position z2, m.
     pub y: f64,
     /// V_n at the point (= V with zero heading error).
     pub v: f64,
@@ -38,6 +43,7 @@ pub struct CriticalPoint {
 }
 
 impl CriticalPoint {
+    /// (x, y) as a point, m.
     pub fn position(&self) -> Point2<f64> {
         Point2::new(self.x, self.y)
     }
@@ -46,17 +52,22 @@ impl CriticalPoint {
 /// All critical points found for one goal, and what is wrong with them.
 #[derive(Debug, Clone, Serialize)]
 pub struct CriticalReport {
+    /// The goal first, then the other points by x, then y.
     pub points: Vec<CriticalPoint>,
+    /// What is wrong with V for this goal (map off the model world or folded, Morse count,
+    /// spurious minima, degenerate points, a raised κ), one sentence each.
     pub warnings: Vec<String>,
 }
 
 impl CriticalReport {
+    /// The saddles S_i.
     pub fn saddles(&self) -> impl Iterator<Item = &CriticalPoint> {
         self.points
             .iter()
             .filter(|p| p.kind == CriticalKind::Saddle)
     }
 
+    /// How many minima besides the goal: places where the robot can stop short.
     pub fn spurious_minima(&self) -> usize {
         self.points
             .iter()

@@ -52,14 +52,17 @@ impl NavigationFunction {
         })
     }
 
+    /// The goal position, m: the minimum of V_n, where V_n = 0.
     pub fn goal(&self) -> Point2<f64> {
         self.goal
     }
 
+    /// κ, λ_s and k_w in use (κ as raised for this goal, if it was).
     pub fn params(&self) -> &NavigationParams {
         &self.params
     }
 
+    /// O_0 (the boundary) then O_1..O_M, inflated, as V uses them.
     pub fn obstacles(&self) -> &[StarObstacle] {
         &self.obstacles
     }

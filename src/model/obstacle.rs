@@ -6,9 +6,13 @@ use nalgebra::{Point2, UnitComplex, Vector2};
 /// A superellipse `|x'/a|^n + |y'/b|^n = 1` in its own rotated frame (ellipse: n = 2; circle: a = b).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Superellipse {
+    /// Centre in the world frame, m.
     pub center: Point2<f64>,
+    /// Semi-axes (a, b) along the shape's own x' and y', m.
     pub semi_axes: Vector2<f64>,
+    /// The exponent n (2: ellipse; 4: the paper's quartic obstacles).
     pub exponent: f64,
+    /// Rotation of the shape's frame from the world frame (counter-clockwise).
     pub rotation: UnitComplex<f64>,
 }
 
@@ -158,8 +162,12 @@ pub enum Side {
 /// An obstacle O_i with its model disk (ρ_i, p_i) and star centre q_i.
 #[derive(Debug, Clone, PartialEq)]
 pub struct StarObstacle {
+    /// The name messages give: the world file's `name`, else its place in the file
+    /// (`boundary`, `obstacles[0]`, ...).
     pub name: String,
+    /// The shape whose level set 1 is the obstacle's boundary (inflated).
     pub shape: Superellipse,
+    /// Whether the obstacle is the outside (O_0) or the inside of the shape.
     pub side: Side,
     /// ρ_i: radius of the model disk.
     pub disk_radius: f64,
