@@ -16,7 +16,9 @@ use std::path::{Path, PathBuf};
 /// A figure could not be drawn or written.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PlotError {
+    /// The figure's file.
     pub path: PathBuf,
+    /// What went wrong, as the drawing or the file system said it.
     pub cause: String,
 }
 

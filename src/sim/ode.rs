@@ -64,7 +64,9 @@ const EXPO1: f64 = 0.2 - BETA * 0.75;
 /// Scalar relative and absolute tolerance applied to every component.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Tolerances {
+    /// Relative tolerance: the error allowed per unit of |y|.
     pub rtol: f64,
+    /// Absolute tolerance: the error allowed where y is near 0, in y's units.
     pub atol: f64,
 }
 
@@ -80,9 +82,13 @@ impl Default for Tolerances {
 /// One accepted step from (t0, y0) to (t1, y1) with its 4th-order dense output.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct AcceptedStep {
+    /// Start time.
     pub t0: f64,
+    /// End time (before `t0` when integrating backwards).
     pub t1: f64,
+    /// State at `t0`.
     pub y0: Vector3<f64>,
+    /// State at `t1` (the 5th-order solution).
     pub y1: Vector3<f64>,
     /// rcont2..rcont5 of `contd5` (rcont1 = y0).
     rcont: [V3; 4],
@@ -124,9 +130,17 @@ impl AcceptedStep {
 #[derive(Debug, Clone, PartialEq)]
 pub enum OdeError {
     /// The controller asked for a step below 1e-14 * max(1, |t|).
-    StepSizeUnderflow { t: f64, h: f64 },
+    StepSizeUnderflow {
+        /// Where the integrator stood.
+        t: f64,
+        /// The step asked for, signed by the direction of integration.
+        h: f64,
+    },
     /// The right-hand side returned NaN or infinity.
-    NonFinite { t: f64 },
+    NonFinite {
+        /// Where it did: the current point or a trial stage.
+        t: f64,
+    },
 }
 
 impl fmt::Display for OdeError {

@@ -24,17 +24,26 @@ pub fn nanos(s: f64) -> i64 {
 pub enum Event {
     /// Odometry due at `t` (ns since the origin).
     Odom {
+        /// The sample's stamp, ns since the origin, on the grid k / `odom_rate`.
         t: i64,
+        /// The pose at `t` (m, m, rad; heading continuous).
         pose: State,
+        /// (v, ω) in force at `t`, m/s and rad/s.
         velocity: Vector2<f64>,
     },
     /// The robot touched an obstacle in the substep starting at `t`.
-    Contact { t: i64, contact: Contact },
+    Contact {
+        /// Start of the substep, ns since the origin.
+        t: i64,
+        /// Which obstacle, and the last pose before it.
+        contact: Contact,
+    },
 }
 
 /// The robot on a time axis of integer nanoseconds since the node's origin.
 #[derive(Debug, Clone)]
 pub struct Physics {
+    /// The robot: pose, command in force, limits, contact.
     pub robot: SimRobot,
     /// Integrated up to here (ns since the origin).
     pub t: i64,
@@ -50,6 +59,9 @@ pub struct Physics {
 }
 
 impl Physics {
+    /// `robot` at time 0, with substeps of at most 1/`physics_rate` s and odometry at
+    /// `odom_rate` Hz; with `skip_stale_odom`, one [`advance`](Self::advance) sends only the
+    /// latest odometry sample that falls into it.
     pub fn new(robot: SimRobot, physics_rate: f64, odom_rate: f64, skip_stale_odom: bool) -> Self {
         Physics {
             robot,
@@ -125,6 +137,7 @@ impl Physics {
         }
     }
 
+    /// Puts the robot at `pose` (m, m, rad): the command in force and any contact are dropped.
     pub fn teleport(&mut self, pose: State) {
         self.robot.teleport(pose);
         self.cmd = None;

@@ -38,13 +38,17 @@ pub struct SimRobotConfig {
     pub physics_rate: f64,
     /// Odometry messages per second of ROS time, Hz.
     pub odom_rate: f64,
+    /// Speed limits and the command timeout.
     pub robot: RobotParams,
     /// Subscribe cmd_vel as TwistStamped.
     pub stamped_cmd_vel: bool,
     /// `[]` or `[x, y, yaw]`.
     pub initial_pose: Vec<f64>,
+    /// `header.frame_id` of odometry, and the parent frame of the TF.
     pub odom_frame: String,
+    /// `child_frame_id` of odometry, and the child frame of the TF.
     pub base_frame: String,
+    /// Publish `odom_frame` -> `base_frame` on `/tf` with each odometry message.
     pub publish_tf: bool,
     /// Own a simulated time and publish `/clock`.
     pub publish_clock: bool,
@@ -137,7 +141,9 @@ pub fn show_pose(z: &State) -> String {
 /// Where the robot touched an obstacle.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Contact {
+    /// The obstacle's name.
     pub obstacle: String,
+    /// The last pose before the footprint touched it (m, m, rad).
     pub pose: State,
 }
 
@@ -152,6 +158,7 @@ struct Footprint {
 /// The simulated robot.
 #[derive(Debug, Clone)]
 pub struct SimRobot {
+    /// Speed limits and the command timeout.
     pub params: RobotParams,
     z: State,
     /// The command in force and when it arrived.
@@ -192,10 +199,12 @@ impl SimRobot {
         }
     }
 
+    /// The pose (m, m, rad; heading continuous).
     pub fn pose(&self) -> State {
         self.z
     }
 
+    /// The contact that stopped the robot, until the next teleport.
     pub fn contact(&self) -> Option<&Contact> {
         self.contact.as_ref()
     }
@@ -224,7 +233,8 @@ impl SimRobot {
         }
     }
 
-    /// Moves from `now` for `dt` on the exact arc; returns a new contact if one happened.
+    /// Moves for `dt` s on the exact arc of the command in force at `now` (in sub-arcs of at
+    /// most 5 mm); returns a new contact if one happened.
     pub fn step(&mut self, now: f64, dt: f64) -> Option<Contact> {
         let u = self.velocity(now);
         if u == Vector2::zeros() {

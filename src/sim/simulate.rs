@@ -16,19 +16,24 @@ pub enum Mode {
     /// Continuous time, DOPRI5 with switches located on the dense output.
     Adaptive(Tolerances),
     /// Command computed at `rate` Hz and held; the robot moves on exact arcs.
-    Sampled { rate: f64 },
+    Sampled {
+        /// Commands per second, Hz; each is held 1/`rate` s.
+        rate: f64,
+    },
 }
 
 /// Run options.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SimOptions {
+    /// Continuous time or sampled.
     pub mode: Mode,
+    /// Longest run, s.
     pub t_max: f64,
     /// Position tolerance of "reached", m.
     pub xy_tolerance: f64,
     /// Heading tolerance of "reached", rad.
     pub yaw_tolerance: f64,
-    /// Keep a sample at most this often (s); 0 keeps every step.
+    /// Keep a sample at most this often (s); 0 keeps every step, `None` keeps none.
     pub record_dt: Option<f64>,
 }
 
@@ -57,11 +62,17 @@ impl Default for SimOptions {
 /// One recorded instant.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct Sample {
+    /// Time since the start, s.
     pub t: f64,
+    /// Position z1, m.
     pub x: f64,
+    /// Position z2, m.
     pub y: f64,
+    /// Heading θ, rad, continuous (not wrapped).
     pub theta: f64,
+    /// Forward speed u1 commanded, m/s.
     pub u1: f64,
+    /// Turn rate u2 commanded, rad/s.
     pub u2: f64,
     /// Ṽ (eq 53).
     pub v_tilde: f64,
@@ -76,25 +87,44 @@ pub struct Sample {
 /// What `navfield simulate` prints.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct RunSummary {
+    /// Whether the run ended within the tolerances, without a collision.
     pub reached: bool,
+    /// First time within the tolerances, s (located on the dense output in adaptive runs, at
+    /// a sample in sampled runs); `None` if never.
     pub time_to_goal_s: Option<f64>,
+    /// Distance from the goal position at the end, m.
     pub final_position_error_m: f64,
+    /// |θ - θ_goal| at the end, rad, with θ_goal unwrapped against the start heading.
     pub final_heading_error_rad: f64,
+    /// Least min_i O_i(r) met (obstacle functions of eq 33, inflated; no unit): <= 0 is a
+    /// collision.
     pub min_obstacle_value: f64,
+    /// Whether the path left the inflated free space; the run stops there.
     pub collided: bool,
+    /// Times step 1 went to step 2 for a saddle (z in R_i with V(z) > V(z_si)).
     pub saddle_entries: usize,
+    /// [start, end] of each step 3 at a saddle, s (one still open ends at `t_end`).
     pub escape_intervals: Vec<[f64; 2]>,
+    /// Visited states where Ṽ rose by more than [`V_TILDE_ROUNDOFF`] (relative) over the
+    /// previous one; eq 55 says it never rises.
     pub v_tilde_increases: usize,
     /// Stall escapes started by the sampled controller's watchdog.
     pub stall_escapes: usize,
+    /// Largest |u1| commanded, m/s.
     pub max_abs_u1: f64,
+    /// Largest |u2| commanded, rad/s.
     pub max_abs_u2: f64,
-    /// Largest |Δu1|/h and |Δu2|/h between held commands (sampled runs; 0 otherwise).
+    /// Largest |Δu1|/h (m/s²) and |Δu2|/h (rad/s²) between held commands (sampled runs; 0
+    /// otherwise).
     pub max_accel: [f64; 2],
     /// Samples where the acceleration limits (if set) could not be kept on the path.
     pub accel_exceeded: usize,
+    /// Time the run stopped, s: settled within a tenth of the tolerances, collided, `t_max`,
+    /// or a failed integration.
     pub t_end: f64,
+    /// Accepted integrator steps (adaptive) or held commands (sampled).
     pub steps: usize,
+    /// Wall-clock time of the run, ms.
     pub wall_ms: f64,
 }
 

@@ -40,21 +40,32 @@ pub fn random_starts(sc: &Scenario, n: usize, seed: u64) -> Vec<State> {
 /// What `navfield sweep` prints.
 #[derive(Debug, Clone, Serialize)]
 pub struct SweepSummary {
+    /// Runs made, one per start.
     pub runs: usize,
+    /// Runs that reached the goal ([`RunSummary::reached`]).
     pub reached: usize,
+    /// Runs that collided.
     pub collisions: usize,
+    /// Entries into step 2 at a saddle, all runs.
     pub saddle_entries: usize,
+    /// Rises of Ṽ beyond round-off, all runs ([`RunSummary::v_tilde_increases`]).
     pub v_tilde_increases: usize,
     /// Stall escapes of the sampled controller, all runs.
     pub stall_escapes: usize,
-    /// Samples (all runs) where acceleration limits could not be kept on the path, and all samples.
+    /// Samples (all runs) where acceleration limits could not be kept on the path, and all
+    /// samples (integrator steps in adaptive runs).
     pub accel_exceeded: [usize; 2],
+    /// Median (nearest rank) time to goal of the runs that reached it, s; `None` if none did.
     pub median_time_to_goal_s: Option<f64>,
+    /// 90th percentile (nearest rank) of the time to goal of the runs that reached it, s.
     pub p90_time_to_goal_s: Option<f64>,
+    /// Longest time to goal of the runs that reached it, s.
     pub max_time_to_goal_s: Option<f64>,
-    /// The start of the worst run: one that did not arrive, else the slowest.
+    /// The start of the worst run (m, m, rad): one that did not arrive, else the slowest.
     pub worst_start: Option<[f64; 3]>,
+    /// The worst run's summary.
     pub worst: Option<RunSummary>,
+    /// Wall-clock time of the sweep, ms.
     pub wall_ms: f64,
 }
 
