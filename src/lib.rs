@@ -12,6 +12,29 @@
 //! The paper's concepts are also at the crate root by name: [`world`], [`obstacle`],
 //! [`navigation`] (the navigation function V), [`critical`], [`unicycle`], [`escape`],
 //! [`sampled`], [`navigator`], [`ode`], [`simulate`], [`sweep`], [`robot`].
+//!
+//! The entry type is [`Scenario`]: a world and a goal, V for that goal with its critical
+//! points, and the controller. From it come the command at a pose and the closed loops:
+//!
+//! ```
+//! use navfield::control::{ControllerConfig, Scenario};
+//! use navfield::world::World;
+//! use navfield::State;
+//! use std::path::Path;
+//!
+//! // The paper's Case 2: three obstacles, goal (0, 0, 0).
+//! let file = Path::new(env!("CARGO_MANIFEST_DIR")).join("config/worlds/case2.yaml");
+//! let world = World::from_file(&file)?;
+//! let goal = world.goal.expect("the file has a goal");
+//! let sc = Scenario::from_config(world, goal, ControllerConfig::default())?;
+//! assert_eq!(sc.critical.saddles().count(), 2);
+//!
+//! // The command (v, ω) a node at 50 Hz holds first at the paper's start, and Ṽ there.
+//! let (u, v_tilde) = sc.command_at(&State::new(3.5, 3.5, 0.0), Some(50.0));
+//! assert!(u.norm() > 0.0 && u.norm() <= sc.control.k_l);
+//! assert!(v_tilde > 0.0 && v_tilde < 1.0);
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
 
 pub mod control;
 pub mod model;

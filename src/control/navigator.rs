@@ -395,13 +395,16 @@ impl Navigator {
         })
     }
 
-    /// Second half of [`on_goal`](Self::on_goal): takes the planned goal, or refuses it. Takes
-    /// it even after a [`cancel`](Self::cancel) during planning: a canceled or superseded plan
-    /// is the caller's to drop.
+    /// Second half of [`on_goal`](Self::on_goal): takes the planned goal, or refuses it; a plan
+    /// that arrives after a [`cancel`](Self::cancel) is not taken.
     pub fn finish_goal(
         &mut self,
         planned: Result<Scenario, String>,
     ) -> Result<&CriticalReport, String> {
+        if self.state != NavState::Planning {
+            // Canceled (or superseded) while it was prepared: not taken.
+            return Err("the goal was canceled while it was prepared".into());
+        }
         let sc = match planned {
             Ok(sc) => Arc::new(sc),
             Err(r) => {
@@ -818,5 +821,16 @@ mod tests {
         assert!(report(&mut n, ODOM_REPORT_INTERVAL + 0.1));
         // Good odometry is taken and, before any command, starts a cycle.
         assert!(n.on_odom(3.0, 1.0, 1.0, 0.0).unwrap());
+    }
+
+    #[test]
+    fn a_goal_canceled_while_it_is_prepared_is_not_taken() {
+        let mut n = nav();
+        let req = n.begin_goal("odom", 0.0, 0.0, 0.0).unwrap();
+        assert_eq!(n.state(), &NavState::Planning);
+        assert!(n.cancel());
+        assert!(n.finish_goal(req.into_scenario()).is_err());
+        assert_eq!(n.state(), &NavState::Canceled);
+        assert!(n.scenario().is_none());
     }
 }

@@ -188,6 +188,7 @@ impl SampledController {
         }
         if self.params.design == SampledDesign::Paper {
             let law = self.supervisor.command(control, nf, t, z);
+            self.last_u = law.u;
             self.clock += h;
             return SampledCommand {
                 u: law.u,
@@ -346,6 +347,10 @@ impl SampledController {
     /// The watchdog's recovery: step 1 starts steps 2-4 at `z` (for the saddle there, if any);
     /// step 3 moves on to step 4 (its descent along θ_s is used up).
     fn on_stall(&mut self, sc: &Scenario, z: &State, v: f64, on: impl FnMut(Transition)) {
+        // With the escape off no step 2-4 would ever end (its switch function is infinite).
+        if !self.supervisor.params.enabled {
+            return;
+        }
         let goal_heading = self.supervisor.goal_heading;
         match self.supervisor.step {
             Step::Descend => {}
@@ -400,5 +405,59 @@ impl SampledController {
             out.push(z);
         }
         out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::control::escape::EscapeParams;
+    use crate::control::ControllerConfig;
+    use crate::model::world::World;
+
+    fn case2(design: SampledDesign, escape: bool) -> Scenario {
+        let w = World::from_yaml(include_str!("../../config/worlds/case2.yaml")).unwrap();
+        let g = w.goal.unwrap();
+        let cfg = ControllerConfig {
+            escape: EscapeParams {
+                enabled: escape,
+                ..EscapeParams::default()
+            },
+            sampled: SampledParams {
+                design,
+                ..SampledParams::default()
+            },
+            ..ControllerConfig::default()
+        };
+        Scenario::from_config(w, g, cfg).unwrap()
+    }
+
+    #[test]
+    fn the_held_command_is_the_last_one_sampled_in_both_designs() {
+        for design in [SampledDesign::Paper, SampledDesign::Retimed] {
+            let sc = case2(design, true);
+            let z = State::new(3.5, 3.5, 0.0);
+            let mut ctl = sc.sampled_controller(sc.goal_heading(z.z));
+            let c = ctl.sample(&sc, &z, 0.02, |_| {});
+            assert!(c.u.norm() > 0.0, "{design:?}");
+            assert_eq!(ctl.held(), c.u, "{design:?}");
+        }
+    }
+
+    #[test]
+    fn with_the_escape_off_a_stall_starts_no_escape() {
+        let z = State::new(3.5, 3.5, 0.0);
+        for (escape, escaping) in [(false, false), (true, true)] {
+            let sc = case2(SampledDesign::Retimed, escape);
+            let mut ctl = sc.sampled_controller(sc.goal_heading(z.z));
+            let v = sc.nf.v(&nalgebra::Vector3::new(z.x, z.y, 0.0));
+            ctl.on_stall(&sc, &z, v, |_| {});
+            assert_eq!(
+                ctl.supervisor.step != Step::Descend,
+                escaping,
+                "escape {escape}"
+            );
+            assert_eq!(ctl.stalls, usize::from(escaping));
+        }
     }
 }

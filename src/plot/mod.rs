@@ -10,30 +10,17 @@ use crate::State;
 use nalgebra::{Point2, Vector2};
 use plotters::prelude::*;
 use std::f64::consts::PI;
-use std::fmt;
 use std::path::{Path, PathBuf};
 
 /// A figure could not be drawn or written.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("cannot write plot {}: {cause}", path.display())]
 pub struct PlotError {
     /// The figure's file.
     pub path: PathBuf,
     /// What went wrong, as the drawing or the file system said it.
     pub cause: String,
 }
-
-impl fmt::Display for PlotError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(
-            f,
-            "cannot write plot {}: {}",
-            self.path.display(),
-            self.cause
-        )
-    }
-}
-
-impl std::error::Error for PlotError {}
 
 type Res = Result<(), Box<dyn std::error::Error>>;
 type Area<'a> = DrawingArea<BitMapBackend<'a>, plotters::coord::Shift>;

@@ -4,7 +4,6 @@
 //! (`contd5`) follow Hairer's `dopri5.f` (Hairer, Nørsett & Wanner, Solving ODEs I).
 
 use nalgebra::Vector3;
-use std::fmt;
 
 type V3 = Vector3<f64>;
 
@@ -127,9 +126,11 @@ impl AcceptedStep {
 }
 
 /// Integration failure.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
 pub enum OdeError {
     /// The controller asked for a step below 1e-14 * max(1, |t|).
+    #[error("ODE step size underflow at t = {t} (h = {h:e})")]
     StepSizeUnderflow {
         /// Where the integrator stood.
         t: f64,
@@ -137,26 +138,12 @@ pub enum OdeError {
         h: f64,
     },
     /// The right-hand side returned NaN or infinity.
+    #[error("ODE right-hand side is not finite at t = {t}")]
     NonFinite {
         /// Where it did: the current point or a trial stage.
         t: f64,
     },
 }
-
-impl fmt::Display for OdeError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            OdeError::StepSizeUnderflow { t, h } => {
-                write!(f, "ODE step size underflow at t = {t} (h = {h:e})")
-            }
-            OdeError::NonFinite { t } => {
-                write!(f, "ODE right-hand side is not finite at t = {t}")
-            }
-        }
-    }
-}
-
-impl std::error::Error for OdeError {}
 
 /// Stage derivatives and results of one trial step.
 struct Trial {
