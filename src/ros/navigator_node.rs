@@ -21,8 +21,8 @@ use crate::params::Parameters;
 use futures::StreamExt;
 use log::Level;
 use ros2_client::{
-    Context, MessageInfo, Name, Node, NodeName, NodeOptions, ParameterValue, Publisher,
-    ServiceMapping,
+    Context, MessageInfo, Name, Node, NodeName, NodeOptions, ParameterValue, Publisher, Server,
+    ServiceMapping, Subscription,
 };
 use std::f64::consts::PI;
 use std::path::PathBuf;
@@ -426,6 +426,106 @@ impl NavigatorNode {
     }
 }
 
+/// What the navigator listens to.
+struct Inputs {
+    odom: Subscription<Odometry>,
+    goal: Subscription<PoseStamped>,
+    /// `/clock`, with `use_sim_time`.
+    clock: Option<Subscription<Clock>>,
+    cancel: Server<<Trigger as RosServiceType>::Request, <Trigger as RosServiceType>::Response>,
+}
+
+impl Inputs {
+    fn new(node: &mut Node, ns: &str, base_name: &str, use_sim_time: bool) -> Result<Self, String> {
+        let clock_name = Name::new("/", "clock").expect("valid name");
+        Ok(Inputs {
+            odom: super::subscription(node, &relative_name(ns, "odom")?, best_effort(5))?,
+            goal: super::subscription(node, &relative_name(ns, "goal_pose")?, reliable(5))?,
+            clock: match use_sim_time {
+                true => Some(super::subscription(node, &clock_name, best_effort(10))?),
+                false => None,
+            },
+            cancel: node
+                .create_server(
+                    ServiceMapping::Enhanced,
+                    &super::private_topic(ns, base_name, "cancel"),
+                    &Trigger::type_name(),
+                    reliable(10),
+                    reliable(10),
+                )
+                .map_err(|e| format!("service ~/cancel: {e:?}"))?,
+        })
+    }
+}
+
+impl NavigatorNode {
+    /// The node on `context`, its parameters declared, its endpoints open and its spinner
+    /// running; markers and state published once.
+    fn start(
+        setup: NavigatorSetup,
+        context: &Context,
+        hooks: Hooks,
+    ) -> Result<(Self, Inputs), String> {
+        let NavigatorSetup {
+            ns,
+            node_name,
+            base_name,
+            fqn,
+            specs,
+            use_sim_time,
+            nav,
+        } = setup;
+        let started = Arc::new(AtomicBool::new(false));
+        let (options, param_rx) = parameter_options(&specs, nav.params(), &started);
+        let mut node = context
+            .new_node(node_name, options)
+            .map_err(|e| format!("cannot create node {fqn}: {e:?}"))?;
+        if use_sim_time {
+            node.set_parameter("use_sim_time", ParameterValue::Boolean(true))
+                .map_err(|e| format!("use_sim_time: {e}"))?;
+        }
+        started.store(true, Ordering::SeqCst);
+        let inputs = Inputs::new(&mut node, &ns, &base_name, use_sim_time)?;
+        let out = Outputs::new(&mut node, &ns, &base_name, nav.params().stamped_cmd_vel)?;
+        let spinner = node.spinner().map_err(|e| format!("spinner: {e:?}"))?;
+        tokio::spawn(spinner.spin());
+        let p = nav.params();
+        let info = format!(
+            "navigating in world '{}' ({} obstacles), frame '{}', {} Hz, {}; domain {}",
+            nav.world().name,
+            nav.world().inner().len(),
+            p.world_frame,
+            p.control_rate,
+            if use_sim_time {
+                "sim time"
+            } else {
+                "wall time"
+            },
+            super::domain_id()?
+        );
+        report(&node, Level::Info, &info);
+        let clock = match use_sim_time {
+            true => RosClock::simulated(),
+            false => RosClock::wall(),
+        };
+        let mut n = NavigatorNode {
+            node,
+            out,
+            clock,
+            nav,
+            hooks,
+            pending: None,
+            plan_job: None,
+            next_tick: None,
+            last_deadline: None,
+            param_rx,
+        };
+        n.publish_markers();
+        n.show_state();
+        Ok((n, inputs))
+    }
+}
+
 /// Runs a configured navigator as a node of `context` until `shutdown` resolves.
 pub async fn serve(
     setup: NavigatorSetup,
@@ -433,95 +533,14 @@ pub async fn serve(
     shutdown: impl std::future::Future<Output = ()>,
     hooks: Hooks,
 ) -> Result<(), String> {
-    let NavigatorSetup {
-        ns,
-        node_name,
-        base_name,
-        fqn,
-        specs,
-        use_sim_time,
-        nav,
-    } = setup;
-    let started = Arc::new(AtomicBool::new(false));
-    let (options, param_rx) = parameter_options(&specs, nav.params(), &started);
-    let mut node = context
-        .new_node(node_name, options)
-        .map_err(|e| format!("cannot create node {fqn}: {e:?}"))?;
-    if use_sim_time {
-        node.set_parameter("use_sim_time", ParameterValue::Boolean(true))
-            .map_err(|e| format!("use_sim_time: {e}"))?;
-    }
-    started.store(true, Ordering::SeqCst);
-
-    let odom_sub =
-        super::subscription::<Odometry>(&mut node, &relative_name(&ns, "odom")?, best_effort(5))?;
-    let goal_sub = super::subscription::<PoseStamped>(
-        &mut node,
-        &relative_name(&ns, "goal_pose")?,
-        reliable(5),
-    )?;
-    let clock_name = Name::new("/", "clock").expect("valid name");
-    let clock_sub = match use_sim_time {
-        true => Some(super::subscription::<Clock>(
-            &mut node,
-            &clock_name,
-            best_effort(10),
-        )?),
-        false => None,
-    };
-    let out = Outputs::new(&mut node, &ns, &base_name, nav.params().stamped_cmd_vel)?;
-    let cancel_srv = node
-        .create_server::<<Trigger as RosServiceType>::Request, <Trigger as RosServiceType>::Response>(
-            ServiceMapping::Enhanced,
-            &super::private_topic(&ns, &base_name, "cancel"),
-            &Trigger::type_name(),
-            reliable(10),
-            reliable(10),
-        )
-        .map_err(|e| format!("service ~/cancel: {e:?}"))?;
-    let spinner = node.spinner().map_err(|e| format!("spinner: {e:?}"))?;
-    tokio::spawn(spinner.spin());
-
-    let clock = match use_sim_time {
-        true => RosClock::simulated(),
-        false => RosClock::wall(),
-    };
-    let p = nav.params();
-    let info = format!(
-        "navigating in world '{}' ({} obstacles), frame '{}', {} Hz, {}; domain {}",
-        nav.world().name,
-        nav.world().inner().len(),
-        p.world_frame,
-        p.control_rate,
-        if use_sim_time {
-            "sim time"
-        } else {
-            "wall time"
-        },
-        super::domain_id()?
-    );
-    report(&node, Level::Info, &info);
-    let mut wall_tick = tokio::time::interval(Duration::from_secs_f64(1.0 / p.control_rate));
+    let use_sim_time = setup.use_sim_time;
+    let (mut n, inputs) = NavigatorNode::start(setup, &context, hooks)?;
+    let mut wall_tick = tokio::time::interval(Duration::from_secs_f64(n.period()));
     wall_tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
-    let mut n = NavigatorNode {
-        node,
-        out,
-        clock,
-        nav,
-        hooks,
-        pending: None,
-        plan_job: None,
-        next_tick: None,
-        last_deadline: None,
-        param_rx,
-    };
-    n.publish_markers();
-    n.show_state();
-
-    let mut odom_stream = Box::pin(odom_sub.async_stream());
-    let mut goal_stream = Box::pin(goal_sub.async_stream());
-    let mut clock_stream = clock_sub.as_ref().map(|s| s.async_stream().boxed());
-    let mut cancel_stream = Box::pin(cancel_srv.receive_request_stream());
+    let mut odom_stream = Box::pin(inputs.odom.async_stream());
+    let mut goal_stream = Box::pin(inputs.goal.async_stream());
+    let mut clock_stream = inputs.clock.as_ref().map(|s| s.async_stream().boxed());
+    let mut cancel_stream = Box::pin(inputs.cancel.receive_request_stream());
     tokio::pin!(shutdown);
     loop {
         tokio::select! {
@@ -546,7 +565,7 @@ pub async fn serve(
             Some(r) = cancel_stream.next() => match r {
                 Ok((id, _)) => {
                     let resp = n.on_cancel();
-                    if let Err(e) = cancel_srv.async_send_response(id, resp).await {
+                    if let Err(e) = inputs.cancel.async_send_response(id, resp).await {
                         log::warn!("~/cancel response: {e:?}");
                     }
                 }

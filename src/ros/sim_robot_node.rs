@@ -63,7 +63,8 @@ use futures::StreamExt;
 use log::Level;
 use nalgebra::Vector2;
 use ros2_client::{
-    Context, Node, NodeName, NodeOptions, ParameterValue, Publisher, ServiceMapping,
+    Context, Node, NodeName, NodeOptions, ParameterValue, Publisher, Server, ServiceMapping,
+    Subscription,
 };
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{mpsc, Arc};
@@ -488,6 +489,91 @@ impl SimRobotNode {
     }
 }
 
+/// What the simulated robot listens to.
+struct Inputs {
+    twist: Option<Subscription<Twist>>,
+    stamped: Option<Subscription<TwistStamped>>,
+    pose: Subscription<PoseWithCovarianceStamped>,
+    reset: Server<<Empty as RosServiceType>::Request, <Empty as RosServiceType>::Response>,
+}
+
+impl Inputs {
+    fn new(node: &mut Node, ns: &str, base_name: &str, stamped: bool) -> Result<Self, String> {
+        let cmd_name = relative_name(ns, "cmd_vel")?;
+        let reset_name = private_topic(ns, base_name, "reset");
+        Ok(Inputs {
+            twist: match stamped {
+                false => Some(subscription(node, &cmd_name, best_effort(1))?),
+                true => None,
+            },
+            stamped: match stamped {
+                true => Some(subscription(node, &cmd_name, best_effort(1))?),
+                false => None,
+            },
+            pose: subscription(node, &relative_name(ns, "initialpose")?, reliable(5))?,
+            reset: node
+                .create_server(
+                    ServiceMapping::Enhanced,
+                    &reset_name,
+                    &Empty::type_name(),
+                    reliable(10),
+                    reliable(10),
+                )
+                .map_err(|e| format!("service {reset_name}: {e:?}"))?,
+        })
+    }
+}
+
+impl Pubs {
+    fn new(
+        node: &mut Node,
+        ns: &str,
+        base_name: &str,
+        publish_clock: bool,
+    ) -> Result<Self, String> {
+        Ok(Pubs {
+            odom: publisher(node, &relative_name(ns, "odom")?, reliable(10))?,
+            tf: publisher(node, &relative_name("/", "tf")?, reliable(100))?,
+            collision: publisher(node, &private_topic(ns, base_name, "collision"), latched())?,
+            clock: match publish_clock {
+                true => Some(publisher(
+                    node,
+                    &relative_name("/", "clock")?,
+                    reliable(10),
+                )?),
+                false => None,
+            },
+        })
+    }
+}
+
+/// Where ROS time comes from, the wall-clock tick of the physics, and whether odometry
+/// samples a stall left behind are skipped.
+fn timebase(c: &SimRobotConfig) -> (Timebase, tokio::time::Interval, bool) {
+    let (timebase, tick_period, skip_stale_odom) = if c.publish_clock {
+        let tick = (1.0 / (c.physics_rate * c.speed_factor)).max(1e-3);
+        let per_tick = nanos(tick * c.speed_factor).max(1);
+        (Timebase::Sim { per_tick }, tick, false)
+    } else {
+        let clock = RosClock::wall();
+        let origin = wall_ns(&clock);
+        (
+            Timebase::Wall { clock, origin },
+            (1.0 / c.physics_rate).max(1e-3),
+            true,
+        )
+    };
+    let mut tick = tokio::time::interval(Duration::from_secs_f64(tick_period));
+    // Wall time: each tick integrates the time that really elapsed, so a missed tick loses
+    // nothing; Skip keeps the ticks on their grid. Sim time: each tick adds a fixed amount,
+    // so after a stall Delay lets sim time resume at its pace instead of bursting ahead.
+    tick.set_missed_tick_behavior(match c.publish_clock {
+        true => MissedTickBehavior::Delay,
+        false => MissedTickBehavior::Skip,
+    });
+    (timebase, tick, skip_stale_odom)
+}
+
 /// Runs a configured sim robot as a node of `ctx` until `shutdown` resolves.
 pub async fn serve(
     setup: SimRobotSetup,
@@ -512,62 +598,14 @@ pub async fn serve(
         .new_node(node_name, options)
         .map_err(|e| format!("cannot create node {fqn}: {e}"))?;
     started.store(true, Ordering::SeqCst);
-
-    // Topics and the service.
-    let cmd_name = relative_name(&ns, "cmd_vel")?;
-    let (twist_sub, stamped_sub) = match config.stamped_cmd_vel {
-        false => (
-            Some(subscription::<Twist>(&mut node, &cmd_name, best_effort(1))?),
-            None,
-        ),
-        true => (
-            None,
-            Some(subscription::<TwistStamped>(
-                &mut node,
-                &cmd_name,
-                best_effort(1),
-            )?),
-        ),
-    };
-    let pose_sub = subscription::<PoseWithCovarianceStamped>(
-        &mut node,
-        &relative_name(&ns, "initialpose")?,
-        reliable(5),
-    )?;
-    let pubs = Pubs {
-        odom: publisher::<Odometry>(&mut node, &relative_name(&ns, "odom")?, reliable(10))?,
-        tf: publisher::<TFMessage>(&mut node, &relative_name("/", "tf")?, reliable(100))?,
-        collision: publisher::<Bool>(
-            &mut node,
-            &private_topic(&ns, &base_name, "collision"),
-            latched(),
-        )?,
-        clock: match config.publish_clock {
-            true => Some(publisher::<Clock>(
-                &mut node,
-                &relative_name("/", "clock")?,
-                reliable(10),
-            )?),
-            false => None,
-        },
-    };
-    let reset_name = private_topic(&ns, &base_name, "reset");
-    let reset_server = node
-        .create_server::<<Empty as RosServiceType>::Request, <Empty as RosServiceType>::Response>(
-            ServiceMapping::Enhanced,
-            &reset_name,
-            &Empty::type_name(),
-            reliable(10),
-            reliable(10),
-        )
-        .map_err(|e| format!("service {reset_name}: {e:?}"))?;
-
+    let inputs = Inputs::new(&mut node, &ns, &base_name, config.stamped_cmd_vel)?;
+    let pubs = Pubs::new(&mut node, &ns, &base_name, config.publish_clock)?;
     let spinner = node
         .spinner()
         .map_err(|e| format!("cannot start the node's spinner: {e:?}"))?;
     let spin_task = tokio::spawn(spinner.spin());
 
-    let mut cmd_stream = match (&twist_sub, &stamped_sub) {
+    let mut cmd_stream = match (&inputs.twist, &inputs.stamped) {
         (Some(s), _) => s
             .async_stream()
             .map(|r| r.map(|(m, _)| m).map_err(|e| format!("{e:?}")))
@@ -578,49 +616,23 @@ pub async fn serve(
             .boxed(),
         (None, None) => unreachable!("one cmd_vel subscription exists"),
     };
-    let mut pose_stream = std::pin::pin!(pose_sub.async_stream());
-    let mut reset_stream = std::pin::pin!(reset_server.receive_request_stream());
+    let mut pose_stream = std::pin::pin!(inputs.pose.async_stream());
+    let mut reset_stream = std::pin::pin!(inputs.reset.receive_request_stream());
 
-    let (physics_rate, speed_factor, publish_clock) = (
-        config.physics_rate,
-        config.speed_factor,
-        config.publish_clock,
-    );
-    let (timebase, tick_period, skip_stale_odom) = if publish_clock {
-        let tick = (1.0 / (physics_rate * speed_factor)).max(1e-3);
-        (
-            Timebase::Sim {
-                per_tick: nanos(tick * speed_factor).max(1),
-            },
-            tick,
-            false,
-        )
-    } else {
-        let clock = RosClock::wall();
-        let origin = wall_ns(&clock);
-        (
-            Timebase::Wall { clock, origin },
-            (1.0 / physics_rate).max(1e-3),
-            true,
-        )
-    };
-    let mut tick = tokio::time::interval(Duration::from_secs_f64(tick_period));
-    // Wall time: each tick integrates the time that really elapsed, so a missed tick loses
-    // nothing; Skip keeps the ticks on their grid. Sim time: each tick adds a fixed amount,
-    // so after a stall Delay lets sim time resume at its pace instead of bursting ahead.
-    tick.set_missed_tick_behavior(match publish_clock {
-        true => MissedTickBehavior::Delay,
-        false => MissedTickBehavior::Skip,
-    });
+    let (timebase, mut tick, skip_stale_odom) = timebase(&config);
     tick.tick().await; // the first tick is immediate
-
     let out = Output {
         odom_frame: config.odom_frame.clone(),
         base_frame: config.base_frame.clone(),
         publish_tf: config.publish_tf,
         collided: false,
     };
-    let phys = Physics::new(robot, physics_rate, config.odom_rate, skip_stale_odom);
+    let phys = Physics::new(
+        robot,
+        config.physics_rate,
+        config.odom_rate,
+        skip_stale_odom,
+    );
     let mut n = SimRobotNode {
         node,
         pubs,
@@ -654,7 +666,7 @@ pub async fn serve(
             Some(r) = reset_stream.next() => match r {
                 Ok((id, _)) => {
                     n.on_reset();
-                    if let Err(e) = reset_server.async_send_response(id, EmptyResponse::default()).await {
+                    if let Err(e) = inputs.reset.async_send_response(id, EmptyResponse::default()).await {
                         log::warn!("~/reset: cannot send the response: {e:?}");
                     }
                 }
