@@ -13,16 +13,25 @@ if ! command -v cargo >/dev/null 2>&1; then
 fi
 
 start=$(date +%s)
-scripts/setup_ros_python.sh
-cargo build --release --locked
+# Each phase's wall time, on stderr, so that a slow suite shows where its time goes.
+phase() {
+  local t0
+  t0=$(date +%s)
+  "$@"
+  echo "test.sh: $* took $(( $(date +%s) - t0 )) s" >&2
+}
+phase scripts/setup_ros_python.sh
+phase cargo build --release --locked
 # The core alone (model, control, sim): no ros2-client, rustdds, tokio, plotters or clap.
-cargo test --release --locked --no-default-features --lib
-cargo test --release --locked
-cargo bench --locked --bench core -- --test  # each benchmark once: a smoke test, no timing
+phase cargo test --release --locked --no-default-features --lib
+phase cargo test --release --locked
+phase cargo bench --locked --bench core -- --test  # each benchmark once: a smoke test, no timing
 
 # The rclpy suite. No test collected (pytest's exit 5) is a failure, not a pass.
 status=0
+t0=$(date +%s)
 .venv-ros/bin/python -m pytest -q tests/ros || status=$?
+echo "test.sh: the rclpy suite took $(( $(date +%s) - t0 )) s" >&2
 if [ "$status" -eq 5 ]; then
   echo "test.sh: the rclpy suite collected no tests" >&2
   exit 1
