@@ -17,10 +17,10 @@ use ros2_client::{NodeName, NodeOptions};
 use std::time::Duration;
 
 #[tokio::main(flavor = "multi_thread", worker_threads = 2)]
-async fn main() -> Result<(), String> {
+async fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mode = std::env::args().nth(1).unwrap_or_else(|| "one".into());
     if !["one", "two", "apart"].contains(&mode.as_str()) {
-        return Err(format!("mode '{mode}': expected one, two or apart"));
+        return Err(format!("mode '{mode}': expected one, two or apart").into());
     }
     let opts = || {
         NodeOptions::new()
@@ -29,7 +29,6 @@ async fn main() -> Result<(), String> {
     };
     let node = |ctx: &ros2_client::Context, name: &str| {
         ctx.new_node(NodeName::new("/", name).expect("valid name"), opts())
-            .map_err(|e| format!("{e:?}"))
     };
     let ctx_a = context()?;
     let ctx_b = if mode == "apart" {

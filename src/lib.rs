@@ -44,6 +44,7 @@ pub mod plot;
 #[cfg(feature = "ros")]
 pub mod ros;
 pub mod sim;
+pub mod throttle;
 
 pub use control::{escape, navigator, sampled, Scenario};
 pub use model::navigation_function as navigation;

@@ -56,6 +56,17 @@ impl fmt::Display for Value {
     }
 }
 
+/// What a value must be, in words, when it breaks a [`Rule`] ("must be finite and > 0").
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("{0}")]
+pub struct RuleBroken(pub String);
+
+impl From<&str> for RuleBroken {
+    fn from(s: &str) -> Self {
+        RuleBroken(s.to_string())
+    }
+}
+
 /// What a value must be beyond its type.
 #[derive(Debug, Clone, Copy)]
 pub enum Rule {
@@ -72,36 +83,36 @@ pub enum Rule {
     /// One of these names.
     OneOf(&'static [&'static str]),
     /// A check of its own, naming the problem (e.g. a frame id, a pose).
-    Check(fn(&Value) -> Result<(), String>),
+    Check(fn(&Value) -> Result<(), RuleBroken>),
 }
 
 impl Rule {
     /// Whether `v` keeps the rule; the error says what it must be.
-    pub fn check(&self, v: &Value) -> Result<(), String> {
+    pub fn check(&self, v: &Value) -> Result<(), RuleBroken> {
         let x = match v {
             Value::Double(x) => Some(*x),
             Value::Integer(i) => Some(*i as f64),
             _ => None,
         };
-        let number = |ok: fn(f64) -> bool, what: String| match x {
+        let number = |ok: fn(f64) -> bool, what: &str| match x {
             Some(x) if x.is_finite() && ok(x) => Ok(()),
-            _ => Err(what),
+            _ => Err(RuleBroken::from(what)),
         };
         match *self {
             Rule::Any => Ok(()),
-            Rule::Positive => number(|x| x > 0.0, "must be finite and > 0".into()),
-            Rule::NonNegative => number(|x| x >= 0.0, "must be finite and >= 0".into()),
+            Rule::Positive => number(|x| x > 0.0, "must be finite and > 0"),
+            Rule::NonNegative => number(|x| x >= 0.0, "must be finite and >= 0"),
             Rule::AboveUpTo(lo, hi) => match x {
                 Some(x) if x > lo && x <= hi => Ok(()),
-                _ => Err(format!("must be in ({lo}, {hi}]")),
+                _ => Err(RuleBroken(format!("must be in ({lo}, {hi}]"))),
             },
             Rule::Within(lo, hi) => match x {
                 Some(x) if x >= lo && x <= hi => Ok(()),
-                _ => Err(format!("must be in [{lo}, {hi}]")),
+                _ => Err(RuleBroken(format!("must be in [{lo}, {hi}]"))),
             },
             Rule::OneOf(names) => match v {
                 Value::Text(s) if names.contains(&s.as_str()) => Ok(()),
-                _ => Err(format!("must be one of {}", names.join(", "))),
+                _ => Err(RuleBroken(format!("must be one of {}", names.join(", ")))),
             },
             Rule::Check(f) => f(v),
         }
@@ -166,8 +177,20 @@ pub enum ParamError {
         /// What the value must be, in words.
         rule: String,
     },
+    /// A ROS 2 value no parameter here can hold (a byte or string array, not set).
+    #[error("parameter {name} = {value}: expected {expected}, got {got}")]
+    Unrepresentable {
+        /// The parameter's name.
+        name: String,
+        /// The value as ROS 2 shows it.
+        value: String,
+        /// The parameter's type name.
+        expected: &'static str,
+        /// The value's ROS 2 type name.
+        got: &'static str,
+    },
     /// A run-time change of a read-only parameter.
-    #[error("{name} is read-only: restart the node to change it")]
+    #[error("parameter {name} is read-only: restart the node to change it")]
     ReadOnly {
         /// The parameter's name.
         name: String,
@@ -181,6 +204,7 @@ impl ParamError {
             ParamError::Unknown { name, .. }
             | ParamError::Type { name, .. }
             | ParamError::Rule { name, .. }
+            | ParamError::Unrepresentable { name, .. }
             | ParamError::ReadOnly { name } => name,
         }
     }
@@ -422,7 +446,7 @@ impl<T: 'static> Param<T> {
         }
         match self.rule.check(&v) {
             Ok(()) => Ok(v),
-            Err(rule) => Err(ParamError::Rule {
+            Err(RuleBroken(rule)) => Err(ParamError::Rule {
                 name: self.name.into(),
                 value: v,
                 rule,

@@ -3,7 +3,7 @@
 use approx::assert_abs_diff_eq;
 use nalgebra::Point2;
 use navfield::control::ControlParams;
-use navfield::critical::{critical_points, CriticalKind};
+use navfield::critical::{critical_points, CriticalKind, Warning};
 use navfield::escape::EscapeParams;
 use navfield::navigation::NavigationFunction;
 use navfield::simulate::{simulate, Mode, RunSummary, Scenario, SimOptions};
@@ -70,7 +70,14 @@ fn case2_has_two_saddles_near_the_papers_points() {
     let w = &sc.critical.warnings;
     assert_eq!(w.len(), 1, "{w:?}");
     assert!(
-        w[0].contains("folds") && w[0].contains("574 of 20387"),
+        matches!(
+            w[0],
+            Warning::MapFolds {
+                points: 574,
+                free: 20387,
+                ..
+            }
+        ),
         "{w:?}"
     );
 }
@@ -182,13 +189,18 @@ fn spurious_minima_are_reported_and_vanish_with_a_larger_kappa() {
     assert!(minima
         .iter()
         .any(|p| (p.x + 2.86).abs() < 0.01 && (p.y - 1.54).abs() < 0.01));
-    assert!(rep.warnings.iter().any(|m| m.contains("kappa")));
+    assert!(rep
+        .warnings
+        .iter()
+        .any(|m| matches!(m, Warning::SpuriousMinimum { kappa, .. } if *kappa == 2.0)));
     w.nav.kappa = 3.0;
     let nf = NavigationFunction::new(&w, goal).unwrap();
     let rep = critical_points(&w, &nf, 2.5);
     assert_eq!(rep.spurious_minima(), 0, "{:?}", rep.points);
     assert!(
-        rep.warnings.iter().all(|m| m.contains("folds")),
+        rep.warnings
+            .iter()
+            .all(|m| matches!(m, Warning::MapFolds { .. })),
         "{:?}",
         rep.warnings
     );
@@ -214,9 +226,9 @@ fn a_too_small_lambda_s_is_reported_as_an_invalid_star_to_sphere_map() {
     w.nav.lambda_s = 1e6;
     let warnings = check(&w);
     assert!(
-        warnings
-            .iter()
-            .any(|m| m.contains("leaves the model world") && m.contains("lambda_s")),
+        warnings.iter().any(
+            |m| matches!(m, Warning::MapLeavesModelWorld { lambda_s, .. } if *lambda_s == 1e6)
+        ),
         "{warnings:?}"
     );
 }

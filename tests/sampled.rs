@@ -2,6 +2,7 @@
 //! the retimed design guarantees instead.
 
 use navfield::control::ControllerConfig;
+use navfield::critical::Warning;
 use navfield::params::{ParamError, Value};
 use navfield::sampled::{SampledDesign, SampledParams};
 use navfield::simulate::{simulate, Mode, RunSummary, Sample, Scenario, SimOptions};
@@ -207,7 +208,7 @@ fn a_goal_with_spurious_minima_gets_a_larger_kappa() {
         sc.critical
             .warnings
             .iter()
-            .any(|w| w.contains("κ raised from 2 to 3")),
+            .any(|w| *w == Warning::KappaRaised { from: 2.0, to: 3.0 }),
         "{:?}",
         sc.critical.warnings
     );

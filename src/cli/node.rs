@@ -31,7 +31,8 @@ impl NodeArgs {
         default_name: &str,
         specs: &[ParamSpec],
     ) -> Result<navfield::ros::NodeArgs, String> {
-        let r = RosArgs::parse(self.ros_args.as_deref().unwrap_or(&[]))?;
+        let r =
+            RosArgs::parse(self.ros_args.as_deref().unwrap_or(&[])).map_err(|e| e.to_string())?;
         let both = |what: &str| format!("{what} given twice: as an option and in --ros-args");
         let params_file = match (self.params_file, r.params_file.clone()) {
             (Some(_), Some(_)) => return Err(both("--params-file")),
@@ -51,7 +52,7 @@ impl NodeArgs {
             world: self.world,
             namespace,
             node_name,
-            overrides: r.overrides(specs)?,
+            overrides: r.overrides(specs).map_err(|e| e.to_string())?,
         })
     }
 }

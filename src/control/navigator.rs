@@ -7,8 +7,9 @@ use crate::control::sampled::SampledController;
 use crate::control::scenario::{Scenario, Tolerance};
 use crate::model::critical::CriticalReport;
 use crate::model::unicycle::arc;
-use crate::model::world::World;
+use crate::model::world::{World, WorldError};
 use crate::params::{enum_param_type, Param, ParamError, Parameters, Rule};
+use crate::throttle::Throttle;
 use crate::State;
 use nalgebra::Vector2;
 use serde::{Deserialize, Serialize};
@@ -140,7 +141,70 @@ pub enum NavState {
     /// Waiting for (good) odometry while a goal is active.
     StaleOdom,
     /// The last goal was refused, for the reason given; the robot stops.
-    Refused(String),
+    Refused(GoalRefused),
+}
+
+/// Why a goal is not driven; `Display` is the reason `~/state` and the log give.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum GoalRefused {
+    /// The goal is in a frame other than the world's.
+    #[error("goal frame '{frame}' is not the world frame '{world_frame}'")]
+    Frame {
+        /// The goal's frame.
+        frame: String,
+        /// The navigator's `world_frame`.
+        world_frame: String,
+    },
+    /// A coordinate is NaN or infinite.
+    #[error("goal {field} = {value} is not finite")]
+    NotFinite {
+        /// `x`, `y` or `yaw`.
+        field: &'static str,
+        /// The value.
+        value: f64,
+    },
+    /// The world has no usable navigation function for the goal (in an obstacle, outside the
+    /// workspace, minima besides the goal for every κ): the field, its value and the rule, as
+    /// [`WorldError::Invalid`] gives them.
+    #[error("{field} = {value}: {reason}")]
+    World {
+        /// The field, e.g. `goal`.
+        field: String,
+        /// Its value.
+        value: String,
+        /// The rule it breaks.
+        reason: String,
+    },
+    /// The planning task ended without a result (it panicked or was aborted).
+    #[error("planning failed: {0}")]
+    Planning(String),
+    /// Canceled (or superseded) while its critical points were being computed.
+    #[error("the goal was canceled while it was prepared")]
+    Canceled,
+}
+
+impl From<WorldError> for GoalRefused {
+    fn from(e: WorldError) -> Self {
+        match e {
+            WorldError::Invalid {
+                field,
+                value,
+                reason,
+            } => GoalRefused::World {
+                field,
+                value,
+                reason,
+            },
+            // Building a goal's scenario reads no file; should a future check do so, its
+            // message is kept whole.
+            other => GoalRefused::World {
+                field: "world".into(),
+                value: String::new(),
+                reason: other.to_string(),
+            },
+        }
+    }
 }
 
 impl fmt::Display for NavState {
@@ -169,8 +233,8 @@ pub struct GoalRequest {
 
 impl GoalRequest {
     /// Builds V and finds its critical points for the goal (tens of milliseconds).
-    pub fn into_scenario(self) -> Result<Scenario, String> {
-        Scenario::from_config(self.world, self.goal, self.config).map_err(|e| e.to_string())
+    pub fn into_scenario(self) -> Result<Scenario, GoalRefused> {
+        Ok(Scenario::from_config(self.world, self.goal, self.config)?)
     }
 }
 
@@ -218,8 +282,8 @@ pub struct Navigator {
     stop_repeats: u32,
     /// When the next `~/plan` is due.
     next_plan: f64,
-    /// When bad odometry was last reported.
-    odom_reported: Option<f64>,
+    /// Reports of bad odometry.
+    odom_reports: Throttle,
 }
 
 /// Control cycles for which a stop is repeated after a goal ends, so that a best-effort
@@ -246,11 +310,14 @@ pub struct Cycle {
     pub went_stale: bool,
 }
 
-/// Odometry that was not taken.
-#[derive(Debug, Clone, PartialEq)]
+/// Odometry that was not taken: a field is not finite. `Display` is the log line.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("odometry {field} = {value}: not finite, ignored")]
 pub struct OdomRejected {
-    /// Why, for the log: the field that is not finite.
-    pub reason: String,
+    /// `x`, `y` or `yaw`.
+    pub field: &'static str,
+    /// Its value.
+    pub value: f64,
     /// Whether to report it now ([`ODOM_REPORT_INTERVAL`] since the last report).
     pub report: bool,
 }
@@ -269,7 +336,7 @@ impl Navigator {
             shown: None,
             stop_repeats: 0,
             next_plan: f64::NEG_INFINITY,
-            odom_reported: None,
+            odom_reports: Throttle::new(ODOM_REPORT_INTERVAL),
         }
     }
 
@@ -315,15 +382,10 @@ impl Navigator {
     pub fn on_odom(&mut self, now: f64, x: f64, y: f64, yaw: f64) -> Result<bool, OdomRejected> {
         for (name, v) in [("x", x), ("y", y), ("yaw", yaw)] {
             if !v.is_finite() {
-                let report = self
-                    .odom_reported
-                    .is_none_or(|t| now - t > ODOM_REPORT_INTERVAL || now < t);
-                if report {
-                    self.odom_reported = Some(now);
-                }
                 return Err(OdomRejected {
-                    reason: format!("odometry {name} = {v}: not finite, ignored"),
-                    report,
+                    field: name,
+                    value: v,
+                    report: self.odom_reports.ready(now).is_some(),
                 });
             }
         }
@@ -351,7 +413,7 @@ impl Navigator {
         x: f64,
         y: f64,
         yaw: f64,
-    ) -> Result<&CriticalReport, String> {
+    ) -> Result<&CriticalReport, GoalRefused> {
         let request = self.begin_goal(frame, x, y, yaw)?;
         let planned = request.into_scenario();
         self.finish_goal(planned)
@@ -366,19 +428,20 @@ impl Navigator {
         x: f64,
         y: f64,
         yaw: f64,
-    ) -> Result<GoalRequest, String> {
+    ) -> Result<GoalRequest, GoalRefused> {
         self.goal = None;
         let world_frame = self.params.world_frame.as_str();
         let frame = if frame.is_empty() { world_frame } else { frame };
         let check = || {
             if frame != world_frame {
-                return Err(format!(
-                    "goal frame '{frame}' is not the world frame '{world_frame}'"
-                ));
+                return Err(GoalRefused::Frame {
+                    frame: frame.into(),
+                    world_frame: world_frame.into(),
+                });
             }
-            for (name, v) in [("x", x), ("y", y), ("yaw", yaw)] {
-                if !v.is_finite() {
-                    return Err(format!("goal {name} = {v} is not finite"));
+            for (field, value) in [("x", x), ("y", y), ("yaw", yaw)] {
+                if !value.is_finite() {
+                    return Err(GoalRefused::NotFinite { field, value });
                 }
             }
             Ok(())
@@ -399,11 +462,11 @@ impl Navigator {
     /// that arrives after a [`cancel`](Self::cancel) is not taken.
     pub fn finish_goal(
         &mut self,
-        planned: Result<Scenario, String>,
-    ) -> Result<&CriticalReport, String> {
+        planned: Result<Scenario, GoalRefused>,
+    ) -> Result<&CriticalReport, GoalRefused> {
         if self.state != NavState::Planning {
             // Canceled (or superseded) while it was prepared: not taken.
-            return Err("the goal was canceled while it was prepared".into());
+            return Err(GoalRefused::Canceled);
         }
         let sc = match planned {
             Ok(sc) => Arc::new(sc),
@@ -593,15 +656,29 @@ mod tests {
         let mut n = nav();
         n.on_odom(0.0, 3.5, 3.5, 0.0).unwrap();
         let e = n.on_goal("map", 0.0, 0.0, 0.0).unwrap_err();
-        assert!(e.contains("'map'"), "{e}");
+        assert!(
+            matches!(&e, GoalRefused::Frame { frame, world_frame } if frame == "map" && world_frame == "odom"),
+            "{e}"
+        );
         assert_eq!(n.tick(0.0).u, Vector2::zeros());
-        assert!(n.state().to_string().starts_with("refused: goal frame"));
+        assert_eq!(n.state(), &NavState::Refused(e));
         let e = n.on_goal("odom", f64::NAN, 0.0, 0.0).unwrap_err();
-        assert!(e.contains("goal x = NaN"), "{e}");
+        assert!(
+            matches!(e, GoalRefused::NotFinite { field: "x", value } if value.is_nan()),
+            "{e}"
+        );
+        // The message users read keeps the field, the value and the rule.
+        assert_eq!(e.to_string(), "goal x = NaN is not finite");
         let e = n.on_goal("odom", -1.5, 0.0, 0.0).unwrap_err();
-        assert!(e.contains("inside obstacle O1"), "{e}");
+        assert!(
+            matches!(&e, GoalRefused::World { field, reason, .. } if field == "goal" && reason.contains("inside obstacle O1")),
+            "{e}"
+        );
         let e = n.on_goal("odom", 7.0, 0.0, 0.0).unwrap_err();
-        assert!(e.contains("outside"), "{e}");
+        assert!(
+            matches!(&e, GoalRefused::World { field, reason, .. } if field == "goal" && reason.contains("outside")),
+            "{e}"
+        );
         assert_eq!(n.tick(0.0).u, Vector2::zeros());
         // The next good goal is taken.
         n.on_goal("odom", 0.0, 0.0, 0.0).unwrap();
@@ -829,7 +906,10 @@ mod tests {
         let req = n.begin_goal("odom", 0.0, 0.0, 0.0).unwrap();
         assert_eq!(n.state(), &NavState::Planning);
         assert!(n.cancel());
-        assert!(n.finish_goal(req.into_scenario()).is_err());
+        assert_eq!(
+            n.finish_goal(req.into_scenario()).unwrap_err(),
+            GoalRefused::Canceled
+        );
         assert_eq!(n.state(), &NavState::Canceled);
         assert!(n.scenario().is_none());
     }

@@ -5,7 +5,7 @@ use crate::control::config::ControllerConfig;
 use crate::control::escape::{EscapeParams, EscapePoint, SaddleEscape};
 use crate::control::law::{unwrap_goal_heading, ControlParams};
 use crate::control::sampled::{SampledController, SampledParams};
-use crate::model::critical::{critical_points, CriticalKind, CriticalReport};
+use crate::model::critical::{critical_points, CriticalKind, CriticalReport, Warning};
 use crate::model::navigation_function::NavigationFunction;
 use crate::model::world::{World, WorldError};
 use crate::State;
@@ -99,10 +99,10 @@ impl Scenario {
             params.kappa += 1.0;
         };
         if params.kappa != world.nav.kappa {
-            critical.warnings.push(format!(
-                "κ raised from {} to {} for this goal: with {} V_n had local minima besides the goal",
-                world.nav.kappa, params.kappa, world.nav.kappa
-            ));
+            critical.warnings.push(Warning::KappaRaised {
+                from: world.nav.kappa,
+                to: params.kappa,
+            });
         }
         Ok(Scenario {
             world,

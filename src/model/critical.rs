@@ -54,9 +54,124 @@ impl CriticalPoint {
 pub struct CriticalReport {
     /// The goal first, then the other points by x, then y.
     pub points: Vec<CriticalPoint>,
-    /// What is wrong with V for this goal (map off the model world or folded, Morse count,
-    /// spurious minima, degenerate points, a raised κ), one sentence each.
-    pub warnings: Vec<String>,
+    /// What is wrong with V for this goal, or was changed to make it right.
+    pub warnings: Vec<Warning>,
+}
+
+/// Something wrong with V_n for one goal (or changed to make it right); `Display` gives the
+/// sentence a user reads, with the parameter to change. Serialized as that sentence.
+#[derive(Debug, Clone, PartialEq)]
+#[non_exhaustive]
+pub enum Warning {
+    /// r̂ (eq 37) leaves the model world: V is not defined at those grid points.
+    MapLeavesModelWorld {
+        /// Free grid points where it does.
+        points: usize,
+        /// Free grid points in all.
+        free: usize,
+        /// One of them, (x, y).
+        at: [f64; 2],
+        /// The world's λ_s.
+        lambda_s: f64,
+    },
+    /// The star-to-sphere map folds (det ∂r̂/∂r <= 0): V_n may have critical points there
+    /// that are not the model world's.
+    MapFolds {
+        /// Free grid points where it does.
+        points: usize,
+        /// Free grid points in all.
+        free: usize,
+        /// One of them, (x, y).
+        at: [f64; 2],
+        /// The world's λ_s.
+        lambda_s: f64,
+    },
+    /// The Morse count minima - saddles + maxima is not 1 - (number of inner obstacles).
+    MorseCount {
+        /// minima - saddles + maxima, as found.
+        found: i64,
+        /// Inner obstacles.
+        obstacles: usize,
+    },
+    /// A local minimum besides the goal: the robot can stop there.
+    SpuriousMinimum {
+        /// Where, (x, y).
+        at: [f64; 2],
+        /// V_n there.
+        v: f64,
+        /// The κ in use.
+        kappa: f64,
+        /// The λ_s in use.
+        lambda_s: f64,
+    },
+    /// A singular Hessian: V_n is not a Morse function there.
+    Degenerate {
+        /// Where, (x, y).
+        at: [f64; 2],
+    },
+    /// κ was raised for this goal because V_n had local minima besides the goal.
+    KappaRaised {
+        /// The world's κ.
+        from: f64,
+        /// The κ used.
+        to: f64,
+    },
+}
+
+impl Warning {
+    /// The Morse count expected for a world with `obstacles` inner obstacles.
+    pub fn expected_morse_count(obstacles: usize) -> i64 {
+        1 - obstacles as i64
+    }
+}
+
+impl std::fmt::Display for Warning {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match *self {
+            Warning::MapLeavesModelWorld { points, free, at, lambda_s } => write!(
+                f,
+                "r̂ (eq 37) leaves the model world at {points} of {free} free grid points (e.g. ({:.3}, {:.3})): \
+                 V is not defined there; raise navigation.lambda_s (now {lambda_s:e})",
+                at[0], at[1]
+            ),
+            Warning::MapFolds { points, free, at, lambda_s } => write!(
+                f,
+                "the star-to-sphere map folds (det ∂r̂/∂r <= 0) at {points} of {free} free grid points \
+                 (e.g. ({:.3}, {:.3})): V_n may have critical points there that are not the model \
+                 world's; raise navigation.lambda_s (now {lambda_s:e})",
+                at[0], at[1]
+            ),
+            Warning::MorseCount { found, obstacles } => write!(
+                f,
+                "Morse count minima - saddles + maxima = {found}, expected 1 - {obstacles} = {}: \
+                 some critical point was missed or V_n is not a Morse function here",
+                Warning::expected_morse_count(obstacles)
+            ),
+            Warning::SpuriousMinimum { at, v, kappa, lambda_s } => write!(
+                f,
+                "spurious local minimum at ({:.4}, {:.4}), V = {v:.6}: the robot can stop there; \
+                 raise navigation.kappa (now {kappa}), or navigation.lambda_s (now {lambda_s:e}) when the world \
+                 has several or quartic obstacles, or move the disk radii/centres",
+                at[0], at[1]
+            ),
+            Warning::Degenerate { at } => write!(
+                f,
+                "degenerate critical point at ({:.4}, {:.4}): V_n is not a Morse function there",
+                at[0], at[1]
+            ),
+            Warning::KappaRaised { from, to } => write!(
+                f,
+                "κ raised from {from} to {to} for this goal: with {from} V_n had local minima besides the goal"
+            ),
+        }
+    }
+}
+
+impl Serialize for Warning {
+    /// As its sentence: `navfield world` prints warnings as text.
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.collect_str(self)
+    }
 }
 
 impl CriticalReport {
@@ -201,56 +316,45 @@ pub fn critical_points(
     });
 
     let mut warnings = Vec::new();
-    if let (n, Some(p)) = outside {
-        warnings.push(format!(
-            "r̂ (eq 37) leaves the model world at {n} of {free} free grid points (e.g. ({:.3}, {:.3})): \
-             V is not defined there; raise navigation.lambda_s (now {:e})",
-            p.x,
-            p.y,
-            nf.params().lambda_s
-        ));
+    let lambda_s = nf.params().lambda_s;
+    if let (points, Some(p)) = outside {
+        let at = [p.x, p.y];
+        warnings.push(Warning::MapLeavesModelWorld {
+            points,
+            free,
+            at,
+            lambda_s,
+        });
     }
-    if let (n, Some(p)) = folded {
-        warnings.push(format!(
-            "the star-to-sphere map folds (det ∂r̂/∂r <= 0) at {n} of {free} free grid points \
-             (e.g. ({:.3}, {:.3})): V_n may have critical points there that are not the model \
-             world's; raise navigation.lambda_s (now {:e})",
-            p.x,
-            p.y,
-            nf.params().lambda_s
-        ));
+    if let (points, Some(p)) = folded {
+        let at = [p.x, p.y];
+        warnings.push(Warning::MapFolds {
+            points,
+            free,
+            at,
+            lambda_s,
+        });
     }
     let count = |k: CriticalKind| points.iter().filter(|p| p.kind == k).count() as i64;
     let minima = count(CriticalKind::Goal) + count(CriticalKind::LocalMinimum);
-    let euler = minima - count(CriticalKind::Saddle) + count(CriticalKind::Maximum);
-    let expected = 1 - world.inner().len() as i64;
-    if euler != expected {
-        warnings.push(format!(
-            "Morse count minima - saddles + maxima = {euler}, expected 1 - {} = {expected}: \
-             some critical point was missed or V_n is not a Morse function here",
-            world.inner().len()
-        ));
+    let found = minima - count(CriticalKind::Saddle) + count(CriticalKind::Maximum);
+    let obstacles = world.inner().len();
+    if found != Warning::expected_morse_count(obstacles) {
+        warnings.push(Warning::MorseCount { found, obstacles });
     }
-    for p in points
-        .iter()
-        .filter(|p| p.kind == CriticalKind::LocalMinimum)
-    {
-        warnings.push(format!(
-            "spurious local minimum at ({:.4}, {:.4}), V = {:.6}: the robot can stop there; \
-             raise navigation.kappa (now {}), or navigation.lambda_s (now {:e}) when the world \
-             has several or quartic obstacles, or move the disk radii/centres",
-            p.x,
-            p.y,
-            p.v,
-            nf.params().kappa,
-            nf.params().lambda_s
-        ));
+    let kappa = nf.params().kappa;
+    let at = |p: &CriticalPoint| [p.x, p.y];
+    let of = |k: CriticalKind| points.iter().filter(move |p| p.kind == k);
+    for p in of(CriticalKind::LocalMinimum) {
+        warnings.push(Warning::SpuriousMinimum {
+            at: at(p),
+            v: p.v,
+            kappa,
+            lambda_s,
+        });
     }
-    for p in points.iter().filter(|p| p.kind == CriticalKind::Degenerate) {
-        warnings.push(format!(
-            "degenerate critical point at ({:.4}, {:.4}): V_n is not a Morse function there",
-            p.x, p.y
-        ));
+    for p in of(CriticalKind::Degenerate) {
+        warnings.push(Warning::Degenerate { at: at(p) });
     }
     CriticalReport { points, warnings }
 }

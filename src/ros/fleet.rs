@@ -27,7 +27,7 @@
 
 use super::msg::geometry_msgs::{Pose, PoseStamped};
 use super::msg::std_msgs::{Bool, Header, String as RosString};
-use super::{latched, relative_name, reliable, LoopSnapshot, LoopStats, RosClock};
+use super::{latched, relative_name, reliable, LoopSnapshot, LoopStats, RosClock, RosError};
 use super::{navigator_node, sim_robot_node, NodeArgs};
 use crate::model::world::World;
 use crate::sim::simulate::{simulate, Mode, Scenario, SimOptions};
@@ -203,7 +203,7 @@ fn random_free_pose(world: &World, rng: &mut ChaCha8Rng) -> Option<State> {
 
 /// `n` missions from `seed`: candidates are drawn in order and checked offline in batches,
 /// the first `n` that pass are kept (so the result depends only on the arguments).
-fn missions(world: &World, a: &FleetArgs) -> Result<Vec<Mission>, String> {
+fn missions(world: &World, a: &FleetArgs) -> Result<Vec<Mission>, RosError> {
     let mut rng = ChaCha8Rng::seed_from_u64(a.seed);
     let cfg = crate::control::config::ControllerConfig::default();
     let opts = SimOptions {
@@ -219,13 +219,16 @@ fn missions(world: &World, a: &FleetArgs) -> Result<Vec<Mission>, String> {
     let mut drawn = 0usize;
     while out.len() < a.robots {
         if drawn > 50 * a.robots + 200 {
-            return Err(format!(
-                "--robots = {}: found only {} start/goal pairs in '{}' that are {CLEARANCE} m clear of obstacles, \
-                 {SPACING} m apart and reach their goal within --trip-limit = {} s",
+            return Err(RosError::setting(
+                "--robots",
                 a.robots,
-                out.len(),
-                world.name,
-                a.trip_limit
+                format!(
+                    "found only {} start/goal pairs in '{}' that are {CLEARANCE} m clear of obstacles, \
+                     {SPACING} m apart and reach their goal within --trip-limit = {} s",
+                    out.len(),
+                    world.name,
+                    a.trip_limit
+                ),
             ));
         }
         // A batch of candidates, drawn in order.
@@ -237,9 +240,13 @@ fn missions(world: &World, a: &FleetArgs) -> Result<Vec<Mission>, String> {
                 random_free_pose(world, &mut rng),
                 random_free_pose(world, &mut rng),
             ) else {
-                return Err(format!(
-                    "world '{}': no free pose {CLEARANCE} m clear of the obstacles",
-                    world.name
+                return Err(RosError::setting(
+                    "--world",
+                    a.world.display(),
+                    format!(
+                        "world '{}': no free pose {CLEARANCE} m clear of the obstacles",
+                        world.name
+                    ),
                 ));
             };
             let d = ((s.x - g.x).powi(2) + (s.y - g.y).powi(2)).sqrt();
@@ -279,9 +286,13 @@ fn missions(world: &World, a: &FleetArgs) -> Result<Vec<Mission>, String> {
     Ok(out)
 }
 
-fn check_args(a: &FleetArgs) -> Result<(), String> {
+fn check_args(a: &FleetArgs) -> Result<(), RosError> {
     if a.robots == 0 || a.robots > MAX_ROBOTS {
-        return Err(format!("--robots = {}: must be 1..={MAX_ROBOTS}", a.robots));
+        return Err(RosError::setting(
+            "--robots",
+            a.robots,
+            format!("must be 1..={MAX_ROBOTS}"),
+        ));
     }
     for (name, v) in [
         ("--timeout", a.timeout),
@@ -290,12 +301,16 @@ fn check_args(a: &FleetArgs) -> Result<(), String> {
         ("--trip-limit", a.trip_limit),
     ] {
         if !(v.is_finite() && v > 0.0) {
-            return Err(format!("{name} = {v}: must be finite and > 0"));
+            return Err(RosError::setting(name, v, "must be finite and > 0"));
         }
     }
     if let Some(h) = a.plan_horizon {
         if !(h.is_finite() && h >= 0.0) {
-            return Err(format!("--plan-horizon = {h}: must be finite and >= 0"));
+            return Err(RosError::setting(
+                "--plan-horizon",
+                h,
+                "must be finite and >= 0",
+            ));
         }
     }
     Ok(())
@@ -348,9 +363,9 @@ impl Seen {
 }
 
 /// Runs the fleet until every robot has arrived (or failed) or the timeout.
-pub async fn run(a: FleetArgs) -> Result<FleetReport, String> {
+pub async fn run(a: FleetArgs) -> Result<FleetReport, RosError> {
     check_args(&a)?;
-    let world = World::from_file(&a.world).map_err(|e| format!("{}: {e}", a.world.display()))?;
+    let world = World::from_file(&a.world).map_err(RosError::world(&a.world))?;
     let t_setup = Instant::now();
     let missions = missions(&world, &a)?;
     let missions_s = t_setup.elapsed().as_secs_f64();
@@ -459,7 +474,7 @@ fn robot_report(
 
 /// Every robot pair's two nodes, running as tasks.
 struct Robots {
-    tasks: Vec<tokio::task::JoinHandle<Result<(), String>>>,
+    tasks: Vec<tokio::task::JoinHandle<Result<(), RosError>>>,
     /// Each navigator's control-loop counters.
     stats: Vec<Arc<LoopStats>>,
     stop: tokio::sync::watch::Sender<bool>,
@@ -473,7 +488,7 @@ impl Robots {
     /// samples between a writer and a reader of the same participant
     /// (`examples/same_participant.rs` shows it), so each pair's navigator and robot must sit
     /// on different participants.
-    fn spawn(a: &FleetArgs, missions: &[Mission], late_after: Duration) -> Result<Self, String> {
+    fn spawn(a: &FleetArgs, missions: &[Mission], late_after: Duration) -> Result<Self, RosError> {
         let nav_context = super::context()?;
         let sim_context = super::context()?;
         let (stop, stop_rx) = tokio::sync::watch::channel(false);
@@ -501,13 +516,19 @@ impl Robots {
             robots.tasks.push(tokio::spawn(async move {
                 navigator_node::serve(nav, ctx, stopped(rx), hooks)
                     .await
-                    .map_err(|e| format!("{label}/navigator: {e}"))
+                    .map_err(|e| RosError::Node {
+                        node: format!("{label}/navigator"),
+                        source: Box::new(e),
+                    })
             }));
             let (ctx, rx, label) = (sim_context.clone(), stop_rx.clone(), ns);
             robots.tasks.push(tokio::spawn(async move {
                 sim_robot_node::serve(sim, ctx, stopped(rx))
                     .await
-                    .map_err(|e| format!("{label}/sim_robot: {e}"))
+                    .map_err(|e| RosError::Node {
+                        node: format!("{label}/sim_robot"),
+                        source: Box::new(e),
+                    })
             }));
         }
         Ok(robots)
@@ -536,7 +557,7 @@ fn configure_pair(
         navigator_node::NavigatorSetup,
         sim_robot_node::SimRobotSetup,
     ),
-    String,
+    RosError,
 > {
     let mut nav_overrides = vec![
         (
@@ -582,12 +603,12 @@ struct Supervisor {
 impl Supervisor {
     /// The node on a participant of its own, with a goal publisher and state and collision
     /// readers for each of `robots` robots.
-    fn new(robots: usize) -> Result<Self, String> {
+    fn new(robots: usize) -> Result<Self, RosError> {
         let sup_context = super::context()?;
         let mut node = super::tool_node(&sup_context, "/", "fleet")?;
         // The spinner runs before the endpoints exist: a match inside this participant happens
         // when the second endpoint is created, and the node learns of it only through the spinner.
-        let spinner = node.spinner().map_err(|e| format!("spinner: {e:?}"))?;
+        let spinner = node.spinner().map_err(RosError::dds("spinner"))?;
         tokio::spawn(spinner.spin());
         let seen: Arc<Mutex<Vec<Seen>>> = Arc::new(Mutex::new(vec![Seen::default(); robots]));
         let mut sup = Supervisor {
@@ -602,7 +623,7 @@ impl Supervisor {
         Ok(sup)
     }
 
-    fn add_robot(&mut self, i: usize) -> Result<(), String> {
+    fn add_robot(&mut self, i: usize) -> Result<(), RosError> {
         let ns = format!("/robot_{i}");
         let node = &mut self.node;
         self.goal_pubs.push(super::publisher::<PoseStamped>(
@@ -659,7 +680,7 @@ impl Supervisor {
     /// when thousands of endpoints are discovered at once (its channel holds 2048), so the
     /// first wait is at most 10 s, and a goal that a navigator does not take is sent again
     /// ([`drive`](Self::drive)).
-    async fn wait_ready(&self, deadline: Instant) -> Result<(), String> {
+    async fn wait_ready(&self, deadline: Instant) -> Result<(), RosError> {
         let matched_by = Instant::now() + Duration::from_secs(10);
         while self
             .goal_pubs
@@ -671,7 +692,9 @@ impl Supervisor {
         }
         while self.seen().iter().any(|s| s.states.is_empty()) {
             if Instant::now() > deadline {
-                return Err("not every navigator published its state in time".into());
+                return Err(RosError::NoAnswer(
+                    "not every navigator published its state in time".into(),
+                ));
             }
             tokio::time::sleep(Duration::from_millis(20)).await;
         }
@@ -684,7 +707,7 @@ impl Supervisor {
         &self,
         missions: &[Mission],
         end_by: Instant,
-    ) -> Result<(Vec<Instant>, usize), String> {
+    ) -> Result<(Vec<Instant>, usize), RosError> {
         let clock = RosClock::wall();
         let goal_msg = |m: &Mission| PoseStamped {
             header: Header::new(clock.stamp(), "odom"),
@@ -693,8 +716,7 @@ impl Supervisor {
         let mut sent = Vec::new();
         for (p, m) in self.goal_pubs.iter().zip(missions) {
             sent.push(Instant::now());
-            p.publish(goal_msg(m))
-                .map_err(|e| format!("goal_pose: {e:?}"))?;
+            p.publish(goal_msg(m)).map_err(RosError::dds("goal_pose"))?;
         }
         let mut last_sent = sent.clone();
         let mut resends = 0usize;
@@ -721,7 +743,7 @@ impl Supervisor {
                 last_sent[i] = Instant::now();
                 self.goal_pubs[i]
                     .publish(goal_msg(&missions[i]))
-                    .map_err(|e| format!("goal_pose: {e:?}"))?;
+                    .map_err(RosError::dds("goal_pose"))?;
             }
             tokio::select! {
                 _ = &mut interrupted => break,

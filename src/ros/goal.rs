@@ -2,7 +2,7 @@
 
 use super::msg::geometry_msgs::{Pose, PoseStamped};
 use super::msg::std_msgs::Header;
-use super::{relative_name, reliable, RosClock};
+use super::{relative_name, reliable, RosClock, RosError};
 use std::time::Duration;
 
 /// Arguments of `navfield goal`.
@@ -30,10 +30,10 @@ pub struct GoalArgs {
 }
 
 /// Publishes the goal on `<ns>/goal_pose`, as `ros2 topic pub --once` does.
-pub async fn run(a: GoalArgs) -> Result<(), String> {
+pub async fn run(a: GoalArgs) -> Result<(), RosError> {
     for (name, v) in [("x", a.x), ("y", a.y), ("theta", a.theta)] {
         if !v.is_finite() {
-            return Err(format!("{name} = {v}: not a finite number"));
+            return Err(RosError::setting(name, v, "not a finite number"));
         }
     }
     let ns = super::namespace(&a.namespace)?;
@@ -42,7 +42,7 @@ pub async fn run(a: GoalArgs) -> Result<(), String> {
     let mut node = super::tool_node(&context, &ns, &name)?;
     let topic = relative_name(&ns, "goal_pose")?;
     let publisher = super::publisher::<PoseStamped>(&mut node, &topic, reliable(5))?;
-    let spinner = node.spinner().map_err(|e| format!("spinner: {e:?}"))?;
+    let spinner = node.spinner().map_err(RosError::dds("spinner"))?;
     tokio::spawn(spinner.spin());
     let full = if ns == "/" {
         "/goal_pose".to_string()
@@ -55,10 +55,10 @@ pub async fn run(a: GoalArgs) -> Result<(), String> {
     )
     .await
     .map_err(|_| {
-        format!(
+        RosError::NoAnswer(format!(
             "no subscriber on {full} after {} s (is the navigator running on this ROS_DOMAIN_ID?)",
             a.timeout
-        )
+        ))
     })?;
     let msg = PoseStamped {
         header: Header::new(RosClock::wall().stamp(), a.frame.clone()),
@@ -67,7 +67,7 @@ pub async fn run(a: GoalArgs) -> Result<(), String> {
     publisher
         .async_publish(msg)
         .await
-        .map_err(|e| format!("publish on {full}: {e:?}"))?;
+        .map_err(RosError::dds(format!("publish on {full}")))?;
     // Reliable delivery needs the writer alive until the reader has acknowledged.
     tokio::time::sleep(Duration::from_millis(500)).await;
     println!(

@@ -12,8 +12,9 @@ use super::msg::geometry_msgs::{
 };
 use super::msg::nav_msgs::Odometry;
 use super::msg::std_msgs::{Header, String as RosString};
-use super::{latched, private_topic, relative_name, reliable, RosClock};
+use super::{latched, private_topic, relative_name, reliable, RosClock, RosError};
 use crate::model::world::World;
+use crate::sim::robot::show_pose;
 use crate::State;
 use futures::StreamExt;
 use rand::{Rng, SeedableRng};
@@ -61,20 +62,31 @@ pub struct LatencyArgs {
 
 impl LatencyArgs {
     /// Pose A and the goal: as given, else the world file's start and goal, each checked.
-    pub fn poses(&self) -> Result<(State, State), String> {
-        let w =
-            World::from_file(&self.world).map_err(|e| format!("{}: {e}", self.world.display()))?;
+    pub fn poses(&self) -> Result<(State, State), RosError> {
+        let w = World::from_file(&self.world).map_err(RosError::world(&self.world))?;
+        let missing = |name: &str, key: &str| {
+            RosError::setting(
+                name,
+                "(none)",
+                format!("give {name} X,Y,THETA or a `{key}` in the world file"),
+            )
+        };
         let pose = self
             .pose
             .or(w.start)
-            .ok_or("no pose: give --pose X,Y,THETA or a `start` in the world file")?;
-        w.check_pose("--pose", &pose).map_err(|e| e.to_string())?;
+            .ok_or_else(|| missing("--pose", "start"))?;
+        w.check_pose("--pose", &pose)
+            .map_err(RosError::world(&self.world))?;
         let goal = self
             .goal
             .or(w.goal)
-            .ok_or("no goal: give --goal X,Y,THETA or a `goal` in the world file")?;
+            .ok_or_else(|| missing("--goal", "goal"))?;
         Ok((pose, goal))
     }
+}
+
+fn no_navigator(topic: String) -> RosError {
+    RosError::NoAnswer(format!("no navigator subscribes {topic}"))
 }
 
 /// `name` in namespace `ns` ("/" or "/a/b") as `ros2 topic list` shows it.
@@ -122,10 +134,10 @@ fn odom(frame: &str, z: &State) -> Odometry {
 
 /// The last command received while odometry at `z` goes out at 50 Hz for 0.4 s.
 async fn learn<S, I, E>(
-    publish: &impl Fn(&State) -> Result<(), String>,
+    publish: &impl Fn(&State) -> Result<(), RosError>,
     cmds: &mut S,
     z: State,
-) -> Result<[f64; 2], String>
+) -> Result<[f64; 2], RosError>
 where
     S: futures::Stream<Item = Result<(Twist, I), E>> + Unpin,
 {
@@ -143,7 +155,7 @@ where
             last = Some([m.linear.x, m.angular.z]);
         }
     }
-    last.ok_or_else(|| "no cmd_vel from the navigator".to_string())
+    last.ok_or_else(|| RosError::NoAnswer("no cmd_vel from the navigator".into()))
 }
 
 /// Equal up to round-off (the heading is unwrapped against the last odometry).
@@ -163,9 +175,9 @@ fn quantile(sorted: &[f64], q: f64) -> f64 {
 
 /// Runs the probe against the navigator in `namespace`, from pose A `pose` to `goal`
 /// ([`LatencyArgs::poses`]).
-pub async fn run(a: LatencyArgs, (pose, goal): (State, State)) -> Result<LatencyReport, String> {
+pub async fn run(a: LatencyArgs, (pose, goal): (State, State)) -> Result<LatencyReport, RosError> {
     if a.samples == 0 {
-        return Err("--samples = 0: must be at least 1".into());
+        return Err(RosError::setting("--samples", 0, "must be at least 1"));
     }
     for (name, v) in [
         ("--period-ms", a.period_ms),
@@ -173,7 +185,7 @@ pub async fn run(a: LatencyArgs, (pose, goal): (State, State)) -> Result<Latency
         ("--turn", a.turn),
     ] {
         if !(v.is_finite() && v > 0.0) {
-            return Err(format!("{name} = {v}: must be finite and > 0"));
+            return Err(RosError::setting(name, v, "must be finite and > 0"));
         }
     }
     let ns = super::namespace(&a.namespace)?;
@@ -183,7 +195,7 @@ pub async fn run(a: LatencyArgs, (pose, goal): (State, State)) -> Result<Latency
         &ns,
         &format!("latency_probe_{}", std::process::id()),
     )?;
-    let spinner = node.spinner().map_err(|e| format!("spinner: {e:?}"))?;
+    let spinner = node.spinner().map_err(RosError::dds("spinner"))?;
     tokio::spawn(spinner.spin());
     let odom_pub =
         super::publisher::<Odometry>(&mut node, &relative_name(&ns, "odom")?, reliable(10))?;
@@ -203,16 +215,16 @@ pub async fn run(a: LatencyArgs, (pose, goal): (State, State)) -> Result<Latency
 
     tokio::time::timeout(left(), goal_pub.wait_for_subscription(&node))
         .await
-        .map_err(|_| format!("no navigator subscribes {}", topic(&ns, "goal_pose")))?;
+        .map_err(|_| no_navigator(topic(&ns, "goal_pose")))?;
     tokio::time::timeout(left(), odom_pub.wait_for_subscription(&node))
         .await
-        .map_err(|_| format!("no navigator subscribes {}", topic(&ns, "odom")))?;
+        .map_err(|_| no_navigator(topic(&ns, "odom")))?;
     let a_pose = pose;
     let b_pose = State::new(pose.x, pose.y, pose.z + a.turn);
     let publish = |z: &State| {
         odom_pub
             .publish(odom(&a.frame, z))
-            .map_err(|e| format!("odom: {e:?}"))
+            .map_err(RosError::dds("odom"))
     };
     publish(&a_pose)?;
     goal_pub
@@ -220,11 +232,13 @@ pub async fn run(a: LatencyArgs, (pose, goal): (State, State)) -> Result<Latency
             header: Header::new(RosClock::wall().stamp(), a.frame.clone()),
             pose: Pose::planar(goal.x, goal.y, goal.z),
         })
-        .map_err(|e| format!("goal_pose: {e:?}"))?;
+        .map_err(RosError::dds("goal_pose"))?;
     // Until the navigator drives: odometry at 50 Hz keeps it fresh.
     loop {
         if Instant::now() > deadline {
-            return Err("the navigator did not start navigating in time".into());
+            return Err(RosError::NoAnswer(
+                "the navigator did not start navigating in time".into(),
+            ));
         }
         publish(&a_pose)?;
         if let Ok(Some(Ok((s, _)))) =
@@ -234,9 +248,13 @@ pub async fn run(a: LatencyArgs, (pose, goal): (State, State)) -> Result<Latency
                 break;
             }
             if s.data.starts_with("refused") || s.data == "succeeded" {
-                return Err(format!(
-                    "navigator state '{}': choose another --pose or --goal",
-                    s.data
+                return Err(RosError::setting(
+                    "--goal",
+                    show_pose(&goal),
+                    format!(
+                        "navigator state '{}': choose another --pose or --goal",
+                        s.data
+                    ),
                 ));
             }
         }
@@ -246,14 +264,18 @@ pub async fn run(a: LatencyArgs, (pose, goal): (State, State)) -> Result<Latency
     let cmd_b = learn(&publish, &mut cmds, b_pose).await?;
     let cmd_a2 = learn(&publish, &mut cmds, a_pose).await?;
     if !close(&cmd_a, &cmd_a2) {
-        return Err(format!(
-            "the command at pose A is not steady ({cmd_a:?}, then {cmd_a2:?}): choose a --pose away from saddles"
+        return Err(RosError::setting(
+            "--pose",
+            show_pose(&pose),
+            format!("the command at pose A is not steady ({cmd_a:?}, then {cmd_a2:?}): choose a --pose away from saddles"),
         ));
     }
     if close(&cmd_a, &cmd_b) || (cmd_a[0] - cmd_b[0]).abs().max((cmd_a[1] - cmd_b[1]).abs()) < 1e-6
     {
-        return Err(format!(
-            "the commands at A and B are equal ({cmd_a:?}): raise --turn"
+        return Err(RosError::setting(
+            "--turn",
+            a.turn,
+            format!("the commands at A and B are equal ({cmd_a:?}): raise --turn"),
         ));
     }
 

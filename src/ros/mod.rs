@@ -10,15 +10,135 @@ pub mod params;
 pub mod sim_robot_node;
 pub mod watch;
 
+use crate::model::world::WorldError;
+use crate::params::ParamError;
 use msg::builtin_interfaces::{Time, TimeExt};
 use ros2_client::log::LogLevel;
 use ros2_client::rosout::RosoutRaw;
 use ros2_client::{Context, Name, Node, NodeName, Publisher, QosProfile, Subscription};
 use rustdds::DomainParticipantBuilder;
 use std::net::Ipv4Addr;
+use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
+
+/// What stops a node or a tool from starting or finishing; `Display` names the setting, its
+/// value and the rule, or what could not be done and why.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum RosError {
+    /// An environment variable, option or `--ros-args` word with a value it cannot have.
+    #[error("{name} = {value}: {rule}")]
+    Setting {
+        /// The setting (`ROS_DOMAIN_ID`, `--samples`, `parameter use_sim_time`).
+        name: String,
+        /// Its value as given.
+        value: String,
+        /// What it must be.
+        rule: String,
+    },
+    /// A word of the `--ros-args` section that is not taken.
+    #[error("--ros-args {word}: {reason}")]
+    Argument {
+        /// The word (and its argument).
+        word: String,
+        /// Why.
+        reason: String,
+    },
+    /// A parameter (file, `-p`, `ros2 param set`) that its definition refuses.
+    #[error(transparent)]
+    Parameter(#[from] ParamError),
+    /// A parameter file that is not one (not YAML, no `ros__parameters`, ...).
+    #[error("{0}")]
+    ParamsFile(String),
+    /// Something read from a file went wrong; `source` says what.
+    #[error("{}: {source}", path.display())]
+    File {
+        /// The file.
+        path: PathBuf,
+        /// What was wrong with it.
+        #[source]
+        source: Box<RosError>,
+    },
+    /// The world file cannot be used.
+    #[error("{}", world_message(path, source))]
+    World {
+        /// The world file.
+        path: PathBuf,
+        /// Why.
+        #[source]
+        source: WorldError,
+    },
+    /// A file that cannot be read.
+    #[error("cannot read {}: {source}", path.display())]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        #[source]
+        source: std::io::Error,
+    },
+    /// ros2-client or DDS could not create or do something.
+    #[error("{what}: {source}")]
+    Dds {
+        /// What was being done (`publisher /cmd_vel`, `spinner`).
+        what: String,
+        /// ros2-client's or rustdds' error.
+        #[source]
+        source: Box<dyn std::error::Error + Send + Sync>,
+    },
+    /// One node of several (a fleet) failed.
+    #[error("{node}: {source}")]
+    Node {
+        /// The node, e.g. `/robot_3/navigator`.
+        node: String,
+        /// Why it failed.
+        #[source]
+        source: Box<RosError>,
+    },
+    /// A peer did not answer, or did not do what a tool waits for, in time.
+    #[error("{0}")]
+    NoAnswer(String),
+}
+
+impl RosError {
+    /// [`RosError::Setting`] from its parts.
+    pub fn setting(name: impl Into<String>, value: impl ToString, rule: impl Into<String>) -> Self {
+        RosError::Setting {
+            name: name.into(),
+            value: value.to_string(),
+            rule: rule.into(),
+        }
+    }
+
+    /// A closure for `map_err` that wraps a ros2-client or rustdds error with what was done.
+    pub fn dds<E: std::error::Error + Send + Sync + 'static>(
+        what: impl Into<String>,
+    ) -> impl FnOnce(E) -> RosError {
+        let what = what.into();
+        move |e| RosError::Dds {
+            what,
+            source: Box::new(e),
+        }
+    }
+
+    /// A closure for `map_err` that names the world file in its error.
+    pub fn world(path: &Path) -> impl FnOnce(WorldError) -> RosError + '_ {
+        move |source| RosError::World {
+            path: path.to_path_buf(),
+            source,
+        }
+    }
+}
+
+/// "world file F: ..." (a read error names the file itself).
+fn world_message(path: &Path, e: &WorldError) -> String {
+    match e {
+        WorldError::Io { .. } => e.to_string(),
+        e => format!("world file {}: {e}", path.display()),
+    }
+}
 
 /// `ROS_AUTOMATIC_DISCOVERY_RANGE`, as this node applies it.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -30,7 +150,7 @@ pub enum DiscoveryRange {
 }
 
 /// Reads `ROS_DOMAIN_ID` (default 0).
-pub fn domain_id() -> Result<u16, String> {
+pub fn domain_id() -> Result<u16, RosError> {
     match std::env::var("ROS_DOMAIN_ID") {
         Ok(s) if s.trim().is_empty() => Ok(0),
         Ok(s) => s
@@ -38,37 +158,48 @@ pub fn domain_id() -> Result<u16, String> {
             .parse::<u16>()
             .ok()
             .filter(|d| *d <= 232)
-            .ok_or_else(|| format!("ROS_DOMAIN_ID = '{s}': expected an integer 0..=232")),
+            .ok_or_else(|| {
+                RosError::setting(
+                    "ROS_DOMAIN_ID",
+                    format!("'{s}'"),
+                    "expected an integer 0..=232",
+                )
+            }),
         Err(_) => Ok(0),
     }
 }
 
 /// Reads `ROS_AUTOMATIC_DISCOVERY_RANGE`.
-pub fn discovery_range() -> Result<DiscoveryRange, String> {
-    match std::env::var("ROS_AUTOMATIC_DISCOVERY_RANGE").unwrap_or_default().trim() {
+pub fn discovery_range() -> Result<DiscoveryRange, RosError> {
+    match std::env::var("ROS_AUTOMATIC_DISCOVERY_RANGE")
+        .unwrap_or_default()
+        .trim()
+    {
         "" | "SYSTEM_DEFAULT" | "SUBNET" => Ok(DiscoveryRange::Subnet),
         "LOCALHOST" => Ok(DiscoveryRange::Localhost),
         "OFF" => {
             log::warn!("ROS_AUTOMATIC_DISCOVERY_RANGE=OFF: rustdds cannot limit discovery to one process; using LOCALHOST");
             Ok(DiscoveryRange::Localhost)
         }
-        other => Err(format!(
-            "ROS_AUTOMATIC_DISCOVERY_RANGE = '{other}': expected LOCALHOST, SUBNET, OFF or SYSTEM_DEFAULT"
+        other => Err(RosError::setting(
+            "ROS_AUTOMATIC_DISCOVERY_RANGE",
+            format!("'{other}'"),
+            "expected LOCALHOST, SUBNET, OFF or SYSTEM_DEFAULT",
         )),
     }
 }
 
 /// A DDS context on `ROS_DOMAIN_ID`, discovering as `ROS_AUTOMATIC_DISCOVERY_RANGE` says.
-pub fn context() -> Result<Context, String> {
+pub fn context() -> Result<Context, RosError> {
     let domain = domain_id()?;
     let mut b = DomainParticipantBuilder::new(domain);
     if discovery_range()? == DiscoveryRange::Localhost {
         b = b.with_only_networks([Ipv4Addr::LOCALHOST]);
     }
-    let dp = b
-        .build()
-        .map_err(|e| format!("cannot start DDS on domain {domain}: {e}"))?;
-    Context::from_domain_participant(dp).map_err(|e| format!("cannot start ROS context: {e}"))
+    let dp = b.build().map_err(RosError::dds(format!(
+        "cannot start DDS on domain {domain}"
+    )))?;
+    Context::from_domain_participant(dp).map_err(RosError::dds("cannot start ROS context"))
 }
 
 /// A node for a command-line tool (probe, watcher, goal sender, fleet supervisor): no
@@ -89,8 +220,8 @@ pub struct NodeArgs {
 }
 
 /// `/rosout`, no parameter services.
-pub fn tool_node(context: &Context, ns: &str, name: &str) -> Result<Node, String> {
-    let node_name = NodeName::new(ns, name).map_err(|e| format!("node {ns} {name}: {e:?}"))?;
+pub fn tool_node(context: &Context, ns: &str, name: &str) -> Result<Node, RosError> {
+    let node_name = NodeName::new(ns, name).map_err(RosError::dds(format!("node {ns} {name}")))?;
     let fqn = node_name.fully_qualified_name();
     context
         .new_node(
@@ -99,11 +230,11 @@ pub fn tool_node(context: &Context, ns: &str, name: &str) -> Result<Node, String
                 .enable_rosout(false)
                 .start_parameter_services(false),
         )
-        .map_err(|e| format!("cannot create node {fqn}: {e:?}"))
+        .map_err(RosError::dds(format!("cannot create node {fqn}")))
 }
 
 /// Validates a namespace option: `""`, `"robot1"` or `"/robot1"` become `"/"` or `"/robot1"`.
-pub fn namespace(ns: &str) -> Result<String, String> {
+pub fn namespace(ns: &str) -> Result<String, RosError> {
     let ns = ns.trim().trim_end_matches('/');
     let ns = if ns.starts_with('/') {
         ns.to_string()
@@ -111,7 +242,7 @@ pub fn namespace(ns: &str) -> Result<String, String> {
         format!("/{ns}")
     };
     if ns != "/" {
-        NodeName::new(&ns, "x").map_err(|e| format!("namespace '{ns}': {e:?}"))?;
+        NodeName::new(&ns, "x").map_err(RosError::dds(format!("namespace '{ns}'")))?;
     }
     Ok(if ns.is_empty() { "/".into() } else { ns })
 }
@@ -129,9 +260,9 @@ pub fn private_topic(ns: &str, node: &str, topic: &str) -> Name {
 
 /// A topic name relative to the namespace `ns` (from [`namespace`]), made absolute: ros2-client
 /// would map a relative name in the root namespace to `rt//name`, which no other node uses.
-pub fn relative_name(ns: &str, base: &str) -> Result<Name, String> {
+pub fn relative_name(ns: &str, base: &str) -> Result<Name, RosError> {
     let ns = if ns.is_empty() { "/" } else { ns };
-    Name::new(ns, base).map_err(|e| format!("topic name '{ns}/{base}': {e:?}"))
+    Name::new(ns, base).map_err(RosError::dds(format!("topic name '{ns}/{base}'")))
 }
 
 /// Reliable, volatile, keep-last `depth`: what RViz and `ros2 topic pub` use.
@@ -154,12 +285,12 @@ pub fn publisher<M: msg::RosMessageType>(
     node: &mut Node,
     name: &Name,
     qos: QosProfile,
-) -> Result<Publisher<M>, String> {
+) -> Result<Publisher<M>, RosError> {
     let topic = node
         .create_topic(name, M::type_name(), &qos)
-        .map_err(|e| format!("topic {name}: {e:?}"))?;
+        .map_err(RosError::dds(format!("topic {name}")))?;
     node.create_publisher::<M>(&topic, Some(qos))
-        .map_err(|e| format!("publisher {name}: {e:?}"))
+        .map_err(RosError::dds(format!("publisher {name}")))
 }
 
 /// A subscription on `name` of type `M`.
@@ -167,12 +298,12 @@ pub fn subscription<M: msg::RosMessageType + 'static>(
     node: &mut Node,
     name: &Name,
     qos: QosProfile,
-) -> Result<Subscription<M>, String> {
+) -> Result<Subscription<M>, RosError> {
     let topic = node
         .create_topic(name, M::type_name(), &qos)
-        .map_err(|e| format!("topic {name}: {e:?}"))?;
+        .map_err(RosError::dds(format!("topic {name}")))?;
     node.create_subscription::<M>(&topic, Some(qos))
-        .map_err(|e| format!("subscription {name}: {e:?}"))
+        .map_err(RosError::dds(format!("subscription {name}")))
 }
 
 /// ROS time: the wall clock, or `/clock` (rosgraph_msgs/Clock) when `use_sim_time` is set.

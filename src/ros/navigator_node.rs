@@ -11,12 +11,17 @@ use super::msg::std_srvs::{Trigger, TriggerResponse};
 use super::msg::visualization_msgs::{Marker, MarkerArray};
 use super::msg::RosServiceType;
 use super::params::{self, ParamExt, ParamSpec};
-use super::{best_effort, latched, relative_name, reliable, report, LoopStats, NodeArgs, RosClock};
-use crate::control::navigator::{ControlTrigger, GoalRequest, Navigator, NavigatorParams};
+use super::{
+    best_effort, latched, relative_name, reliable, report, LoopStats, NodeArgs, RosClock, RosError,
+};
+use crate::control::navigator::{
+    ControlTrigger, GoalRefused, GoalRequest, Navigator, NavigatorParams,
+};
 use crate::control::Scenario;
 use crate::model::critical::CriticalKind;
 use crate::model::obstacle::Superellipse;
 use crate::model::world::World;
+use crate::params::ParamError;
 use crate::params::Parameters;
 use futures::StreamExt;
 use log::Level;
@@ -37,7 +42,7 @@ pub fn specs() -> Vec<ParamSpec> {
 }
 
 /// A goal being planned off the control loop, with its pose.
-type PendingGoal = ([f64; 3], JoinHandle<Result<Scenario, String>>);
+type PendingGoal = ([f64; 3], JoinHandle<Result<Scenario, GoalRefused>>);
 
 /// Publishers of the navigator.
 struct Outputs {
@@ -50,7 +55,7 @@ struct Outputs {
 }
 
 impl Outputs {
-    fn new(node: &mut Node, ns: &str, base_name: &str, stamped: bool) -> Result<Self, String> {
+    fn new(node: &mut Node, ns: &str, base_name: &str, stamped: bool) -> Result<Self, RosError> {
         let cmd_name = relative_name(ns, "cmd_vel")?;
         let pn = |t: &str| super::private_topic(ns, base_name, t);
         Ok(Outputs {
@@ -100,10 +105,10 @@ pub struct NavigatorSetup {
 
 /// Reads the parameter file, applies `overrides` and loads the world: every check that needs
 /// no DDS, so bad input is reported before a participant starts.
-pub fn configure(args: &NodeArgs) -> Result<NavigatorSetup, String> {
+pub fn configure(args: &NodeArgs) -> Result<NavigatorSetup, RosError> {
     let ns = super::namespace(&args.namespace)?;
     let node_name = NodeName::new(&ns, &args.node_name)
-        .map_err(|e| format!("node name '{}': {e:?}", args.node_name))?;
+        .map_err(RosError::dds(format!("node name '{}'", args.node_name)))?;
     let fqn = node_name.fully_qualified_name();
     let specs = specs();
     let mut file = match &args.params_file {
@@ -118,10 +123,14 @@ pub fn configure(args: &NodeArgs) -> Result<NavigatorSetup, String> {
         p.world_file = w.display().to_string();
     }
     if p.world_file.is_empty() {
-        return Err("no world: give --world FILE or the parameter world_file".into());
+        return Err(RosError::setting(
+            "parameter world_file",
+            "''",
+            "no world: give --world FILE or the parameter world_file",
+        ));
     }
     let path = PathBuf::from(&p.world_file);
-    let world = World::from_file(&path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let world = World::from_file(&path).map_err(RosError::world(&path))?;
     let nav = Navigator::new(world, p);
     Ok(NavigatorSetup {
         ns,
@@ -135,7 +144,7 @@ pub fn configure(args: &NodeArgs) -> Result<NavigatorSetup, String> {
 }
 
 /// Runs the navigator until Ctrl-C or SIGTERM.
-pub async fn run(args: NodeArgs) -> Result<(), String> {
+pub async fn run(args: NodeArgs) -> Result<(), RosError> {
     let setup = configure(&args)?;
     let context = super::context()?;
     serve(setup, context, super::shutdown_signal(), Hooks::default()).await
@@ -179,16 +188,14 @@ fn parameter_options(
                     false => Ok(()),
                 };
             }
-            let spec = specs
-                .iter()
-                .find(|s| s.name == name)
-                .ok_or_else(|| format!("unknown parameter '{name}'"))?;
+            // ros2-client takes the reason as a string.
+            let spec = params::spec(&specs, name).map_err(|e| e.to_string())?;
             if spec.read_only && started {
-                return Err(format!(
-                    "{name} is read-only: restart the node to change it"
-                ));
+                return Err(ParamError::ReadOnly { name: name.into() }.to_string());
             }
-            params::validate(spec, value).map(|_| ())
+            params::validate(spec, value)
+                .map(|_| ())
+                .map_err(|e| e.to_string())
         }))
         .parameter_set_action(Box::new(move |name, value| {
             if started_a.load(Ordering::SeqCst) {
@@ -260,7 +267,7 @@ impl NavigatorNode {
                 self.control(now, ControlTrigger::Odometry);
             }
             Ok(false) => {}
-            Err(e) if e.report => report(&self.node, Level::Warn, &e.reason),
+            Err(e) if e.report => report(&self.node, Level::Warn, &e.to_string()),
             Err(_) => {}
         }
     }
@@ -318,7 +325,7 @@ impl NavigatorNode {
         self.show_state();
     }
 
-    fn plan_off_loop(&self, req: GoalRequest) -> JoinHandle<Result<Scenario, String>> {
+    fn plan_off_loop(&self, req: GoalRequest) -> JoinHandle<Result<Scenario, GoalRefused>> {
         let gate = self.hooks.planning_gate.clone();
         tokio::task::spawn_blocking(move || {
             let _turn = gate
@@ -329,12 +336,15 @@ impl NavigatorNode {
     }
 
     /// The pending goal's plan is done (or failed).
-    fn on_planned(&mut self, planned: Result<Result<Scenario, String>, tokio::task::JoinError>) {
+    fn on_planned(
+        &mut self,
+        planned: Result<Result<Scenario, GoalRefused>, tokio::task::JoinError>,
+    ) {
         let Some((goal, _)) = self.pending.take() else {
             return;
         };
         let planned = planned
-            .map_err(|e| format!("planning failed: {e}"))
+            .map_err(|e| GoalRefused::Planning(e.to_string()))
             .and_then(|r| r);
         match self.nav.finish_goal(planned) {
             Ok(crit) => {
@@ -345,7 +355,7 @@ impl NavigatorNode {
                 );
                 report(&self.node, Level::Info, &msg);
                 for w in warnings {
-                    report(&self.node, Level::Warn, &w);
+                    report(&self.node, Level::Warn, &w.to_string());
                 }
             }
             Err(reason) => report(&self.node, Level::Warn, &format!("goal refused: {reason}")),
@@ -375,8 +385,7 @@ impl NavigatorNode {
             return;
         }
         let mut p = self.nav.params().clone();
-        let r = params::apply(&mut p, &changes)
-            .and_then(|()| self.nav.set_params(p).map_err(|e| e.to_string()));
+        let r = params::apply(&mut p, &changes).and_then(|()| self.nav.set_params(p));
         match r {
             Ok(()) => report(&self.node, Level::Info, "parameters updated"),
             Err(e) => report(
@@ -436,7 +445,12 @@ struct Inputs {
 }
 
 impl Inputs {
-    fn new(node: &mut Node, ns: &str, base_name: &str, use_sim_time: bool) -> Result<Self, String> {
+    fn new(
+        node: &mut Node,
+        ns: &str,
+        base_name: &str,
+        use_sim_time: bool,
+    ) -> Result<Self, RosError> {
         let clock_name = Name::new("/", "clock").expect("valid name");
         Ok(Inputs {
             odom: super::subscription(node, &relative_name(ns, "odom")?, best_effort(5))?,
@@ -453,7 +467,7 @@ impl Inputs {
                     reliable(10),
                     reliable(10),
                 )
-                .map_err(|e| format!("service ~/cancel: {e:?}"))?,
+                .map_err(RosError::dds("service ~/cancel"))?,
         })
     }
 }
@@ -465,7 +479,7 @@ impl NavigatorNode {
         setup: NavigatorSetup,
         context: &Context,
         hooks: Hooks,
-    ) -> Result<(Self, Inputs), String> {
+    ) -> Result<(Self, Inputs), RosError> {
         let NavigatorSetup {
             ns,
             node_name,
@@ -479,15 +493,15 @@ impl NavigatorNode {
         let (options, param_rx) = parameter_options(&specs, nav.params(), &started);
         let mut node = context
             .new_node(node_name, options)
-            .map_err(|e| format!("cannot create node {fqn}: {e:?}"))?;
+            .map_err(RosError::dds(format!("cannot create node {fqn}")))?;
         if use_sim_time {
             node.set_parameter("use_sim_time", ParameterValue::Boolean(true))
-                .map_err(|e| format!("use_sim_time: {e}"))?;
+                .map_err(|e| RosError::setting("parameter use_sim_time", true, e))?;
         }
         started.store(true, Ordering::SeqCst);
         let inputs = Inputs::new(&mut node, &ns, &base_name, use_sim_time)?;
         let out = Outputs::new(&mut node, &ns, &base_name, nav.params().stamped_cmd_vel)?;
-        let spinner = node.spinner().map_err(|e| format!("spinner: {e:?}"))?;
+        let spinner = node.spinner().map_err(RosError::dds("spinner"))?;
         tokio::spawn(spinner.spin());
         let p = nav.params();
         let info = format!(
@@ -532,7 +546,7 @@ pub async fn serve(
     context: Context,
     shutdown: impl std::future::Future<Output = ()>,
     hooks: Hooks,
-) -> Result<(), String> {
+) -> Result<(), RosError> {
     let use_sim_time = setup.use_sim_time;
     let (mut n, inputs) = NavigatorNode::start(setup, &context, hooks)?;
     let mut wall_tick = tokio::time::interval(Duration::from_secs_f64(n.period()));

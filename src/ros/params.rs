@@ -1,5 +1,6 @@
 //! ROS 2 parameters: declarations with checks, and parameter files (`node: ros__parameters:`).
 
+use super::RosError;
 use crate::params::{ParamError, Parameters, Value};
 use ros2_client::ParameterValue;
 use serde_yaml::Value as Yaml;
@@ -94,18 +95,14 @@ fn type_name(v: &ParameterValue) -> &'static str {
 }
 
 /// Coerces `v` to the type of `spec` (an integer where a double is declared is fine) and checks it.
-pub fn validate(spec: &ParamSpec, v: &ParameterValue) -> Result<ParameterValue, String> {
-    let value = from_ros(v).ok_or_else(|| {
-        format!(
-            "parameter {} = {v:?}: expected {}, got {}",
-            spec.name,
-            type_name(&spec.default),
-            type_name(v)
-        )
+pub fn validate(spec: &ParamSpec, v: &ParameterValue) -> Result<ParameterValue, ParamError> {
+    let value = from_ros(v).ok_or_else(|| ParamError::Unrepresentable {
+        name: spec.name.into(),
+        value: format!("{v:?}"),
+        expected: type_name(&spec.default),
+        got: type_name(v),
     })?;
-    (spec.check)(&value)
-        .map(|v| to_ros(&v))
-        .map_err(|e| e.to_string())
+    (spec.check)(&value).map(|v| to_ros(&v))
 }
 
 /// A parameter value as a person writes it.
@@ -117,16 +114,46 @@ pub fn show(v: &ParameterValue) -> String {
 }
 
 /// Sets the parameters `values` (from a file, `-p`, or `ros2 param set`, checked already) in `t`.
-pub fn apply<T: Parameters>(t: &mut T, values: &[(String, ParameterValue)]) -> Result<(), String> {
+pub fn apply<T: Parameters>(
+    t: &mut T,
+    values: &[(String, ParameterValue)],
+) -> Result<(), ParamError> {
     for (name, v) in values {
         if name == "use_sim_time" {
             continue;
         }
-        let value =
-            from_ros(v).ok_or_else(|| format!("parameter {name} = {v:?}: unsupported type"))?;
-        t.set_named(name, &value).map_err(|e| e.to_string())?;
+        let value = from_ros(v).ok_or_else(|| ParamError::Unrepresentable {
+            name: name.clone(),
+            value: format!("{v:?}"),
+            expected: "a navfield parameter type",
+            got: type_name(v),
+        })?;
+        t.set_named(name, &value)?;
     }
     Ok(())
+}
+
+/// The spec of `name`, or [`ParamError::Unknown`] listing every known name.
+pub fn spec<'a>(specs: &'a [ParamSpec], name: &str) -> Result<&'a ParamSpec, ParamError> {
+    specs
+        .iter()
+        .find(|s| s.name == name)
+        .ok_or_else(|| ParamError::Unknown {
+            name: name.into(),
+            known: known(specs),
+        })
+}
+
+/// `use_sim_time`, which every node has and no definition declares: a bool.
+fn use_sim_time(v: &Yaml, text: impl ToString) -> Result<ParameterValue, RosError> {
+    match v {
+        Yaml::Bool(b) => Ok(ParameterValue::Boolean(*b)),
+        _ => Err(RosError::setting(
+            "parameter use_sim_time",
+            text,
+            "expected bool",
+        )),
+    }
 }
 
 /// Whether a parameter-file section named `key` applies to the node `fqn` (e.g. `/robot1/navigator`).
@@ -140,7 +167,7 @@ fn section_applies(key: &str, fqn: &str) -> bool {
         || key == format!("/**/{base}")
 }
 
-fn to_param(name: &str, v: &Yaml) -> Result<ParameterValue, String> {
+fn to_param(name: &str, v: &Yaml) -> Result<ParameterValue, RosError> {
     Ok(match v {
         Yaml::Bool(b) => ParameterValue::Boolean(*b),
         Yaml::Number(n) if n.is_i64() => ParameterValue::Integer(n.as_i64().unwrap_or_default()),
@@ -161,12 +188,20 @@ fn to_param(name: &str, v: &Yaml) -> Result<ParameterValue, String> {
                         .collect(),
                 )
             } else {
-                return Err(format!(
-                    "parameter {name}: a list must hold values of one type"
+                return Err(RosError::setting(
+                    format!("parameter {name}"),
+                    format!("{items:?}"),
+                    "a list must hold values of one type",
                 ));
             }
         }
-        other => return Err(format!("parameter {name}: unsupported value {other:?}")),
+        other => {
+            return Err(RosError::setting(
+                format!("parameter {name}"),
+                format!("{other:?}"),
+                "unsupported value",
+            ))
+        }
     })
 }
 
@@ -196,10 +231,15 @@ pub fn load_file(
     path: &Path,
     fqn: &str,
     specs: &[ParamSpec],
-) -> Result<Vec<(String, ParameterValue)>, String> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| format!("cannot read parameter file {}: {e}", path.display()))?;
-    parse_file(&text, fqn, specs).map_err(|e| format!("{}: {e}", path.display()))
+) -> Result<Vec<(String, ParameterValue)>, RosError> {
+    let text = std::fs::read_to_string(path).map_err(|source| RosError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    parse_file(&text, fqn, specs).map_err(|e| RosError::File {
+        path: path.to_path_buf(),
+        source: Box::new(e),
+    })
 }
 
 /// As [`load_file`], from text.
@@ -207,27 +247,30 @@ pub fn parse_file(
     text: &str,
     fqn: &str,
     specs: &[ParamSpec],
-) -> Result<Vec<(String, ParameterValue)>, String> {
-    let doc: Yaml = serde_yaml::from_str(text).map_err(|e| e.to_string())?;
+) -> Result<Vec<(String, ParameterValue)>, RosError> {
+    let not_one = |what: String| RosError::ParamsFile(what);
+    let doc: Yaml = serde_yaml::from_str(text).map_err(|e| not_one(e.to_string()))?;
     let Yaml::Mapping(top) = doc else {
-        return Err("expected a mapping of node names to `ros__parameters`".into());
+        return Err(not_one(
+            "expected a mapping of node names to `ros__parameters`".into(),
+        ));
     };
     let mut sections: Vec<(bool, &Yaml)> = Vec::new();
     for (k, v) in &top {
         let key = k
             .as_str()
-            .ok_or_else(|| format!("node name {k:?} is not a string"))?;
+            .ok_or_else(|| not_one(format!("node name {k:?} is not a string")))?;
         if !section_applies(key, fqn) {
             continue;
         }
         let Yaml::Mapping(m) = v else {
-            return Err(format!("{key}: expected `ros__parameters:`"));
+            return Err(not_one(format!("{key}: expected `ros__parameters:`")));
         };
         for (kk, _) in m {
             if kk.as_str() != Some("ros__parameters") {
-                return Err(format!(
+                return Err(not_one(format!(
                     "{key}: unknown key {kk:?}, expected `ros__parameters`"
-                ));
+                )));
             }
         }
         if let Some(p) = m.get("ros__parameters") {
@@ -241,19 +284,10 @@ pub fn parse_file(
         flatten("", p, &mut flat);
         for (name, v) in flat {
             if name == "use_sim_time" {
-                match v {
-                    Yaml::Bool(b) => out.push((name, ParameterValue::Boolean(b))),
-                    other => {
-                        return Err(format!("parameter use_sim_time = {other:?}: expected bool"))
-                    }
-                }
+                out.push((name, use_sim_time(&v, format!("{v:?}"))?));
                 continue;
             }
-            let spec = specs
-                .iter()
-                .find(|s| s.name == name)
-                .ok_or_else(|| format!("unknown parameter '{name}' (known: {})", known(specs)))?;
-            let pv = validate(spec, &to_param(&name, &v)?)?;
+            let pv = validate(spec(specs, &name)?, &to_param(&name, &v)?)?;
             out.retain(|(n, _)| *n != name);
             out.push((name, pv));
         }
@@ -273,18 +307,14 @@ pub fn apply_overrides(
     values: &mut Vec<(String, ParameterValue)>,
     overrides: &[(String, ParameterValue)],
     specs: &[ParamSpec],
-) -> Result<(), String> {
+) -> Result<(), ParamError> {
     for (name, v) in overrides {
         if name == "use_sim_time" {
             values.retain(|(n, _)| n != name);
             values.push((name.clone(), v.clone()));
             continue;
         }
-        let spec = specs
-            .iter()
-            .find(|s| s.name == name)
-            .ok_or_else(|| format!("unknown parameter '{name}' (known: {})", known(specs)))?;
-        let v = validate(spec, v)?;
+        let v = validate(spec(specs, name)?, v)?;
         values.retain(|(n, _)| n != name);
         values.push((name.clone(), v));
     }
@@ -307,26 +337,30 @@ pub struct RosArgs {
 impl RosArgs {
     /// Parses the words after `--ros-args`: `-p`/`--param NAME:=VALUE`, `--params-file FILE`,
     /// `-r`/`--remap __ns:=NS` and `__node:=NAME`; anything else is refused by name.
-    pub fn parse(words: &[String]) -> Result<Self, String> {
+    pub fn parse(words: &[String]) -> Result<Self, RosError> {
+        let refuse = |word: String, reason: &str| RosError::Argument {
+            word,
+            reason: reason.into(),
+        };
         let mut r = RosArgs::default();
         let mut it = words.iter();
         while let Some(w) = it.next() {
             let mut value = |what: &str| {
                 it.next()
                     .cloned()
-                    .ok_or_else(|| format!("--ros-args {w}: expected {what} after it"))
+                    .ok_or_else(|| refuse(w.clone(), &format!("expected {what} after it")))
             };
             match w.as_str() {
                 "-p" | "--param" => {
                     let a = value("NAME:=VALUE")?;
                     let (n, v) = a
                         .split_once(":=")
-                        .ok_or_else(|| format!("--ros-args {w} {a}: expected NAME:=VALUE"))?;
+                        .ok_or_else(|| refuse(format!("{w} {a}"), "expected NAME:=VALUE"))?;
                     r.params.push((n.to_string(), v.to_string()));
                 }
                 "--params-file" => {
                     if r.params_file.is_some() {
-                        return Err("--ros-args: only one --params-file is supported".into());
+                        return Err(refuse(w.clone(), "only one --params-file is supported"));
                     }
                     r.params_file = Some(PathBuf::from(value("FILE")?));
                 }
@@ -336,17 +370,19 @@ impl RosArgs {
                         Some(("__ns", ns)) => r.namespace = Some(ns.to_string()),
                         Some(("__node" | "__name", n)) => r.node_name = Some(n.to_string()),
                         _ => {
-                            return Err(format!(
-                                "--ros-args {w} {a}: only __ns:=NAMESPACE and __node:=NAME are supported \
-                                 (topic names are fixed; use --namespace for a robot's topics)"
+                            return Err(refuse(
+                                format!("{w} {a}"),
+                                "only __ns:=NAMESPACE and __node:=NAME are supported \
+                                 (topic names are fixed; use --namespace for a robot's topics)",
                             ))
                         }
                     }
                 }
                 other => {
-                    return Err(format!(
-                        "--ros-args {other}: not supported (supported: -p NAME:=VALUE, \
-                         --params-file FILE, -r __ns:=NAMESPACE, -r __node:=NAME)"
+                    return Err(refuse(
+                        other.into(),
+                        "not supported (supported: -p NAME:=VALUE, \
+                         --params-file FILE, -r __ns:=NAMESPACE, -r __node:=NAME)",
                     ))
                 }
             }
@@ -355,23 +391,24 @@ impl RosArgs {
     }
 
     /// The `-p` values, checked against `specs` like a parameter file's.
-    pub fn overrides(&self, specs: &[ParamSpec]) -> Result<Vec<(String, ParameterValue)>, String> {
+    pub fn overrides(
+        &self,
+        specs: &[ParamSpec],
+    ) -> Result<Vec<(String, ParameterValue)>, RosError> {
         let mut out = Vec::new();
         for (name, text) in &self.params {
-            let v: Yaml = serde_yaml::from_str(text)
-                .map_err(|e| format!("-p {name}:={text}: not a YAML value: {e}"))?;
+            let v: Yaml = serde_yaml::from_str(text).map_err(|e| RosError::Argument {
+                word: format!("-p {name}:={text}"),
+                reason: format!("not a YAML value: {e}"),
+            })?;
             if name == "use_sim_time" {
-                match v {
-                    Yaml::Bool(b) => out.push((name.clone(), ParameterValue::Boolean(b))),
-                    _ => return Err(format!("parameter use_sim_time = {text}: expected bool")),
-                }
+                out.push((name.clone(), use_sim_time(&v, text)?));
                 continue;
             }
-            let spec = specs
-                .iter()
-                .find(|s| s.name == name)
-                .ok_or_else(|| format!("unknown parameter '{name}' (known: {})", known(specs)))?;
-            out.push((name.clone(), validate(spec, &to_param(name, &v)?)?));
+            out.push((
+                name.clone(),
+                validate(spec(specs, name)?, &to_param(name, &v)?)?,
+            ));
         }
         Ok(out)
     }
@@ -454,30 +491,44 @@ mod tests {
 
     #[test]
     fn errors_name_the_parameter_and_value() {
-        let e = parse_file(
-            "/**:\n  ros__parameters:\n    alpha: -1.0\n",
-            "/navigator",
-            &specs(),
-        )
-        .unwrap_err();
-        assert!(e.contains("alpha = -1"), "{e}");
-        let e = parse_file(
-            "/**:\n  ros__parameters:\n    alpah: 1.0\n",
-            "/navigator",
-            &specs(),
-        )
-        .unwrap_err();
-        assert!(e.contains("unknown parameter 'alpah'"), "{e}");
-        let e = parse_file(
-            "/**:\n  ros__parameters:\n    alpha: fast\n",
-            "/navigator",
-            &specs(),
-        )
-        .unwrap_err();
-        assert!(e.contains("expected double, got string"), "{e}");
-        let e = parse_file("/**:\n  params:\n    alpha: 1\n", "/navigator", &specs()).unwrap_err();
-        assert!(e.contains("ros__parameters"), "{e}");
-        assert!(parse_file("- 1\n", "/navigator", &specs()).is_err());
+        let parse = |text: &str| parse_file(text, "/navigator", &specs()).unwrap_err();
+        let e = parse("/**:\n  ros__parameters:\n    alpha: -1.0\n");
+        assert!(
+            matches!(&e, RosError::Parameter(ParamError::Rule { name, value: Value::Double(v), .. }) if name == "alpha" && *v == -1.0),
+            "{e}"
+        );
+        assert_eq!(
+            e.to_string(),
+            "parameter alpha = -1: must be finite and > 0"
+        );
+        let e = parse("/**:\n  ros__parameters:\n    alpah: 1.0\n");
+        assert!(
+            matches!(&e, RosError::Parameter(ParamError::Unknown { name, known }) if name == "alpah" && known.contains("alpha")),
+            "{e}"
+        );
+        let e = parse("/**:\n  ros__parameters:\n    alpha: fast\n");
+        assert!(
+            matches!(
+                &e,
+                RosError::Parameter(ParamError::Type {
+                    expected: "double",
+                    got: "string",
+                    ..
+                })
+            ),
+            "{e}"
+        );
+        let e = parse("/**:\n  params:\n    alpha: 1\n");
+        assert!(
+            matches!(&e, RosError::ParamsFile(m) if m.contains("ros__parameters")),
+            "{e}"
+        );
+        assert!(matches!(parse("- 1\n"), RosError::ParamsFile(_)));
+        let e = parse("/**:\n  ros__parameters:\n    use_sim_time: 1\n");
+        assert!(
+            matches!(&e, RosError::Setting { name, rule, .. } if name == "parameter use_sim_time" && rule == "expected bool"),
+            "{e}"
+        );
     }
 
     #[test]
@@ -502,27 +553,54 @@ mod tests {
             ]
         );
         // Refused by name and value.
-        for (args, needle) in [
-            ("-p alpha:=-1", "alpha = -1"),
-            ("-p alpha:=abc", "expected double"),
-            ("-p gamma:=1", "unknown parameter 'gamma'"),
-            ("-p use_sim_time:=1", "use_sim_time = 1"),
-        ] {
-            let e = RosArgs::parse(&w(args))
+        let overrides = |args: &str| {
+            RosArgs::parse(&w(args))
                 .unwrap()
                 .overrides(&specs())
-                .unwrap_err();
-            assert!(e.contains(needle), "{args}: {e}");
-        }
-        for (args, needle) in [
-            ("-p alpha", "NAME:=VALUE"),
-            ("-p", "expected NAME:=VALUE after it"),
-            ("-r cmd_vel:=x", "only __ns"),
-            ("--log-level debug", "--log-level: not supported"),
-            ("--params-file a --params-file b", "only one --params-file"),
+                .unwrap_err()
+        };
+        let e = overrides("-p alpha:=-1");
+        assert!(
+            matches!(&e, RosError::Parameter(ParamError::Rule { name, .. }) if name == "alpha"),
+            "{e}"
+        );
+        let e = overrides("-p alpha:=abc");
+        assert!(
+            matches!(
+                &e,
+                RosError::Parameter(ParamError::Type {
+                    expected: "double",
+                    ..
+                })
+            ),
+            "{e}"
+        );
+        let e = overrides("-p gamma:=1");
+        assert!(
+            matches!(&e, RosError::Parameter(ParamError::Unknown { name, .. }) if name == "gamma"),
+            "{e}"
+        );
+        let e = overrides("-p use_sim_time:=1");
+        assert!(
+            matches!(&e, RosError::Setting { name, value, .. } if name == "parameter use_sim_time" && value == "1"),
+            "{e}"
+        );
+        for (args, word, reason) in [
+            ("-p alpha", "-p alpha", "NAME:=VALUE"),
+            ("-p", "-p", "expected NAME:=VALUE after it"),
+            ("-r cmd_vel:=x", "-r cmd_vel:=x", "only __ns"),
+            ("--log-level debug", "--log-level", "not supported"),
+            (
+                "--params-file a --params-file b",
+                "--params-file",
+                "only one --params-file",
+            ),
         ] {
             let e = RosArgs::parse(&w(args)).unwrap_err();
-            assert!(e.contains(needle), "{args}: {e}");
+            assert!(
+                matches!(&e, RosError::Argument { word: x, reason: r } if x == word && r.contains(reason)),
+                "{args}: {e}"
+            );
         }
     }
 }

@@ -38,8 +38,8 @@
 //! the next physics tick reaches its stamp (at most one tick late); after a stall only the
 //! latest due sample is sent.
 
-use crate::model::world::{World, WorldError};
-use crate::params::Parameters;
+use crate::model::world::World;
+use crate::params::{ParamError, Parameters};
 use crate::ros::msg::builtin_interfaces::Time;
 use crate::ros::msg::geometry_msgs::{
     Pose, PoseWithCovariance, PoseWithCovarianceStamped, Quaternion, Transform, TransformStamped,
@@ -54,10 +54,11 @@ use crate::ros::msg::RosServiceType;
 use crate::ros::params::{self, ParamExt, ParamSpec};
 use crate::ros::{
     best_effort, context, latched, namespace, private_topic, publisher, relative_name, reliable,
-    report, shutdown_signal, subscription, NodeArgs, RosClock,
+    report, shutdown_signal, subscription, NodeArgs, RosClock, RosError,
 };
 use crate::sim::physics::{nanos, secs, Event, Physics};
 use crate::sim::robot::{show_pose, SimRobot, SimRobotConfig};
+use crate::throttle::Throttle;
 use crate::State;
 use futures::StreamExt;
 use log::Level;
@@ -66,46 +67,15 @@ use ros2_client::{
     Context, Node, NodeName, NodeOptions, ParameterValue, Publisher, Server, ServiceMapping,
     Subscription,
 };
+use std::path::Path;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{mpsc, Arc};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 use tokio::time::MissedTickBehavior;
 
 /// The parameters of `sim_robot`, from [`SimRobotConfig`]'s definitions.
 pub fn specs() -> Vec<ParamSpec> {
     params::specs_of::<SimRobotConfig>()
-}
-
-/// Limits repeated warnings to one per `every`, counting the ones left out.
-struct Throttle {
-    every: Duration,
-    last: Option<Instant>,
-    suppressed: u64,
-}
-
-impl Throttle {
-    fn new(every: Duration) -> Self {
-        Throttle {
-            every,
-            last: None,
-            suppressed: 0,
-        }
-    }
-
-    /// `Some(number suppressed since the last one)` when a warning may go out.
-    fn ready(&mut self) -> Option<u64> {
-        let now = Instant::now();
-        if self
-            .last
-            .is_none_or(|l| now.duration_since(l) >= self.every)
-        {
-            self.last = Some(now);
-            Some(std::mem::take(&mut self.suppressed))
-        } else {
-            self.suppressed += 1;
-            None
-        }
-    }
 }
 
 /// Where ROS time comes from.
@@ -193,13 +163,6 @@ impl Pubs {
     }
 }
 
-fn world_error(path: &str, e: WorldError) -> String {
-    match e {
-        WorldError::Io { .. } => e.to_string(),
-        e => format!("world file {path}: {e}"),
-    }
-}
-
 /// A sim robot configured from its arguments (parameter file, world, start), not yet on DDS.
 pub struct SimRobotSetup {
     ns: String,
@@ -218,11 +181,11 @@ pub struct SimRobotSetup {
 
 /// Reads the parameter file, applies `--world` and the overrides, loads the world and checks
 /// the start: every check that needs no DDS, so bad input is reported before a participant starts.
-pub fn configure(args: &NodeArgs) -> Result<SimRobotSetup, String> {
+pub fn configure(args: &NodeArgs) -> Result<SimRobotSetup, RosError> {
     let specs = specs();
     let ns = namespace(&args.namespace)?;
     let node_name = NodeName::new(&ns, &args.node_name)
-        .map_err(|e| format!("node name '{}': {e:?}", args.node_name))?;
+        .map_err(RosError::dds(format!("node name '{}'", args.node_name)))?;
     let fqn = node_name.fully_qualified_name();
 
     // Parameter values: defaults, then the file, then --world, then the overrides.
@@ -242,21 +205,25 @@ pub fn configure(args: &NodeArgs) -> Result<SimRobotSetup, String> {
     params::apply(&mut config, &values)?;
     let use_sim_time = values.iter().any(|(n, v)| n == "use_sim_time" && v.bool());
     if config.odom_rate > config.physics_rate {
-        return Err(format!(
-            "parameter odom_rate = {} is above physics_rate = {}: odometry cannot come faster than the physics",
-            config.odom_rate, config.physics_rate
+        return Err(RosError::setting(
+            "parameter odom_rate",
+            config.odom_rate,
+            format!(
+                "is above physics_rate = {}: odometry cannot come faster than the physics",
+                config.physics_rate
+            ),
         ));
     }
     let world = match config.world_file.as_str() {
         "" => None,
-        f => Some(World::from_file(std::path::Path::new(f)).map_err(|e| world_error(f, e))?),
+        f => Some(World::from_file(Path::new(f)).map_err(RosError::world(Path::new(f)))?),
     };
     let start = config.initial_pose(world.as_ref());
     let robot = SimRobot::new(config.robot, start, world.as_ref());
     robot.check_placement("initial pose", &start).map_err(|e| {
         match config.initial_pose.is_empty() {
-            true => format!("the world file's start: {e}"),
-            false => format!("parameter initial_pose: {e}"),
+            true => RosError::setting("the world file's start", show_pose(&start), e.to_string()),
+            false => RosError::setting("parameter initial_pose", show_pose(&start), e.to_string()),
         }
     })?;
 
@@ -267,22 +234,23 @@ pub fn configure(args: &NodeArgs) -> Result<SimRobotSetup, String> {
     let validator = {
         let (specs, started, proto) = (specs.clone(), started.clone(), robot.clone());
         let world_start = world.as_ref().and_then(|w| w.start);
+        // ros2-client takes the reason as a string.
         move |name: &str, v: &ParameterValue| -> Result<(), String> {
             let Some(spec) = specs.iter().find(|s| s.name == name) else {
                 return Ok(());
             };
             if spec.read_only && started.load(Ordering::SeqCst) {
-                return Err(format!(
-                    "parameter {name} is read-only: restart the node to change it"
-                ));
+                return Err(ParamError::ReadOnly { name: name.into() }.to_string());
             }
-            let v = params::validate(spec, v)?;
+            let v = params::validate(spec, v).map_err(|e| e.to_string())?;
             if name == "initial_pose" {
                 let z = match v.f64s()[..] {
                     [x, y, yaw] => State::new(x, y, yaw),
                     _ => world_start.unwrap_or_else(State::zeros),
                 };
-                proto.check_placement("initial_pose", &z)?;
+                proto
+                    .check_placement("initial_pose", &z)
+                    .map_err(|e| e.to_string())?;
             }
             Ok(())
         }
@@ -326,7 +294,7 @@ pub fn configure(args: &NodeArgs) -> Result<SimRobotSetup, String> {
 }
 
 /// Runs the `sim_robot` node until Ctrl-C / SIGTERM.
-pub async fn run(args: NodeArgs) -> Result<(), String> {
+pub async fn run(args: NodeArgs) -> Result<(), RosError> {
     let setup = configure(&args)?;
     let ctx = context()?;
     serve(setup, ctx, shutdown_signal()).await
@@ -406,7 +374,7 @@ impl SimRobotNode {
     fn on_parameters(&mut self) {
         while let Ok((name, v)) = self.rx.try_recv() {
             if let Err(e) = params::apply(&mut self.config, &[(name.clone(), v.clone())]) {
-                report(&self.node, Level::Warn, &e);
+                report(&self.node, Level::Warn, &e.to_string());
                 continue;
             }
             let c = &self.config;
@@ -435,7 +403,7 @@ impl SimRobotNode {
     fn on_cmd_vel(&mut self, tw: &Twist) {
         self.advance(self.now());
         if let Err(e) = self.phys.command(tw.linear.x, tw.angular.z) {
-            if let Some(n) = self.nan_warn.ready() {
+            if let Some(n) = self.nan_warn.ready(secs(self.now())) {
                 let more = if n > 0 {
                     format!(" ({n} more since the last warning)")
                 } else {
@@ -498,7 +466,7 @@ struct Inputs {
 }
 
 impl Inputs {
-    fn new(node: &mut Node, ns: &str, base_name: &str, stamped: bool) -> Result<Self, String> {
+    fn new(node: &mut Node, ns: &str, base_name: &str, stamped: bool) -> Result<Self, RosError> {
         let cmd_name = relative_name(ns, "cmd_vel")?;
         let reset_name = private_topic(ns, base_name, "reset");
         Ok(Inputs {
@@ -519,7 +487,7 @@ impl Inputs {
                     reliable(10),
                     reliable(10),
                 )
-                .map_err(|e| format!("service {reset_name}: {e:?}"))?,
+                .map_err(RosError::dds(format!("service {reset_name}")))?,
         })
     }
 }
@@ -530,7 +498,7 @@ impl Pubs {
         ns: &str,
         base_name: &str,
         publish_clock: bool,
-    ) -> Result<Self, String> {
+    ) -> Result<Self, RosError> {
         Ok(Pubs {
             odom: publisher(node, &relative_name(ns, "odom")?, reliable(10))?,
             tf: publisher(node, &relative_name("/", "tf")?, reliable(100))?,
@@ -579,7 +547,7 @@ pub async fn serve(
     setup: SimRobotSetup,
     ctx: Context,
     shutdown: impl std::future::Future<Output = ()>,
-) -> Result<(), String> {
+) -> Result<(), RosError> {
     let SimRobotSetup {
         ns,
         node_name,
@@ -596,13 +564,13 @@ pub async fn serve(
     } = setup;
     let mut node = ctx
         .new_node(node_name, options)
-        .map_err(|e| format!("cannot create node {fqn}: {e}"))?;
+        .map_err(RosError::dds(format!("cannot create node {fqn}")))?;
     started.store(true, Ordering::SeqCst);
     let inputs = Inputs::new(&mut node, &ns, &base_name, config.stamped_cmd_vel)?;
     let pubs = Pubs::new(&mut node, &ns, &base_name, config.publish_clock)?;
     let spinner = node
         .spinner()
-        .map_err(|e| format!("cannot start the node's spinner: {e:?}"))?;
+        .map_err(RosError::dds("cannot start the node's spinner"))?;
     let spin_task = tokio::spawn(spinner.spin());
 
     let mut cmd_stream = match (&inputs.twist, &inputs.stamped) {
@@ -642,7 +610,7 @@ pub async fn serve(
         config,
         world,
         events: Vec::new(),
-        nan_warn: Throttle::new(Duration::from_secs(2)),
+        nan_warn: Throttle::new(2.0),
         rx,
     };
     n.pubs.collision(false);

@@ -3,7 +3,7 @@
 use super::msg::builtin_interfaces::TimeExt;
 use super::msg::nav_msgs::Odometry;
 use super::msg::std_msgs::{Bool, Float64, String as RosString};
-use super::{best_effort, latched, private_topic, relative_name, reliable};
+use super::{best_effort, latched, private_topic, relative_name, reliable, RosError};
 use crate::sim::simulate::Sample;
 use crate::State;
 use futures::StreamExt;
@@ -59,7 +59,7 @@ pub struct WatchResult {
 }
 
 /// Watches until the navigator reports success, a collision or refusal happens, or the timeout.
-pub async fn run(a: WatchArgs) -> Result<WatchResult, String> {
+pub async fn run(a: WatchArgs) -> Result<WatchResult, RosError> {
     let ns = super::namespace(&a.namespace)?;
     let context = super::context()?;
     let mut node = super::tool_node(&context, &ns, &format!("watch_{}", std::process::id()))?;
@@ -80,7 +80,7 @@ pub async fn run(a: WatchArgs) -> Result<WatchResult, String> {
         &private_topic(&ns, &a.sim_robot, "collision"),
         latched(),
     )?;
-    let spinner = node.spinner().map_err(|e| format!("spinner: {e:?}"))?;
+    let spinner = node.spinner().map_err(RosError::dds("spinner"))?;
     tokio::spawn(spinner.spin());
 
     let start = Instant::now();

@@ -2,7 +2,7 @@
 //! is due and where a held command times out, so the pose follows the closed-form arcs of the
 //! commands exactly and odometry stamps fall on their grid.
 
-use crate::sim::robot::{Contact, SimRobot};
+use crate::sim::robot::{Contact, RobotError, SimRobot};
 use crate::State;
 use nalgebra::Vector2;
 
@@ -122,7 +122,7 @@ impl Physics {
     }
 
     /// Takes a command now (at `self.t`; advance first).
-    pub fn command(&mut self, v: f64, w: f64) -> Result<(), String> {
+    pub fn command(&mut self, v: f64, w: f64) -> Result<(), RobotError> {
         self.robot.command(secs(self.t), v, w)?;
         self.cmd = Some((self.t, v, w));
         Ok(())
@@ -249,7 +249,10 @@ mod tests {
         let e = r
             .check_placement("initialpose", &State::new(-1.5, 0.0, 0.0))
             .unwrap_err();
-        assert!(e.contains("O1"), "{e}");
+        assert!(
+            matches!(&e, RobotError::PoseInObstacle { obstacle, .. } if obstacle == "O1"),
+            "{e}"
+        );
         assert!(r.check_placement("x", &State::new(9.0, 0.0, 0.0)).is_err());
     }
 

@@ -4,9 +4,41 @@
 use crate::model::obstacle::{Side, Superellipse};
 use crate::model::unicycle::arc;
 use crate::model::world::World;
-use crate::params::{Param, Parameters, Rule, Value};
+use crate::params::{Param, Parameters, Rule, RuleBroken, Value};
 use crate::State;
 use nalgebra::{Point2, Vector2};
+
+/// A command or a placement the simulated robot does not take; `Display` is the log line.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum RobotError {
+    /// A `cmd_vel` with a NaN or infinite component.
+    #[error("cmd_vel ({v}, {w}) is not finite, ignored")]
+    CommandNotFinite {
+        /// v, m/s.
+        v: f64,
+        /// ω, rad/s.
+        w: f64,
+    },
+    /// A pose to put the robot at with a NaN or infinite component.
+    #[error("{what} {} is not finite", show_pose(pose))]
+    PoseNotFinite {
+        /// Which pose (`initialpose`, `initial_pose`).
+        what: String,
+        /// The pose.
+        pose: State,
+    },
+    /// A pose where the footprint touches an obstacle.
+    #[error("{what} {} touches obstacle '{obstacle}'", show_pose(pose))]
+    PoseInObstacle {
+        /// Which pose.
+        what: String,
+        /// The pose.
+        pose: State,
+        /// The obstacle's name.
+        obstacle: String,
+    },
+}
 
 /// Limits and timing of the simulated robot.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -75,7 +107,7 @@ impl Default for SimRobotConfig {
 }
 
 /// A frame id: not empty, no whitespace, no leading `/` (tf2 refuses those).
-fn frame_id(v: &Value) -> Result<(), String> {
+fn frame_id(v: &Value) -> Result<(), RuleBroken> {
     match v {
         Value::Text(s) if s.is_empty() => Err("must not be empty".into()),
         Value::Text(s) if s.starts_with('/') => {
@@ -89,7 +121,7 @@ fn frame_id(v: &Value) -> Result<(), String> {
 }
 
 /// `[]` or `[x, y, yaw]`, all finite.
-fn pose_or_empty(v: &Value) -> Result<(), String> {
+fn pose_or_empty(v: &Value) -> Result<(), RuleBroken> {
     match v {
         Value::Doubles(a) if a.is_empty() => Ok(()),
         Value::Doubles(a) if a.len() == 3 && a.iter().all(|x| x.is_finite()) => Ok(()),
@@ -210,9 +242,9 @@ impl SimRobot {
     }
 
     /// Takes a command at time `now`, clamped to the limits; non-finite commands are refused.
-    pub fn command(&mut self, now: f64, v: f64, w: f64) -> Result<(), String> {
+    pub fn command(&mut self, now: f64, v: f64, w: f64) -> Result<(), RobotError> {
         if !(v.is_finite() && w.is_finite()) {
-            return Err(format!("cmd_vel ({v}, {w}) is not finite, ignored"));
+            return Err(RobotError::CommandNotFinite { v, w });
         }
         let u = Vector2::new(
             v.clamp(-self.params.max_linear_speed, self.params.max_linear_speed),
@@ -273,12 +305,17 @@ impl SimRobot {
     }
 
     /// Checks a pose the robot is to be put at (`what` names it in the error).
-    pub fn check_placement(&self, what: &str, z: &State) -> Result<(), String> {
+    pub fn check_placement(&self, what: &str, z: &State) -> Result<(), RobotError> {
+        let (what, pose) = (what.to_string(), *z);
         if !(z.x.is_finite() && z.y.is_finite() && z.z.is_finite()) {
-            return Err(format!("{what} {} is not finite", show_pose(z)));
+            return Err(RobotError::PoseNotFinite { what, pose });
         }
         match self.touching(z) {
-            Some(o) => Err(format!("{what} {} touches obstacle '{o}'", show_pose(z))),
+            Some(o) => Err(RobotError::PoseInObstacle {
+                what,
+                pose,
+                obstacle: o.to_string(),
+            }),
             None => Ok(()),
         }
     }
