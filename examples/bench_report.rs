@@ -3,6 +3,7 @@
 //! after `cargo bench --bench core -- --save-baseline before` on the old code and
 //! `cargo bench --bench core` on the new (criterion keeps the latest run as `new`).
 
+use navfield::plot;
 use plotters::prelude::*;
 use std::path::Path;
 
@@ -74,9 +75,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         println!("| `{id}` | {} | {} | {ratio} |", cell(a), cell(b));
     }
 
-    let _ =
-        plotters::style::register_font("sans-serif", FontStyle::Normal, dejavu::sans::regular());
-    let root = BitMapBackend::new(png, (1200, 500)).into_drawing_area();
+    plot::png(Path::new(png), (1200, 500), |root| draw(root, old, new))?;
+    eprintln!("wrote {png}");
+    Ok(())
+}
+
+/// The scaling benchmarks of both baselines, one panel per group.
+fn draw(root: &plot::Area, old: &str, new: &str) -> Result<(), Box<dyn std::error::Error>> {
     root.fill(&WHITE)?;
     let panels = root.split_evenly((1, 2));
     for (area, (group, unit, scale, title)) in panels.iter().zip([
@@ -102,7 +107,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                         median(&format!("{group}/{n}"), b).map(|m| (n as f64, m.0 * scale))
                     })
                     .collect();
-                (b.as_str(), pts)
+                (*b, pts)
             })
             .collect();
         let all: Vec<f64> = series
@@ -130,22 +135,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             .draw()?;
         for (k, (name, pts)) in series.iter().enumerate() {
             let color = [RGBColor(150, 150, 150), RGBColor(31, 119, 180)][k % 2];
-            chart
-                .draw_series(LineSeries::new(pts.clone(), color.stroke_width(2)))?
-                .label(*name)
-                .legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
-                });
-            chart.draw_series(pts.iter().map(|p| Circle::new(*p, 4, color.filled())))?;
+            plot::line_with_dots(&mut chart, *name, pts, color, 2)?;
         }
-        chart
-            .configure_series_labels()
-            .border_style(BLACK)
-            .background_style(WHITE)
-            .position(SeriesLabelPosition::UpperLeft)
-            .draw()?;
+        plot::legend(&mut chart, SeriesLabelPosition::UpperLeft)?;
     }
-    root.present()?;
-    eprintln!("wrote {png}");
     Ok(())
 }

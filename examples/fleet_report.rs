@@ -3,8 +3,17 @@
 //! (each file one report, as `scripts/fleet.sh N --json` prints it; one series per
 //! `control_trigger`).
 
+use navfield::plot;
 use plotters::prelude::*;
 use serde_json::Value;
+
+fn num(r: &Value, k: &str) -> f64 {
+    r[k].as_f64().unwrap_or(f64::NAN)
+}
+
+fn trigger(r: &Value) -> String {
+    r["control_trigger"].as_str().unwrap_or("timer").to_string()
+}
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().collect();
@@ -17,8 +26,6 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let text = std::fs::read_to_string(f).map_err(|e| format!("{f}: {e}"))?;
         reports.push(serde_json::from_str(&text).map_err(|e| format!("{f}: {e}"))?);
     }
-    let num = |r: &Value, k: &str| r[k].as_f64().unwrap_or(f64::NAN);
-    let trigger = |r: &Value| r["control_trigger"].as_str().unwrap_or("timer").to_string();
     reports.sort_by(|a, b| {
         (trigger(a), num(a, "robots"))
             .partial_cmp(&(trigger(b), num(b, "robots")))
@@ -50,9 +57,15 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         );
     }
 
-    let _ =
-        plotters::style::register_font("sans-serif", FontStyle::Normal, dejavu::sans::regular());
-    let root = BitMapBackend::new(png, (1500, 450)).into_drawing_area();
+    plot::png(std::path::Path::new(png), (1500, 450), |root| {
+        draw(root, &reports)
+    })?;
+    eprintln!("wrote {png}");
+    Ok(())
+}
+
+/// Late cycles, CPU and memory against N, one line per control trigger.
+fn draw(root: &plot::Area, reports: &[Value]) -> Result<(), Box<dyn std::error::Error>> {
     root.fill(&WHITE)?;
     let panels = root.split_evenly((1, 3));
     let mut triggers: Vec<String> = reports.iter().map(trigger).collect();
@@ -100,22 +113,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 .map(|r| (num(r, "robots"), num(r, key)))
                 .filter(|p| p.1.is_finite())
                 .collect();
-            chart
-                .draw_series(LineSeries::new(pts.clone(), color.stroke_width(2)))?
-                .label(format!("control_trigger: {t}"))
-                .legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
-                });
-            chart.draw_series(pts.iter().map(|p| Circle::new(*p, 4, color.filled())))?;
+            plot::line_with_dots(&mut chart, format!("control_trigger: {t}"), &pts, color, 2)?;
         }
-        chart
-            .configure_series_labels()
-            .border_style(BLACK)
-            .background_style(WHITE)
-            .position(SeriesLabelPosition::UpperLeft)
-            .draw()?;
+        plot::legend(&mut chart, SeriesLabelPosition::UpperLeft)?;
     }
-    root.present()?;
-    eprintln!("wrote {png}");
     Ok(())
 }

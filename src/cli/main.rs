@@ -102,6 +102,11 @@ pub fn bad(msg: impl std::fmt::Display) -> Failure {
     Failure(2, msg.to_string())
 }
 
+/// Any other failure: exit code 1.
+pub fn failed(msg: impl std::fmt::Display) -> Failure {
+    Failure(1, msg.to_string())
+}
+
 /// Prints one JSON line.
 pub fn print_json(v: &impl serde::Serialize) {
     println!(
@@ -134,12 +139,12 @@ fn run(cli: Cli) -> Result<(), Failure> {
         }
         Cmd::Goal(a) => ros_runtime()?
             .block_on(navfield::ros::goal::run(a))
-            .map_err(|e| Failure(1, e)),
+            .map_err(failed),
         Cmd::Watch { args, world, plot } => {
             let goal = args.goal;
             let r = ros_runtime()?
                 .block_on(navfield::ros::watch::run(args))
-                .map_err(|e| Failure(1, e))?;
+                .map_err(failed)?;
             if let (Some(w), Some(p)) = (world, plot) {
                 offline::plot_path(&w, goal, &r.path, &p)?;
             }
@@ -176,11 +181,31 @@ fn run(cli: Cli) -> Result<(), Failure> {
             let poses = a.poses().map_err(bad)?;
             let r = ros_runtime()?
                 .block_on(navfield::ros::latency::run(a, poses))
-                .map_err(|e| Failure(1, e))?;
+                .map_err(failed)?;
             print_json(&r);
             Ok(())
         }
     }
+}
+
+/// A log line as ROS 2's console writes it: `[WARN] [1734412345.123456789] [target]: message`.
+fn ros_console_line(
+    buf: &mut env_logger::fmt::Formatter,
+    r: &log::Record<'_>,
+) -> std::io::Result<()> {
+    use std::io::Write;
+    let t = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .unwrap_or_default();
+    writeln!(
+        buf,
+        "[{}] [{}.{:09}] [{}]: {}",
+        r.level(),
+        t.as_secs(),
+        t.subsec_nanos(),
+        r.target(),
+        r.args()
+    )
 }
 
 fn ros_runtime() -> Result<tokio::runtime::Runtime, Failure> {
@@ -204,7 +229,9 @@ fn main() -> ExitCode {
         true => navfield::ros::DEFAULT_LOG_FILTER,
         false => "warn",
     };
-    env_logger::Builder::from_env(env_logger::Env::default().default_filter_or(filter)).init();
+    env_logger::Builder::from_env(env_logger::Env::default().default_filter_or(filter))
+        .format(ros_console_line)
+        .init();
     match run(cli) {
         Ok(()) => ExitCode::SUCCESS,
         Err(Failure(code, msg)) => {

@@ -8,6 +8,7 @@ use crate::model::world::World;
 use crate::sim::simulate::Sample;
 use crate::State;
 use nalgebra::{Point2, Vector2};
+use plotters::coord::CoordTranslate;
 use plotters::prelude::*;
 use std::f64::consts::PI;
 use std::path::{Path, PathBuf};
@@ -23,7 +24,8 @@ pub struct PlotError {
 }
 
 type Res = Result<(), Box<dyn std::error::Error>>;
-type Area<'a> = DrawingArea<BitMapBackend<'a>, plotters::coord::Shift>;
+/// A figure's drawing area (an RGB buffer, written by [`png`]).
+pub type Area<'a> = DrawingArea<BitMapBackend<'a>, plotters::coord::Shift>;
 
 const FONT: &str = "sans-serif";
 const SIZE: (u32, u32) = (900, 900);
@@ -51,6 +53,68 @@ fn fonts() {
     });
 }
 
+/// Draws a `size` figure with `draw` and writes it to `path` as an 8-bit RGB PNG (encoded with
+/// the `png` crate: plotters' own encoder pulls in the whole `image` crate for this one job).
+pub fn png(
+    path: &Path,
+    size: (u32, u32),
+    draw: impl FnOnce(&Area) -> Res,
+) -> Result<(), PlotError> {
+    fonts();
+    let mut pixels = vec![255u8; size.0 as usize * size.1 as usize * 3];
+    let drawn = (|| -> Res {
+        let root = BitMapBackend::with_buffer(&mut pixels, size).into_drawing_area();
+        draw(&root)?;
+        root.present()?;
+        Ok(())
+    })();
+    finish(path, drawn.and_then(|()| write_png(path, size, &pixels)))
+}
+
+fn write_png(path: &Path, (w, h): (u32, u32), rgb: &[u8]) -> Res {
+    let file = std::io::BufWriter::new(std::fs::File::create(path)?);
+    let mut enc = ::png::Encoder::new(file, w, h);
+    enc.set_color(::png::ColorType::Rgb);
+    enc.set_depth(::png::BitDepth::Eight);
+    enc.write_header()?.write_image_data(rgb)?;
+    Ok(())
+}
+
+/// A line through `pts` with a dot at each, named `label` in the legend.
+pub fn line_with_dots<'a, CT: CoordTranslate<From = (f64, f64)>>(
+    chart: &mut ChartContext<'a, BitMapBackend<'a>, CT>,
+    label: impl Into<String>,
+    pts: &[(f64, f64)],
+    color: RGBColor,
+    width: u32,
+) -> Res {
+    let style = color.stroke_width(width);
+    chart
+        .draw_series(LineSeries::new(pts.iter().copied(), style))?
+        .label(label)
+        .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], style));
+    chart.draw_series(
+        pts.iter()
+            .map(|&p| Circle::new(p, width + 2, color.filled())),
+    )?;
+    Ok(())
+}
+
+/// The legend of `chart`, boxed, at `position`.
+pub fn legend<'a, CT: CoordTranslate>(
+    chart: &mut ChartContext<'a, BitMapBackend<'a>, CT>,
+    position: SeriesLabelPosition,
+) -> Res {
+    chart
+        .configure_series_labels()
+        .position(position)
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font((FONT, 15))
+        .draw()?;
+    Ok(())
+}
+
 fn finish(path: &Path, r: Res) -> Result<(), PlotError> {
     let cause = |e: Box<dyn std::error::Error>| e.to_string();
     r.map_err(|e| PlotError {
@@ -69,15 +133,14 @@ pub fn world_plot(
     start: Option<&State>,
     goal: &State,
 ) -> Result<(), PlotError> {
-    fonts();
-    let r = draw_world(path, world, nf, critical, runs, start, goal);
-    finish(path, r)
+    png(path, SIZE, |root| {
+        draw_world(root, world, nf, critical, runs, start, goal)
+    })
 }
 
 /// Time histories of one run: u1 and u2, θ and θ_d, and Ṽ (log scale), as a 900x900 PNG.
 pub fn time_plot(path: &Path, samples: &[Sample]) -> Result<(), PlotError> {
-    fonts();
-    finish(path, draw_time(path, samples))
+    png(path, SIZE, |root| draw_time(root, samples))
 }
 
 /// Tick labels without trailing zeros or "-0".
@@ -183,7 +246,7 @@ fn arrow(a: &Area, p: (i32, i32), th: f64, len: f64) -> Res {
 }
 
 fn draw_world(
-    path: &Path,
+    root: &Area,
     world: &World,
     nf: &NavigationFunction,
     critical: &[CriticalPoint],
@@ -191,7 +254,6 @@ fn draw_world(
     start: Option<&State>,
     goal: &State,
 ) -> Res {
-    let root = BitMapBackend::new(path, SIZE).into_drawing_area();
     root.fill(&WHITE)?;
     let (top, rest) = root.split_vertically(44);
     let (main, legend) = rest.split_vertically(SIZE.1 - 44 - 46);
@@ -338,7 +400,6 @@ fn draw_world(
         legend.draw(&Text::new(text.clone(), (x + 30, 11), font.clone()))?;
         x += w + gap;
     }
-    root.present()?;
     Ok(())
 }
 
@@ -383,8 +444,7 @@ fn ok(p: &(f64, f64)) -> bool {
 
 type Series = (&'static str, fn(&Sample) -> f64, RGBColor);
 
-fn draw_time(path: &Path, samples: &[Sample]) -> Res {
-    let root = BitMapBackend::new(path, SIZE).into_drawing_area();
+fn draw_time(root: &Area, samples: &[Sample]) -> Res {
     root.fill(&WHITE)?;
     let (t0, t1) = match samples.first() {
         Some(s) => (s.t, span(samples.iter().map(|s| s.t)).1),
@@ -452,14 +512,8 @@ fn draw_time(path: &Path, samples: &[Sample]) -> Res {
         }
         let norm = |p: &(f64, f64)| ((p.0 - t0) / (t1 - t0), (p.1 - y0) / (y1 - y0));
         let norm: Vec<(f64, f64)> = pts.iter().flatten().map(norm).collect();
-        c.configure_series_labels()
-            .position(free_corner(&norm))
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .label_font((FONT, 15))
-            .draw()?;
+        legend(&mut c, free_corner(&norm))?;
     }
-    root.present()?;
     Ok(())
 }
 
@@ -474,12 +528,12 @@ pub fn rate_plot(
     series: &[RateSeries],
     continuous: (f64, f64),
 ) -> Result<(), PlotError> {
-    fonts();
-    finish(path, draw_rates(path, title, series, continuous))
+    png(path, (900, 700), |root| {
+        draw_rates(root, title, series, continuous)
+    })
 }
 
-fn draw_rates(path: &Path, title: &str, series: &[RateSeries], continuous: (f64, f64)) -> Res {
-    let root = BitMapBackend::new(path, (900, 700)).into_drawing_area();
+fn draw_rates(root: &Area, title: &str, series: &[RateSeries], continuous: (f64, f64)) -> Res {
     root.fill(&WHITE)?;
     let root = root.titled(title, (FONT, 24))?;
     let rates = span(series.iter().flat_map(|s| s.1.iter().map(|p| p.0)));
@@ -512,15 +566,8 @@ fn draw_rates(path: &Path, title: &str, series: &[RateSeries], continuous: (f64,
             .y_label_formatter(&tick)
             .draw()?;
         for (j, (name, pts)) in series.iter().enumerate() {
-            let style = run_color(j).stroke_width(3);
             let line: Vec<(f64, f64)> = pts.iter().map(|p| (p.0, f(p))).filter(ok).collect();
-            c.draw_series(LineSeries::new(line.iter().copied(), style))?
-                .label(name.clone())
-                .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], style));
-            c.draw_series(
-                line.iter()
-                    .map(|&p| Circle::new(p, 5, run_color(j).filled())),
-            )?;
+            line_with_dots(&mut c, name.clone(), &line, run_color(j), 3)?;
         }
         if level.is_finite() {
             let style = BLACK.stroke_width(1);
@@ -533,18 +580,12 @@ fn draw_rates(path: &Path, title: &str, series: &[RateSeries], continuous: (f64,
                 .label("continuous law (paper)")
                 .legend(move |(x, y)| PathElement::new([(x, y), (x + 8, y)], style));
         }
-        c.configure_series_labels()
-            .position(if k == 0 {
-                SeriesLabelPosition::LowerRight
-            } else {
-                SeriesLabelPosition::UpperRight
-            })
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .label_font((FONT, 15))
-            .draw()?;
+        let corner = match k {
+            0 => SeriesLabelPosition::LowerRight,
+            _ => SeriesLabelPosition::UpperRight,
+        };
+        legend(&mut c, corner)?;
     }
-    root.present()?;
     Ok(())
 }
 
