@@ -22,7 +22,6 @@ use crate::model::critical::CriticalKind;
 use crate::model::obstacle::Superellipse;
 use crate::model::world::World;
 use crate::params::ParamError;
-use crate::params::Parameters;
 use futures::StreamExt;
 use log::Level;
 use ros2_client::{
@@ -169,12 +168,10 @@ fn parameter_options(
     started: &Arc<AtomicBool>,
 ) -> (NodeOptions, mpsc::Receiver<(String, ParameterValue)>) {
     let (tx, rx) = mpsc::channel();
-    let mut options = NodeOptions::new()
+    let options = NodeOptions::new()
         .enable_rosout(true)
         .start_parameter_services(true);
-    for p in NavigatorParams::params().iter().filter(|p| !p.file_only) {
-        options = options.declare_parameter(p.name, params::to_ros(&p.get(values)));
-    }
+    let options = params::declare_all(options, values);
     let (specs, started_v, started_a) = (specs.to_vec(), started.clone(), started.clone());
     // Declarations pass through the validator too; read-only applies once the node is up.
     let options = options

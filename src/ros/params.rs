@@ -1,8 +1,9 @@
 //! ROS 2 parameters: declarations with checks, and parameter files (`node: ros__parameters:`).
 
 use super::RosError;
-use crate::params::{ParamError, Parameters, Value};
-use ros2_client::ParameterValue;
+use crate::params::{Param, ParamError, Parameters, Value};
+use ros2_client::parameters::{NumericRange, ParameterDescriptor};
+use ros2_client::{NodeOptions, ParameterValue};
 use serde_yaml::Value as Yaml;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -22,7 +23,48 @@ pub struct ParamSpec {
     pub constraints: String,
     /// Read only once, at start-up; `ros2 param set` is refused.
     pub read_only: bool,
+    /// The closed range a descriptor states ([`Rule::range`](crate::params::Rule::range)).
+    pub range: Option<(f64, f64)>,
     check: Check,
+}
+
+impl ParamSpec {
+    /// What `describe_parameters` (`ros2 param describe`, rqt_reconfigure) shows for it.
+    pub fn descriptor(&self) -> ParameterDescriptor {
+        let range = match (self.range, &self.default) {
+            (None, _) => NumericRange::NotSpecified,
+            (Some((lo, hi)), ParameterValue::Integer(_)) => NumericRange::IntegerRange {
+                from_value: lo.ceil() as i64,
+                to_value: hi.floor() as i64,
+                step: 0,
+            },
+            (Some((lo, hi)), _) => NumericRange::FloatingPointRange {
+                from_value: lo,
+                to_value: hi,
+                step: 0.0,
+            },
+        };
+        ParameterDescriptor {
+            name: self.name.into(),
+            param_type: self.default.to_parameter_type(),
+            description: self.description.into(),
+            additional_constraints: self.constraints.clone(),
+            read_only: self.read_only,
+            dynamic_typing: false,
+            range,
+        }
+    }
+}
+
+/// `options` with every ROS 2 parameter of `T` declared at its value in `values`, each with
+/// its descriptor.
+pub fn declare_all<T: Parameters>(mut options: NodeOptions, values: &T) -> NodeOptions {
+    for p in T::params().into_iter().filter(|p| !p.file_only) {
+        let value = to_ros(&p.get(values));
+        let spec = spec_of(p);
+        options = options.declare_parameter_with_descriptor(spec.name, value, spec.descriptor());
+    }
+    options
 }
 
 impl std::fmt::Debug for ParamSpec {
@@ -37,19 +79,23 @@ impl std::fmt::Debug for ParamSpec {
 
 /// The ROS 2 parameters of a node configured by `T`, defaults from `T::default()`.
 pub fn specs_of<T: Parameters>() -> Vec<ParamSpec> {
-    let defaults = T::default();
     T::params()
         .into_iter()
         .filter(|p| !p.file_only)
-        .map(|p| ParamSpec {
-            name: p.name,
-            default: to_ros(&p.get(&defaults)),
-            description: p.description,
-            constraints: p.rule.describe(),
-            read_only: p.read_only,
-            check: Arc::new(move |v| p.check(v)),
-        })
+        .map(spec_of)
         .collect()
+}
+
+fn spec_of<T: Parameters>(p: Param<T>) -> ParamSpec {
+    ParamSpec {
+        name: p.name,
+        default: to_ros(&p.get(&T::default())),
+        description: p.description,
+        constraints: p.rule.describe(),
+        read_only: p.read_only,
+        range: p.rule.range(),
+        check: Arc::new(move |v| p.check(v)),
+    }
 }
 
 /// A ROS 2 parameter value as a [`Value`], where a navfield parameter can hold it.
@@ -487,6 +533,43 @@ mod tests {
             value_of(&specs(), &v, "world_frame"),
             ParameterValue::String("map".into())
         );
+    }
+
+    #[test]
+    fn descriptors_come_from_the_definitions() {
+        let d = specs()
+            .iter()
+            .find(|s| s.name == "control_rate")
+            .unwrap()
+            .descriptor();
+        assert_eq!(d.description, "control loop rate, Hz");
+        assert_eq!(d.additional_constraints, "finite, > 0");
+        assert!(d.read_only);
+        assert_eq!(d.range, NumericRange::NotSpecified);
+        let of = |name: &str| {
+            let p = crate::control::ControllerConfig::params()
+                .into_iter()
+                .find(|p| p.name == name)
+                .unwrap();
+            spec_of(p).descriptor()
+        };
+        assert_eq!(
+            of("max_halvings").range,
+            NumericRange::IntegerRange {
+                from_value: 0,
+                to_value: 60,
+                step: 0
+            }
+        );
+        assert_eq!(
+            of("stall_scale").range,
+            NumericRange::FloatingPointRange {
+                from_value: 0.0,
+                to_value: 1.0,
+                step: 0.0
+            }
+        );
+        assert_eq!(of("stall_scale").additional_constraints, "in (0, 1]");
     }
 
     #[test]

@@ -39,7 +39,7 @@
 //! latest due sample is sent.
 
 use crate::model::world::World;
-use crate::params::{ParamError, Parameters};
+use crate::params::ParamError;
 use crate::ros::msg::builtin_interfaces::Time;
 use crate::ros::msg::geometry_msgs::{
     Pose, PoseWithCovariance, PoseWithCovarianceStamped, Quaternion, Transform, TransformStamped,
@@ -265,14 +265,12 @@ pub fn configure(args: &NodeArgs) -> Result<SimRobotSetup, RosError> {
             Ok(())
         }
     };
-    let mut options = NodeOptions::new()
+    let options = NodeOptions::new()
         .enable_rosout(true)
         .start_parameter_services(true)
         .parameter_validator(Box::new(validator))
         .parameter_set_action(Box::new(set_action));
-    for p in SimRobotConfig::params().iter().filter(|p| !p.file_only) {
-        options = options.declare_parameter(p.name, params::to_ros(&p.get(&config)));
-    }
+    let mut options = params::declare_all(options, &config);
     if let Some((_, v)) = values.iter().find(|(n, _)| n == "use_sim_time") {
         options = options.declare_parameter("use_sim_time", v.clone());
     }

@@ -432,22 +432,47 @@ def test_parameters_list_get_set_refuse(nodes, peer, tmp_path):
     assert robot.state_now() == "navigating", robot.states()
 
 
-@pytest.mark.xfail(strict=True, reason="navigator: parameter-service replies above ~1.7 kB never reach an rclpy "
-                   "client (DescribeParameters of more than 16 names, GetParameters of 40); see the suite's report")
+READ_ONLY = {"world_file", "world_frame", "control_rate", "control_trigger", "stamped_cmd_vel"}
+
+
 @pytest.mark.time_limit(60)
-def test_describe_all_navigator_parameters(nodes, peer):
-    """What `rqt_reconfigure` and `ros2 param describe` ask for: every parameter's descriptor at once."""
+def test_parameters_are_described(nodes, peer):
+    """`ros2 param describe`: each parameter's description, type, read-only flag and rule, as navfield defines them."""
     nodes.navigator(CASE2)
     peer.discover(nodes.running_nodes())
     client = AsyncParameterClient(peer.node, "/navigator")
     peer.wait_for(client.services_are_ready, 20, "the navigator's parameter services are not there")
     names = peer.wait_future(client.list_parameters(), 10, "list_parameters").result.names
     assert len(names) == 23, names
-    # 16 at a time work ...
-    for i in range(0, len(names), 10):
-        part = peer.wait_future(client.describe_parameters(names[i:i + 10]), 10, "describe_parameters (10)")
-        assert [d.name for d in part.descriptors] == names[i:i + 10]
-    # ... all 23 at once must too.
+    described = {}
+    # One name per request: replies above ~1.7 kB do not reach rclpy (the xfail below).
+    for name in names:
+        r = peer.wait_future(client.describe_parameters([name]), 10, f"describe_parameters {name}")
+        assert [d.name for d in r.descriptors] == [name]
+        described[name] = r.descriptors[0]
+    for name, d in described.items():
+        if name == "use_sim_time":
+            continue
+        assert d.description and "not implemented" not in d.description, (name, d.description)
+        assert d.read_only == (name in READ_ONLY), (name, d.read_only)
+    assert described["control_rate"].description == "control loop rate, Hz"
+    assert described["control_rate"].additional_constraints == "finite, > 0"
+    assert described["control_rate"].type == ParameterType.PARAMETER_DOUBLE
+    assert described["saturation"].additional_constraints == "one of none, bounded, normalized"
+    assert described["saddle_escape"].type == ParameterType.PARAMETER_BOOL
+
+
+@pytest.mark.xfail(strict=True, reason="navigator: parameter-service replies above ~1.7 kB never reach an rclpy "
+                   "client (DescribeParameters of all 23 names, GetParameters of 40); see the suite's report")
+@pytest.mark.time_limit(60)
+def test_describe_all_navigator_parameters(nodes, peer):
+    """What `rqt_reconfigure` and `ros2 param dump` ask for: every parameter's descriptor in one request."""
+    nodes.navigator(CASE2)
+    peer.discover(nodes.running_nodes())
+    client = AsyncParameterClient(peer.node, "/navigator")
+    peer.wait_for(client.services_are_ready, 20, "the navigator's parameter services are not there")
+    names = peer.wait_future(client.list_parameters(), 10, "list_parameters").result.names
+    assert len(names) == 23, names
     r = peer.wait_future(client.describe_parameters(names), 5, "describe_parameters for all 23 parameters")
     assert [d.name for d in r.descriptors] == names
 
