@@ -20,12 +20,27 @@ phase() {
   "$@"
   echo "test.sh: $* took $(( $(date +%s) - t0 )) s" >&2
 }
-phase scripts/setup_ros_python.sh
+# The rclpy venv (mostly downloads) is made while cargo compiles; its log is shown if it fails.
+venv_log=$(mktemp)
+t_venv=$(date +%s)
+scripts/setup_ros_python.sh >"$venv_log" 2>&1 &
+venv_pid=$!
+trap 'kill "$venv_pid" 2>/dev/null || true; rm -f "$venv_log"' EXIT
+
+# One feature set for the build and the tests (Cargo.toml says how), so the tests compile only
+# the test harnesses and the dev-dependencies on top of the build.
 phase cargo build --release --locked
 # The core alone (model, control, sim): no ros2-client, rustdds, tokio, plotters or clap.
 phase cargo test --release --locked --no-default-features --lib
 phase cargo test --release --locked
 phase cargo bench --locked --bench core -- --test  # each benchmark once: a smoke test, no timing
+
+if ! wait "$venv_pid"; then
+  cat "$venv_log" >&2
+  echo "test.sh: scripts/setup_ros_python.sh failed" >&2
+  exit 1
+fi
+echo "test.sh: scripts/setup_ros_python.sh (alongside cargo) took $(( $(date +%s) - t_venv )) s" >&2
 
 # The rclpy suite. No test collected (pytest's exit 5) is a failure, not a pass.
 status=0
