@@ -1,6 +1,7 @@
 //! Critical points of V_n for one goal: found, classified, and checked against the Morse count.
 
 use crate::model::navigation_function::NavigationFunction;
+use crate::model::obstacle::Side;
 use crate::model::world::World;
 use nalgebra::{Point2, SymmetricEigen, Vector2, Vector3};
 use rayon::prelude::*;
@@ -209,99 +210,10 @@ pub fn critical_points(
     nf: &NavigationFunction,
     goal_heading: f64,
 ) -> CriticalReport {
-    let (lo, hi) = world.bounds();
-    let step = Vector2::new((hi.x - lo.x) / GRID as f64, (hi.y - lo.y) / GRID as f64);
-    let idx = |i: usize, j: usize| i * (GRID + 1) + j;
-    let at = |i: usize, j: usize| Point2::new(lo.x + i as f64 * step.x, lo.y + j as f64 * step.y);
-    // Per grid point, in parallel: ‖∇V_n‖, min_i Ô_i(r̂) and det ∂r̂/∂r (NaN outside free space).
-    let grid: Vec<(f64, f64, f64)> = (0..(GRID + 1) * (GRID + 1))
-        .into_par_iter()
-        .map(|k| {
-            let p = at(k / (GRID + 1), k % (GRID + 1));
-            if world.is_free(&p) {
-                let (_, g) = nf.vn_gradient(&p);
-                let (min_o, det) = nf.model_validity(&p);
-                (g.norm(), min_o, det)
-            } else {
-                (f64::NAN, f64::NAN, f64::NAN)
-            }
-        })
-        .collect();
-    let gnorm: Vec<f64> = grid.iter().map(|c| c.0).collect();
-    let mut free = 0usize;
-    // Grid points where r̂ leaves the model world, and where the map folds: count, first one.
-    let mut outside: (usize, Option<Point2<f64>>) = (0, None);
-    let mut folded: (usize, Option<Point2<f64>>) = (0, None);
-    for i in 0..=GRID {
-        for j in 0..=GRID {
-            let p = at(i, j);
-            let (_, min_o, det) = grid[idx(i, j)];
-            if world.is_free(&p) {
-                free += 1;
-                // The star-to-sphere map must land in the model world and not fold (eq 37).
-                if min_o.is_nan() || min_o <= 0.0 {
-                    outside.0 += 1;
-                    outside.1.get_or_insert(p);
-                } else if det.is_nan() || det <= 0.0 {
-                    folded.0 += 1;
-                    folded.1.get_or_insert(p);
-                }
-            }
-        }
-    }
-    let mut seeds = Vec::new();
-    for i in 1..GRID {
-        for j in 1..GRID {
-            let c = gnorm[idx(i, j)];
-            if !c.is_finite() {
-                continue;
-            }
-            let is_min = (-1i32..=1).all(|di| {
-                (-1i32..=1).all(|dj| {
-                    let n = gnorm[idx((i as i32 + di) as usize, (j as i32 + dj) as usize)];
-                    n >= c || n.is_nan()
-                })
-            });
-            if is_min {
-                seeds.push(Point2::new(
-                    lo.x + i as f64 * step.x,
-                    lo.y + j as f64 * step.y,
-                ));
-            }
-        }
-    }
-    // A layer around each obstacle surface: saddles can lie within about 1 mm of one.
-    for o in world.obstacles.iter() {
-        for k in 0..LAYER_POINTS {
-            let b = o
-                .shape
-                .boundary_point(2.0 * PI * k as f64 / LAYER_POINTS as f64);
-            let n = o.shape.normal(&b);
-            let out = if o.side == crate::model::obstacle::Side::Inner {
-                1.0
-            } else {
-                -1.0
-            };
-            for d in LAYERS {
-                let p = b + n * (out * d);
-                if world.is_free(&p) {
-                    seeds.push(p);
-                }
-            }
-        }
-    }
-
-    // Newton from every seed in parallel, then the first of each point in seed order.
-    let ends: Vec<Option<Point2<f64>>> = seeds
-        .par_iter()
-        .map(|s| newton(world, nf, *s, step.norm()))
-        .collect();
-    let mut found: Vec<Point2<f64>> = vec![nf.goal()];
-    for p in ends.into_iter().flatten() {
-        if found.iter().all(|q| (q - p).norm() > 1e-6) {
-            found.push(p);
-        }
-    }
+    let grid = Grid::sample(world, nf);
+    let mut seeds = grid.gradient_minima();
+    seeds.extend(surface_seeds(world));
+    let found = refine(world, nf, &seeds, grid.step.norm());
 
     let d = Vector2::new(goal_heading.cos(), goal_heading.sin());
     let mut points: Vec<CriticalPoint> = found
@@ -314,7 +226,154 @@ pub fn critical_points(
             .then(a.x.total_cmp(&b.x))
             .then(a.y.total_cmp(&b.y))
     });
+    let warnings = warnings(world, nf, &grid, &points);
+    CriticalReport { points, warnings }
+}
 
+/// V_n on the world's (GRID + 1)² grid: ‖∇V_n‖ per point (NaN outside free space), and where
+/// the star-to-sphere map is invalid.
+struct Grid {
+    lo: Point2<f64>,
+    step: Vector2<f64>,
+    gnorm: Vec<f64>,
+    /// Free grid points.
+    free: usize,
+    /// Free points where r̂ leaves the model world: how many, the first.
+    outside: (usize, Option<Point2<f64>>),
+    /// Free points where the map folds (det ∂r̂/∂r <= 0): how many, the first.
+    folded: (usize, Option<Point2<f64>>),
+}
+
+impl Grid {
+    fn sample(world: &World, nf: &NavigationFunction) -> Grid {
+        let (lo, hi) = world.bounds();
+        let step = Vector2::new((hi.x - lo.x) / GRID as f64, (hi.y - lo.y) / GRID as f64);
+        let mut g = Grid {
+            lo,
+            step,
+            gnorm: Vec::new(),
+            free: 0,
+            outside: (0, None),
+            folded: (0, None),
+        };
+        // Per grid point, in parallel: ‖∇V_n‖, min_i Ô_i(r̂) and det ∂r̂/∂r.
+        let cells: Vec<Option<(f64, f64, f64)>> = (0..(GRID + 1) * (GRID + 1))
+            .into_par_iter()
+            .map(|k| {
+                let p = g.at(k / (GRID + 1), k % (GRID + 1));
+                world.is_free(&p).then(|| {
+                    let (_, grad) = nf.vn_gradient(&p);
+                    let (min_o, det) = nf.model_validity(&p);
+                    (grad.norm(), min_o, det)
+                })
+            })
+            .collect();
+        for (k, c) in cells.iter().enumerate() {
+            let Some((_, min_o, det)) = *c else { continue };
+            let p = g.at(k / (GRID + 1), k % (GRID + 1));
+            g.free += 1;
+            // The star-to-sphere map must land in the model world and not fold (eq 37).
+            if min_o.is_nan() || min_o <= 0.0 {
+                g.outside.0 += 1;
+                g.outside.1.get_or_insert(p);
+            } else if det.is_nan() || det <= 0.0 {
+                g.folded.0 += 1;
+                g.folded.1.get_or_insert(p);
+            }
+        }
+        g.gnorm = cells.iter().map(|c| c.map_or(f64::NAN, |c| c.0)).collect();
+        g
+    }
+
+    fn at(&self, i: usize, j: usize) -> Point2<f64> {
+        Point2::new(
+            self.lo.x + i as f64 * self.step.x,
+            self.lo.y + j as f64 * self.step.y,
+        )
+    }
+
+    fn norm(&self, i: usize, j: usize) -> f64 {
+        self.gnorm[i * (GRID + 1) + j]
+    }
+
+    /// Inner grid points where ‖∇V_n‖ is a local minimum over its 8 neighbours.
+    fn gradient_minima(&self) -> Vec<Point2<f64>> {
+        let mut seeds = Vec::new();
+        for i in 1..GRID {
+            for j in 1..GRID {
+                let c = self.norm(i, j);
+                if !c.is_finite() {
+                    continue;
+                }
+                let is_min = (-1i32..=1).all(|di| {
+                    (-1i32..=1).all(|dj| {
+                        let n = self.norm((i as i32 + di) as usize, (j as i32 + dj) as usize);
+                        n >= c || n.is_nan()
+                    })
+                });
+                if is_min {
+                    seeds.push(self.at(i, j));
+                }
+            }
+        }
+        seeds
+    }
+}
+
+/// A layer around each obstacle surface: saddles can lie within about 1 mm of one.
+fn surface_seeds(world: &World) -> Vec<Point2<f64>> {
+    let mut seeds = Vec::new();
+    for o in world.obstacles.iter() {
+        let out = match o.side {
+            Side::Inner => 1.0,
+            Side::Boundary => -1.0,
+        };
+        for k in 0..LAYER_POINTS {
+            let b = o
+                .shape
+                .boundary_point(2.0 * PI * k as f64 / LAYER_POINTS as f64);
+            let n = o.shape.normal(&b);
+            for d in LAYERS {
+                let p = b + n * (out * d);
+                if world.is_free(&p) {
+                    seeds.push(p);
+                }
+            }
+        }
+    }
+    seeds
+}
+
+/// Newton from every seed in parallel; the goal, then the first end of each point in seed order.
+fn refine(
+    world: &World,
+    nf: &NavigationFunction,
+    seeds: &[Point2<f64>],
+    max_step: f64,
+) -> Vec<Point2<f64>> {
+    let ends: Vec<Option<Point2<f64>>> = seeds
+        .par_iter()
+        .map(|s| newton(world, nf, *s, max_step))
+        .collect();
+    let mut found: Vec<Point2<f64>> = vec![nf.goal()];
+    for p in ends.into_iter().flatten() {
+        if found.iter().all(|q| (q - p).norm() > 1e-6) {
+            found.push(p);
+        }
+    }
+    found
+}
+
+/// What is wrong with V_n: the map's validity on `grid`, the Morse count and the kinds of
+/// `points`.
+fn warnings(
+    world: &World,
+    nf: &NavigationFunction,
+    grid: &Grid,
+    points: &[CriticalPoint],
+) -> Vec<Warning> {
+    let free = grid.free;
+    let (outside, folded) = (grid.outside, grid.folded);
     let mut warnings = Vec::new();
     let lambda_s = nf.params().lambda_s;
     if let (points, Some(p)) = outside {
@@ -356,7 +415,7 @@ pub fn critical_points(
     for p in of(CriticalKind::Degenerate) {
         warnings.push(Warning::Degenerate { at: at(p) });
     }
-    CriticalReport { points, warnings }
+    warnings
 }
 
 /// Newton's method on ∇V_n = 0 from `p`, steps no longer than `max_step`, staying in free space.

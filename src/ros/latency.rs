@@ -176,141 +176,12 @@ fn quantile(sorted: &[f64], q: f64) -> f64 {
 /// Runs the probe against the navigator in `namespace`, from pose A `pose` to `goal`
 /// ([`LatencyArgs::poses`]).
 pub async fn run(a: LatencyArgs, (pose, goal): (State, State)) -> Result<LatencyReport, RosError> {
-    if a.samples == 0 {
-        return Err(RosError::setting("--samples", 0, "must be at least 1"));
-    }
-    for (name, v) in [
-        ("--period-ms", a.period_ms),
-        ("--timeout", a.timeout),
-        ("--turn", a.turn),
-    ] {
-        if !(v.is_finite() && v > 0.0) {
-            return Err(RosError::setting(name, v, "must be finite and > 0"));
-        }
-    }
-    let ns = super::namespace(&a.namespace)?;
-    let context = super::context()?;
-    let mut node = super::tool_node(
-        &context,
-        &ns,
-        &format!("latency_probe_{}", std::process::id()),
-    )?;
-    let spinner = node.spinner().map_err(RosError::dds("spinner"))?;
-    tokio::spawn(spinner.spin());
-    let odom_pub =
-        super::publisher::<Odometry>(&mut node, &relative_name(&ns, "odom")?, reliable(10))?;
-    let goal_pub =
-        super::publisher::<PoseStamped>(&mut node, &relative_name(&ns, "goal_pose")?, reliable(5))?;
-    let cmd_sub =
-        super::subscription::<Twist>(&mut node, &relative_name(&ns, "cmd_vel")?, reliable(10))?;
-    let state_sub = super::subscription::<RosString>(
-        &mut node,
-        &private_topic(&ns, &a.navigator, "state"),
-        latched(),
-    )?;
-    let mut cmds = std::pin::pin!(cmd_sub.async_stream());
-    let mut states = std::pin::pin!(state_sub.async_stream());
-    let deadline = Instant::now() + Duration::from_secs_f64(a.timeout);
-    let left = || deadline.saturating_duration_since(Instant::now());
-
-    tokio::time::timeout(left(), goal_pub.wait_for_subscription(&node))
-        .await
-        .map_err(|_| no_navigator(topic(&ns, "goal_pose")))?;
-    tokio::time::timeout(left(), odom_pub.wait_for_subscription(&node))
-        .await
-        .map_err(|_| no_navigator(topic(&ns, "odom")))?;
-    let a_pose = pose;
+    check(&a)?;
+    let probe = Probe::start(&a).await?;
+    probe.start_navigating(&pose, &goal).await?;
     let b_pose = State::new(pose.x, pose.y, pose.z + a.turn);
-    let publish = |z: &State| {
-        odom_pub
-            .publish(odom(&a.frame, z))
-            .map_err(RosError::dds("odom"))
-    };
-    publish(&a_pose)?;
-    goal_pub
-        .publish(PoseStamped {
-            header: Header::new(RosClock::wall().stamp(), a.frame.clone()),
-            pose: Pose::planar(goal.x, goal.y, goal.z),
-        })
-        .map_err(RosError::dds("goal_pose"))?;
-    // Until the navigator drives: odometry at 50 Hz keeps it fresh.
-    loop {
-        if Instant::now() > deadline {
-            return Err(RosError::NoAnswer(
-                "the navigator did not start navigating in time".into(),
-            ));
-        }
-        publish(&a_pose)?;
-        if let Ok(Some(Ok((s, _)))) =
-            tokio::time::timeout(Duration::from_millis(20), states.next()).await
-        {
-            if s.data == "navigating" {
-                break;
-            }
-            if s.data.starts_with("refused") || s.data == "succeeded" {
-                return Err(RosError::setting(
-                    "--goal",
-                    show_pose(&goal),
-                    format!(
-                        "navigator state '{}': choose another --pose or --goal",
-                        s.data
-                    ),
-                ));
-            }
-        }
-    }
-    // Warm-up: the command at each pose, once it is steady.
-    let cmd_a = learn(&publish, &mut cmds, a_pose).await?;
-    let cmd_b = learn(&publish, &mut cmds, b_pose).await?;
-    let cmd_a2 = learn(&publish, &mut cmds, a_pose).await?;
-    if !close(&cmd_a, &cmd_a2) {
-        return Err(RosError::setting(
-            "--pose",
-            show_pose(&pose),
-            format!("the command at pose A is not steady ({cmd_a:?}, then {cmd_a2:?}): choose a --pose away from saddles"),
-        ));
-    }
-    if close(&cmd_a, &cmd_b) || (cmd_a[0] - cmd_b[0]).abs().max((cmd_a[1] - cmd_b[1]).abs()) < 1e-6
-    {
-        return Err(RosError::setting(
-            "--turn",
-            a.turn,
-            format!("the commands at A and B are equal ({cmd_a:?}): raise --turn"),
-        ));
-    }
-
-    let mut rng = ChaCha8Rng::seed_from_u64(1);
-    let mut lat = Vec::with_capacity(a.samples);
-    let mut lost = 0;
-    for k in 0..a.samples {
-        let (z, want) = if k % 2 == 0 {
-            (b_pose, cmd_b)
-        } else {
-            (a_pose, cmd_a)
-        };
-        // Drop what came before.
-        while let Ok(Some(_)) = tokio::time::timeout(Duration::ZERO, cmds.next()).await {}
-        let t0 = Instant::now();
-        publish(&z)?;
-        let got = tokio::time::timeout(Duration::from_millis(500), async {
-            while let Some(m) = cmds.next().await {
-                if let Ok((m, _)) = m {
-                    if close(&[m.linear.x, m.angular.z], &want) {
-                        return true;
-                    }
-                }
-            }
-            false
-        })
-        .await;
-        match got {
-            Ok(true) => lat.push(t0.elapsed().as_secs_f64() * 1e3),
-            _ => lost += 1,
-        }
-        let pause = a.period_ms * rng.random_range(0.6..1.4);
-        tokio::time::sleep(Duration::from_secs_f64(pause * 1e-3)).await;
-    }
-    // Leave the navigator idle.
+    let (cmd_a, cmd_b) = probe.warm_up(&pose, &b_pose).await?;
+    let (mut lat, lost) = probe.measure([(b_pose, cmd_b), (pose, cmd_a)]).await?;
     lat.sort_by(f64::total_cmp);
     Ok(LatencyReport {
         samples: a.samples,
@@ -323,4 +194,172 @@ pub async fn run(a: LatencyArgs, (pose, goal): (State, State)) -> Result<Latency
         cmd_a,
         cmd_b,
     })
+}
+
+fn check(a: &LatencyArgs) -> Result<(), RosError> {
+    if a.samples == 0 {
+        return Err(RosError::setting("--samples", 0, "must be at least 1"));
+    }
+    for (name, v) in [
+        ("--period-ms", a.period_ms),
+        ("--timeout", a.timeout),
+        ("--turn", a.turn),
+    ] {
+        if !(v.is_finite() && v > 0.0) {
+            return Err(RosError::setting(name, v, "must be finite and > 0"));
+        }
+    }
+    Ok(())
+}
+
+/// The probe node: odometry and goals out, `cmd_vel` and the navigator's state in.
+struct Probe {
+    args: LatencyArgs,
+    node: ros2_client::Node,
+    odom: ros2_client::Publisher<Odometry>,
+    goal: ros2_client::Publisher<PoseStamped>,
+    cmds: ros2_client::Subscription<Twist>,
+    states: ros2_client::Subscription<RosString>,
+    deadline: Instant,
+}
+
+impl Probe {
+    /// The node, its endpoints, and the navigator subscribed to both of its inputs.
+    async fn start(a: &LatencyArgs) -> Result<Probe, RosError> {
+        let ns = super::namespace(&a.namespace)?;
+        let context = super::context()?;
+        let name = format!("latency_probe_{}", std::process::id());
+        let mut node = super::tool_node(&context, &ns, &name)?;
+        let spinner = node.spinner().map_err(RosError::dds("spinner"))?;
+        tokio::spawn(spinner.spin());
+        let n = &mut node;
+        let odom = super::publisher(n, &relative_name(&ns, "odom")?, reliable(10))?;
+        let goal = super::publisher(n, &relative_name(&ns, "goal_pose")?, reliable(5))?;
+        let cmds = super::subscription(n, &relative_name(&ns, "cmd_vel")?, reliable(10))?;
+        let state = private_topic(&ns, &a.navigator, "state");
+        let states = super::subscription(n, &state, latched())?;
+        let probe = Probe {
+            args: a.clone(),
+            node,
+            odom,
+            goal,
+            cmds,
+            states,
+            deadline: Instant::now() + Duration::from_secs_f64(a.timeout),
+        };
+        tokio::time::timeout(probe.left(), probe.goal.wait_for_subscription(&probe.node))
+            .await
+            .map_err(|_| no_navigator(topic(&ns, "goal_pose")))?;
+        tokio::time::timeout(probe.left(), probe.odom.wait_for_subscription(&probe.node))
+            .await
+            .map_err(|_| no_navigator(topic(&ns, "odom")))?;
+        Ok(probe)
+    }
+
+    fn left(&self) -> Duration {
+        self.deadline.saturating_duration_since(Instant::now())
+    }
+
+    fn publish(&self, z: &State) -> Result<(), RosError> {
+        self.odom
+            .publish(odom(&self.args.frame, z))
+            .map_err(RosError::dds("odom"))
+    }
+
+    /// Odometry at `pose`, the goal, and odometry at 50 Hz until the navigator drives.
+    async fn start_navigating(&self, pose: &State, goal: &State) -> Result<(), RosError> {
+        self.publish(pose)?;
+        self.goal
+            .publish(PoseStamped {
+                header: Header::new(RosClock::wall().stamp(), self.args.frame.clone()),
+                pose: Pose::planar(goal.x, goal.y, goal.z),
+            })
+            .map_err(RosError::dds("goal_pose"))?;
+        let mut states = std::pin::pin!(self.states.async_stream());
+        loop {
+            if Instant::now() > self.deadline {
+                return Err(RosError::NoAnswer(
+                    "the navigator did not start navigating in time".into(),
+                ));
+            }
+            self.publish(pose)?;
+            let Ok(Some(Ok((s, _)))) =
+                tokio::time::timeout(Duration::from_millis(20), states.next()).await
+            else {
+                continue;
+            };
+            if s.data == "navigating" {
+                return Ok(());
+            }
+            if s.data.starts_with("refused") || s.data == "succeeded" {
+                return Err(RosError::setting(
+                    "--goal",
+                    show_pose(goal),
+                    format!(
+                        "navigator state '{}': choose another --pose or --goal",
+                        s.data
+                    ),
+                ));
+            }
+        }
+    }
+
+    /// The steady command at A and at B, which must differ.
+    async fn warm_up(&self, a: &State, b: &State) -> Result<([f64; 2], [f64; 2]), RosError> {
+        let publish = |z: &State| self.publish(z);
+        let mut cmds = std::pin::pin!(self.cmds.async_stream());
+        let cmd_a = learn(&publish, &mut cmds, *a).await?;
+        let cmd_b = learn(&publish, &mut cmds, *b).await?;
+        let cmd_a2 = learn(&publish, &mut cmds, *a).await?;
+        if !close(&cmd_a, &cmd_a2) {
+            return Err(RosError::setting(
+                "--pose",
+                show_pose(a),
+                format!("the command at pose A is not steady ({cmd_a:?}, then {cmd_a2:?}): choose a --pose away from saddles"),
+            ));
+        }
+        let differ = (cmd_a[0] - cmd_b[0]).abs().max((cmd_a[1] - cmd_b[1]).abs());
+        if close(&cmd_a, &cmd_b) || differ < 1e-6 {
+            return Err(RosError::setting(
+                "--turn",
+                self.args.turn,
+                format!("the commands at A and B are equal ({cmd_a:?}): raise --turn"),
+            ));
+        }
+        Ok((cmd_a, cmd_b))
+    }
+
+    /// `--samples` latencies (ms), alternating between the two poses and their commands,
+    /// with random pauses around `--period-ms`; and how many got no command within 0.5 s.
+    async fn measure(&self, poses: [(State, [f64; 2]); 2]) -> Result<(Vec<f64>, usize), RosError> {
+        let mut cmds = std::pin::pin!(self.cmds.async_stream());
+        let mut rng = ChaCha8Rng::seed_from_u64(1);
+        let mut lat = Vec::with_capacity(self.args.samples);
+        let mut lost = 0;
+        for k in 0..self.args.samples {
+            let (z, want) = poses[k % 2];
+            // Drop what came before.
+            while let Ok(Some(_)) = tokio::time::timeout(Duration::ZERO, cmds.next()).await {}
+            let t0 = Instant::now();
+            self.publish(&z)?;
+            let got = tokio::time::timeout(Duration::from_millis(500), async {
+                while let Some(m) = cmds.next().await {
+                    if let Ok((m, _)) = m {
+                        if close(&[m.linear.x, m.angular.z], &want) {
+                            return true;
+                        }
+                    }
+                }
+                false
+            })
+            .await;
+            match got {
+                Ok(true) => lat.push(t0.elapsed().as_secs_f64() * 1e3),
+                _ => lost += 1,
+            }
+            let pause = self.args.period_ms * rng.random_range(0.6..1.4);
+            tokio::time::sleep(Duration::from_secs_f64(pause * 1e-3)).await;
+        }
+        Ok((lat, lost))
+    }
 }
