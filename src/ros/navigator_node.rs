@@ -21,12 +21,11 @@ use crate::control::Scenario;
 use crate::model::critical::CriticalKind;
 use crate::model::obstacle::Superellipse;
 use crate::model::world::World;
-use crate::params::ParamError;
 use futures::StreamExt;
 use log::Level;
 use ros2_client::{
-    Context, MessageInfo, Name, Node, NodeName, NodeOptions, ParameterValue, Publisher, Server,
-    ServiceMapping, Subscription,
+    Context, MessageInfo, Name, Node, NodeName, ParameterValue, Publisher, Server, ServiceMapping,
+    Subscription,
 };
 use std::f64::consts::PI;
 use std::path::PathBuf;
@@ -97,7 +96,6 @@ pub struct NavigatorSetup {
     node_name: NodeName,
     base_name: String,
     fqn: String,
-    specs: Vec<ParamSpec>,
     use_sim_time: bool,
     nav: Navigator,
 }
@@ -136,7 +134,6 @@ pub fn configure(args: &NodeArgs) -> Result<NavigatorSetup, RosError> {
         node_name,
         base_name: args.node_name.clone(),
         fqn,
-        specs,
         use_sim_time,
         nav,
     })
@@ -158,49 +155,6 @@ pub struct Hooks {
     /// four-obstacle world), so that navigators sharing it plan one at a time and leave the
     /// other cores to the control loops.
     pub planning_gate: Option<Arc<Mutex<()>>>,
-}
-
-/// Node options declaring every parameter with its value, checked by `specs`; changes after
-/// `started` are sent on the returned channel (validated already).
-fn parameter_options(
-    specs: &[ParamSpec],
-    values: &NavigatorParams,
-    started: &Arc<AtomicBool>,
-) -> (NodeOptions, mpsc::Receiver<(String, ParameterValue)>) {
-    let (tx, rx) = mpsc::channel();
-    let options = NodeOptions::new()
-        .enable_rosout(true)
-        .start_parameter_services(true);
-    let options = params::declare_all(options, values);
-    let (specs, started_v, started_a) = (specs.to_vec(), started.clone(), started.clone());
-    // Declarations pass through the validator too; read-only applies once the node is up.
-    let options = options
-        .parameter_validator(Box::new(move |name, value| {
-            let started = started_v.load(Ordering::SeqCst);
-            if name == "use_sim_time" {
-                return match started {
-                    true => {
-                        Err("use_sim_time is read-only here: set it in the parameter file".into())
-                    }
-                    false => Ok(()),
-                };
-            }
-            // ros2-client takes the reason as a string.
-            let spec = params::spec(&specs, name).map_err(|e| e.to_string())?;
-            if spec.read_only && started {
-                return Err(ParamError::ReadOnly { name: name.into() }.to_string());
-            }
-            params::validate(spec, value)
-                .map(|_| ())
-                .map_err(|e| e.to_string())
-        }))
-        .parameter_set_action(Box::new(move |name, value| {
-            if started_a.load(Ordering::SeqCst) {
-                let _ = tx.send((name.to_string(), value.clone()));
-            }
-            Ok(())
-        }));
-    (options, rx)
 }
 
 /// The navigator as a ROS 2 node: one method per event. Every decision is [`Navigator`]'s.
@@ -482,12 +436,11 @@ impl NavigatorNode {
             node_name,
             base_name,
             fqn,
-            specs,
             use_sim_time,
             nav,
         } = setup;
         let started = Arc::new(AtomicBool::new(false));
-        let (options, param_rx) = parameter_options(&specs, nav.params(), &started);
+        let (options, param_rx) = params::node_options(nav.params(), &started, |_, _| Ok(()));
         let mut node = context
             .new_node(node_name, options)
             .map_err(RosError::dds(format!("cannot create node {fqn}")))?;

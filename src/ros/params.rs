@@ -6,7 +6,8 @@ use ros2_client::parameters::{NumericRange, ParameterDescriptor};
 use ros2_client::{NodeOptions, ParameterValue};
 use serde_yaml::Value as Yaml;
 use std::path::{Path, PathBuf};
-use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{mpsc, Arc};
 
 type Check = Arc<dyn Fn(&Value) -> Result<Value, ParamError> + Send + Sync>;
 
@@ -54,6 +55,56 @@ impl ParamSpec {
             range,
         }
     }
+}
+
+/// Changes of a running node's parameters, each checked already: (name, value).
+pub type Changes = mpsc::Receiver<(String, ParameterValue)>;
+
+/// Node options with every parameter of `T` declared at its value in `values` (with its
+/// descriptor) and the parameter services on. Every value, also a declared one, is checked by
+/// its definition and then by `also` (for rules over several values); once `started` is set,
+/// read-only parameters and `use_sim_time` are refused, and accepted changes arrive on the
+/// returned channel.
+pub fn node_options<T: Parameters>(
+    values: &T,
+    started: &Arc<AtomicBool>,
+    also: impl Fn(&str, &ParameterValue) -> Result<(), ParamError> + Send + Sync + 'static,
+) -> (NodeOptions, Changes) {
+    let specs = specs_of::<T>();
+    let (tx, rx) = mpsc::channel();
+    let (started_v, started_a) = (started.clone(), started.clone());
+    let options = NodeOptions::new()
+        .enable_rosout(true)
+        .start_parameter_services(true);
+    // ros2-client takes the reasons as strings.
+    let options = declare_all(options, values)
+        .parameter_validator(Box::new(move |name, value| {
+            let started = started_v.load(Ordering::SeqCst);
+            if name == "use_sim_time" {
+                return match started {
+                    true => {
+                        Err("use_sim_time is read-only here: set it in the parameter file".into())
+                    }
+                    false => Ok(()),
+                };
+            }
+            let check = || {
+                let spec = spec(&specs, name)?;
+                if spec.read_only && started {
+                    return Err(ParamError::ReadOnly { name: name.into() });
+                }
+                also(name, &validate(spec, value)?)
+            };
+            check().map_err(|e| e.to_string())
+        }))
+        .parameter_set_action(Box::new(move |name, value| {
+            if started_a.load(Ordering::SeqCst) {
+                // The node's loop may be gone at shutdown; nothing to do then.
+                let _ = tx.send((name.to_string(), value.clone()));
+            }
+            Ok(())
+        }));
+    (options, rx)
 }
 
 /// `options` with every ROS 2 parameter of `T` declared at its value in `values`, each with

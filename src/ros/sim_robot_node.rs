@@ -39,7 +39,7 @@
 //! latest due sample is sent.
 
 use crate::model::world::World;
-use crate::params::ParamError;
+use crate::params::{ParamError, Value};
 use crate::ros::msg::builtin_interfaces::Time;
 use crate::ros::msg::geometry_msgs::{
     Pose, PoseWithCovariance, PoseWithCovarianceStamped, Quaternion, Transform, TransformStamped,
@@ -71,7 +71,11 @@ use std::path::Path;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{mpsc, Arc};
 use std::time::Duration;
+use tokio::task::JoinHandle;
 use tokio::time::MissedTickBehavior;
+
+/// The node's spinner, running.
+type SpinTask = JoinHandle<Result<(), ros2_client::CreateError>>;
 
 /// The parameters of `sim_robot`, from [`SimRobotConfig`]'s definitions.
 pub fn specs() -> Vec<ParamSpec> {
@@ -227,50 +231,30 @@ pub fn configure(args: &NodeArgs) -> Result<SimRobotSetup, RosError> {
         }
     })?;
 
-    // Parameter callbacks: run in ros2-client's spinner task, also for the declared values
-    // at node creation (`started` is false then).
+    // Parameter callbacks run in ros2-client's spinner task, also for the declared values at
+    // node creation (`started` is false then). A new initial_pose must be a free placement.
     let started = Arc::new(AtomicBool::new(false));
-    let (tx, rx) = mpsc::channel::<(String, ParameterValue)>();
-    let validator = {
-        let (specs, started, proto) = (specs.clone(), started.clone(), robot.clone());
+    let also = {
+        let proto = robot.clone();
         let world_start = world.as_ref().and_then(|w| w.start);
-        // ros2-client takes the reason as a string.
-        move |name: &str, v: &ParameterValue| -> Result<(), String> {
-            let Some(spec) = specs.iter().find(|s| s.name == name) else {
+        move |name: &str, v: &ParameterValue| {
+            if name != "initial_pose" {
                 return Ok(());
+            }
+            let z = match v.f64s()[..] {
+                [x, y, yaw] => State::new(x, y, yaw),
+                _ => world_start.unwrap_or_else(State::zeros),
             };
-            if spec.read_only && started.load(Ordering::SeqCst) {
-                return Err(ParamError::ReadOnly { name: name.into() }.to_string());
-            }
-            let v = params::validate(spec, v).map_err(|e| e.to_string())?;
-            if name == "initial_pose" {
-                let z = match v.f64s()[..] {
-                    [x, y, yaw] => State::new(x, y, yaw),
-                    _ => world_start.unwrap_or_else(State::zeros),
-                };
-                proto
-                    .check_placement("initial_pose", &z)
-                    .map_err(|e| e.to_string())?;
-            }
-            Ok(())
+            proto
+                .check_placement("the robot at", &z)
+                .map_err(|e| ParamError::Rule {
+                    name: name.into(),
+                    value: params::from_ros(v).unwrap_or(Value::Doubles(vec![])),
+                    rule: e.to_string(),
+                })
         }
     };
-    let set_action = {
-        let started = started.clone();
-        move |name: &str, v: &ParameterValue| -> Result<(), String> {
-            if started.load(Ordering::SeqCst) {
-                // The loop may be gone at shutdown; nothing to do then.
-                let _ = tx.send((name.to_string(), v.clone()));
-            }
-            Ok(())
-        }
-    };
-    let options = NodeOptions::new()
-        .enable_rosout(true)
-        .start_parameter_services(true)
-        .parameter_validator(Box::new(validator))
-        .parameter_set_action(Box::new(set_action));
-    let mut options = params::declare_all(options, &config);
+    let (mut options, rx) = params::node_options(&config, &started, also);
     if let Some((_, v)) = values.iter().find(|(n, _)| n == "use_sim_time") {
         options = options.declare_parameter("use_sim_time", v.clone());
     }
@@ -546,31 +530,7 @@ pub async fn serve(
     ctx: Context,
     shutdown: impl std::future::Future<Output = ()>,
 ) -> Result<(), RosError> {
-    let SimRobotSetup {
-        ns,
-        node_name,
-        base_name,
-        fqn,
-        config,
-        world,
-        start,
-        robot,
-        started,
-        rx,
-        options,
-        use_sim_time,
-    } = setup;
-    let mut node = ctx
-        .new_node(node_name, options)
-        .map_err(RosError::dds(format!("cannot create node {fqn}")))?;
-    started.store(true, Ordering::SeqCst);
-    let inputs = Inputs::new(&mut node, &ns, &base_name, config.stamped_cmd_vel)?;
-    let pubs = Pubs::new(&mut node, &ns, &base_name, config.publish_clock)?;
-    let spinner = node
-        .spinner()
-        .map_err(RosError::dds("cannot start the node's spinner"))?;
-    let spin_task = tokio::spawn(spinner.spin());
-
+    let (mut n, inputs, mut tick, spin_task) = SimRobotNode::start(setup, &ctx).await?;
     let mut cmd_stream = match (&inputs.twist, &inputs.stamped) {
         (Some(s), _) => s
             .async_stream()
@@ -584,38 +544,6 @@ pub async fn serve(
     };
     let mut pose_stream = std::pin::pin!(inputs.pose.async_stream());
     let mut reset_stream = std::pin::pin!(inputs.reset.receive_request_stream());
-
-    let (timebase, mut tick, skip_stale_odom) = timebase(&config);
-    tick.tick().await; // the first tick is immediate
-    let out = Output {
-        odom_frame: config.odom_frame.clone(),
-        base_frame: config.base_frame.clone(),
-        publish_tf: config.publish_tf,
-        collided: false,
-    };
-    let phys = Physics::new(
-        robot,
-        config.physics_rate,
-        config.odom_rate,
-        skip_stale_odom,
-    );
-    let mut n = SimRobotNode {
-        node,
-        pubs,
-        out,
-        timebase,
-        phys,
-        config,
-        world,
-        events: Vec::new(),
-        nan_warn: Throttle::new(2.0),
-        rx,
-    };
-    n.pubs.collision(false);
-    n.pubs.clock(n.timebase.stamp(0));
-    n.advance(0);
-    n.report_start(&start, use_sim_time);
-
     let mut shutdown = std::pin::pin!(shutdown);
     loop {
         tokio::select! {
@@ -640,19 +568,89 @@ pub async fn serve(
             },
         }
     }
-
-    n.advance(n.now());
-    let msg = format!(
-        "shutting down at {} after {:.3} s of ROS time",
-        show_pose(&n.phys.robot.pose()),
-        secs(n.phys.t)
-    );
-    report(&n.node, Level::Info, &msg);
-    // Dropping the node stops its spinner. (`Node::stop_spinner` would too, but then the
-    // node's `Drop` logs an error when it signals the finished spinner once more.)
-    drop(n);
-    let _ = tokio::time::timeout(Duration::from_secs(1), spin_task).await;
+    n.stop(spin_task).await;
     Ok(())
+}
+
+impl SimRobotNode {
+    /// The node on `ctx`, its endpoints open, its spinner running, the robot at its start and
+    /// the first odometry out; with its inputs and the physics tick.
+    async fn start(
+        setup: SimRobotSetup,
+        ctx: &Context,
+    ) -> Result<(Self, Inputs, tokio::time::Interval, SpinTask), RosError> {
+        let SimRobotSetup {
+            ns,
+            node_name,
+            base_name,
+            fqn,
+            config,
+            world,
+            start,
+            robot,
+            started,
+            rx,
+            options,
+            use_sim_time,
+        } = setup;
+        let mut node = ctx
+            .new_node(node_name, options)
+            .map_err(RosError::dds(format!("cannot create node {fqn}")))?;
+        started.store(true, Ordering::SeqCst);
+        let inputs = Inputs::new(&mut node, &ns, &base_name, config.stamped_cmd_vel)?;
+        let pubs = Pubs::new(&mut node, &ns, &base_name, config.publish_clock)?;
+        let spinner = node
+            .spinner()
+            .map_err(RosError::dds("cannot start the node's spinner"))?;
+        let spin_task = tokio::spawn(spinner.spin());
+
+        let (timebase, mut tick, skip_stale_odom) = timebase(&config);
+        tick.tick().await; // the first tick is immediate
+        let out = Output {
+            odom_frame: config.odom_frame.clone(),
+            base_frame: config.base_frame.clone(),
+            publish_tf: config.publish_tf,
+            collided: false,
+        };
+        let phys = Physics::new(
+            robot,
+            config.physics_rate,
+            config.odom_rate,
+            skip_stale_odom,
+        );
+        let mut n = SimRobotNode {
+            node,
+            pubs,
+            out,
+            timebase,
+            phys,
+            config,
+            world,
+            events: Vec::new(),
+            nan_warn: Throttle::new(2.0),
+            rx,
+        };
+        n.pubs.collision(false);
+        n.pubs.clock(n.timebase.stamp(0));
+        n.advance(0);
+        n.report_start(&start, use_sim_time);
+        Ok((n, inputs, tick, spin_task))
+    }
+
+    /// Shutdown: the last pose, then the node and its spinner stop.
+    async fn stop(mut self, spin_task: SpinTask) {
+        self.advance(self.now());
+        let msg = format!(
+            "shutting down at {} after {:.3} s of ROS time",
+            show_pose(&self.phys.robot.pose()),
+            secs(self.phys.t)
+        );
+        report(&self.node, Level::Info, &msg);
+        // Dropping the node stops its spinner. (`Node::stop_spinner` would too, but then the
+        // node's `Drop` logs an error when it signals the finished spinner once more.)
+        drop(self);
+        let _ = tokio::time::timeout(Duration::from_secs(1), spin_task).await;
+    }
 }
 
 impl SimRobotNode {

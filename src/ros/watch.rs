@@ -84,20 +84,7 @@ pub async fn run(a: WatchArgs) -> Result<WatchResult, RosError> {
     tokio::spawn(spinner.spin());
 
     let start = Instant::now();
-    let mut r = WatchResult {
-        succeeded: false,
-        collided: false,
-        final_state: String::new(),
-        states: Vec::new(),
-        time_to_goal_s: None,
-        final_pose: None,
-        odom_messages: 0,
-        wall_s: 0.0,
-        path: Vec::new(),
-    };
-    let mut v_now = f64::NAN;
-    let mut t_first_motion: Option<f64> = None;
-    let mut last_print = Instant::now();
+    let mut w = Watch::new(&a);
     let mut odom_s = Box::pin(odom.async_stream());
     let mut state_s = Box::pin(state.async_stream());
     let mut pot_s = Box::pin(potential.async_stream());
@@ -106,68 +93,137 @@ pub async fn run(a: WatchArgs) -> Result<WatchResult, RosError> {
     tokio::pin!(deadline);
     let shutdown = super::shutdown_signal();
     tokio::pin!(shutdown);
-    let mut navigating = false;
     loop {
-        tokio::select! {
+        let done = tokio::select! {
             _ = &mut deadline => {
-                r.final_state = format!("timeout after {} s (last state: {})", a.timeout, r.states.last().cloned().unwrap_or_default());
-                break;
+                let last = w.r.states.last().cloned().unwrap_or_default();
+                w.r.final_state = format!("timeout after {} s (last state: {last})", a.timeout);
+                true
             }
-            _ = &mut shutdown => { r.final_state = "interrupted".into(); break; }
-            Some(Ok((o, _))) = odom_s.next() => {
-                let p = &o.pose.pose;
-                let t = o.header.stamp.as_secs_f64();
-                let (x, y, th) = (p.position.x, p.position.y, p.orientation.yaw());
-                let moving = o.twist.twist.linear.x.abs() + o.twist.twist.angular.z.abs() > 0.0;
-                if moving && t_first_motion.is_none() && navigating {
-                    t_first_motion = Some(t);
-                }
-                r.odom_messages += 1;
-                r.final_pose = Some([x, y, th]);
-                if navigating || r.path.is_empty() {
-                    r.path.push(Sample { t, x, y, theta: th, u1: o.twist.twist.linear.x, u2: o.twist.twist.angular.z, v_tilde: v_now, theta_d: 0.0, step: 1, scale: 1.0 });
-                }
-                if a.progress > 0.0 && last_print.elapsed().as_secs_f64() >= a.progress {
-                    last_print = Instant::now();
-                    let d = a.goal.map(|g| (x - g.x).hypot(y - g.y));
-                    eprintln!(
-                        "t={:7.2}s  state={:<16} pose=({:6.3}, {:6.3}, {:6.3})  distance={}  V={:.3e}",
-                        t, r.states.last().map(String::as_str).unwrap_or("?"), x, y, th,
-                        d.map_or("?".into(), |d| format!("{d:.3} m")), v_now
-                    );
-                }
-            }
-            Some(Ok((s, _))) = state_s.next() => {
-                if r.states.last() != Some(&s.data) {
-                    eprintln!("state: {}", s.data);
-                    r.states.push(s.data.clone());
-                }
-                navigating |= matches!(s.data.as_str(), "navigating" | "escaping_saddle" | "escaping_stall");
-                if s.data == "succeeded" && navigating {
-                    r.succeeded = true;
-                    r.time_to_goal_s = match (t_first_motion, r.path.last()) {
-                        (Some(t0), Some(last)) => Some(last.t - t0),
-                        _ => None,
-                    };
-                    r.final_state = s.data;
-                    break;
-                }
-                if s.data.starts_with("refused") && navigating {
-                    r.final_state = s.data;
-                    break;
-                }
-            }
-            Some(Ok((p, _))) = pot_s.next() => v_now = p.data,
-            Some(Ok((c, _))) = coll_s.next() => {
-                if c.data {
-                    r.collided = true;
-                    r.final_state = "collision".into();
-                    eprintln!("collision reported by the simulated robot");
-                    break;
-                }
-            }
+            _ = &mut shutdown => { w.r.final_state = "interrupted".into(); true }
+            Some(Ok((o, _))) = odom_s.next() => { w.on_odom(&o); false }
+            Some(Ok((s, _))) = state_s.next() => w.on_state(s.data),
+            Some(Ok((p, _))) = pot_s.next() => { w.v_now = p.data; false }
+            Some(Ok((c, _))) = coll_s.next() => w.on_collision(c.data),
+        };
+        if done {
+            break;
         }
     }
-    r.wall_s = start.elapsed().as_secs_f64();
-    Ok(r)
+    w.r.wall_s = start.elapsed().as_secs_f64();
+    Ok(w.r)
+}
+
+/// What the watcher has seen so far; one method per message.
+struct Watch {
+    r: WatchResult,
+    goal: Option<State>,
+    progress: f64,
+    v_now: f64,
+    t_first_motion: Option<f64>,
+    last_print: Instant,
+    navigating: bool,
+}
+
+impl Watch {
+    fn new(a: &WatchArgs) -> Self {
+        Watch {
+            r: WatchResult {
+                succeeded: false,
+                collided: false,
+                final_state: String::new(),
+                states: Vec::new(),
+                time_to_goal_s: None,
+                final_pose: None,
+                odom_messages: 0,
+                wall_s: 0.0,
+                path: Vec::new(),
+            },
+            goal: a.goal,
+            progress: a.progress,
+            v_now: f64::NAN,
+            t_first_motion: None,
+            last_print: Instant::now(),
+            navigating: false,
+        }
+    }
+
+    /// Odometry: the path (while navigating), the first motion, and a progress line.
+    fn on_odom(&mut self, o: &Odometry) {
+        let (p, tw) = (&o.pose.pose, &o.twist.twist);
+        let t = o.header.stamp.as_secs_f64();
+        let (x, y, th) = (p.position.x, p.position.y, p.orientation.yaw());
+        let moving = tw.linear.x.abs() + tw.angular.z.abs() > 0.0;
+        if moving && self.t_first_motion.is_none() && self.navigating {
+            self.t_first_motion = Some(t);
+        }
+        let r = &mut self.r;
+        r.odom_messages += 1;
+        r.final_pose = Some([x, y, th]);
+        if self.navigating || r.path.is_empty() {
+            r.path.push(Sample {
+                t,
+                x,
+                y,
+                theta: th,
+                u1: tw.linear.x,
+                u2: tw.angular.z,
+                v_tilde: self.v_now,
+                theta_d: 0.0,
+                step: 1,
+                scale: 1.0,
+            });
+        }
+        if self.progress > 0.0 && self.last_print.elapsed().as_secs_f64() >= self.progress {
+            self.last_print = Instant::now();
+            let d = self.goal.map(|g| (x - g.x).hypot(y - g.y));
+            eprintln!(
+                "t={:7.2}s  state={:<16} pose=({:6.3}, {:6.3}, {:6.3})  distance={}  V={:.3e}",
+                t,
+                r.states.last().map(String::as_str).unwrap_or("?"),
+                x,
+                y,
+                th,
+                d.map_or("?".into(), |d| format!("{d:.3} m")),
+                self.v_now
+            );
+        }
+    }
+
+    /// A navigator state; whether the watch is over (success, or a refusal after driving).
+    fn on_state(&mut self, s: String) -> bool {
+        let r = &mut self.r;
+        if r.states.last() != Some(&s) {
+            eprintln!("state: {s}");
+            r.states.push(s.clone());
+        }
+        self.navigating |= matches!(
+            s.as_str(),
+            "navigating" | "escaping_saddle" | "escaping_stall"
+        );
+        if s == "succeeded" && self.navigating {
+            r.succeeded = true;
+            r.time_to_goal_s = match (self.t_first_motion, r.path.last()) {
+                (Some(t0), Some(last)) => Some(last.t - t0),
+                _ => None,
+            };
+            r.final_state = s;
+            return true;
+        }
+        if s.starts_with("refused") && self.navigating {
+            r.final_state = s;
+            return true;
+        }
+        false
+    }
+
+    /// The sim robot's collision flag; whether the watch is over.
+    fn on_collision(&mut self, collided: bool) -> bool {
+        if collided {
+            self.r.collided = true;
+            self.r.final_state = "collision".into();
+            eprintln!("collision reported by the simulated robot");
+        }
+        collided
+    }
 }
