@@ -206,19 +206,7 @@ impl SampledController {
             _ => &alpha_only,
         };
         let law = self.supervisor.command(law_params, nf, t, z);
-        let window = |secs: f64| ((secs / h).ceil() as usize).max(1);
-        let keep = window(self.params.descent_window).max(window(self.params.stall_time) + 1);
-        self.recent.push_back(law.v);
-        while self.recent.len() > keep {
-            self.recent.pop_front();
-        }
-        let bound = self
-            .recent
-            .iter()
-            .rev()
-            .take(window(self.params.descent_window))
-            .copied()
-            .fold(f64::MIN, f64::max);
+        let bound = self.descent_bound(law.v, h);
         // Eq 54: u = ũ_L + [0, θ̇_d]; only the feedback ũ_L is scaled, θ_d keeps its own time.
         let ff = Vector2::new(0.0, self.supervisor.theta_d(t).1);
         let raw = law.u - ff;
@@ -255,46 +243,87 @@ impl SampledController {
             }
             s *= 0.5;
         }
-        if cmd.scale > 0.0
-            && (self.params.max_linear_accel > 0.0 || self.params.max_angular_accel > 0.0)
-        {
-            let (s, within) = self.accel_limited(&feedback, &ff, cmd.scale, h);
-            if !within {
-                self.accel_exceeded += 1;
-            }
-            let u = feedback * s + ff;
-            if s < cmd.scale && arc_is_free(world, z, &u, h) {
-                cmd.u = u;
-                cmd.scale = s;
-                cmd.next = arc(z, &u, h);
-            }
+        if cmd.scale > 0.0 {
+            self.limit_acceleration(world, z, &mut cmd, (&feedback, &ff), h);
         }
         self.last_u = cmd.u;
         self.clock += h;
-        let n = window(self.params.stall_time);
-        let no_progress =
-            self.recent.len() > n && self.recent[0] - law.v <= self.params.stall_progress * law.v;
-        let stalled = match self.supervisor.step {
-            Step::Descend => {
-                self.slow = if cmd.scale < self.params.stall_scale {
-                    self.slow + 1
-                } else {
-                    0
-                };
-                self.slow >= n || (no_progress && self.saddle_near(z, law.v).is_some())
-            }
-            // Given at least T (eqs 56-57) to get going.
-            Step::Escape { t0, .. } if self.supervisor.escaping_stall() => {
-                no_progress && t - t0 >= self.supervisor.params.turn_time
-            }
-            _ => false,
-        };
-        if stalled {
+        if self.stalled(z, cmd.scale, law.v, t, h) {
             self.recent.clear();
             self.slow = 0;
             self.on_stall(sc, z, law.v, &mut on);
         }
         cmd
+    }
+
+    /// Samples in a window of `secs` at period `h`.
+    fn window(secs: f64, h: f64) -> usize {
+        ((secs / h).ceil() as usize).max(1)
+    }
+
+    /// Records Ṽ = `v` of this sample; the largest Ṽ over the descent window, which the held
+    /// arc must end below.
+    fn descent_bound(&mut self, v: f64, h: f64) -> f64 {
+        let descent = Self::window(self.params.descent_window, h);
+        let keep = descent.max(Self::window(self.params.stall_time, h) + 1);
+        self.recent.push_back(v);
+        while self.recent.len() > keep {
+            self.recent.pop_front();
+        }
+        self.recent
+            .iter()
+            .rev()
+            .take(descent)
+            .copied()
+            .fold(f64::MIN, f64::max)
+    }
+
+    /// Lowers `cmd`'s retiming factor to keep the acceleration limits (if any), where the
+    /// slower arc is free too; counts the samples no factor keeps within them.
+    fn limit_acceleration(
+        &mut self,
+        world: &World,
+        z: &State,
+        cmd: &mut SampledCommand,
+        (feedback, ff): (&Vector2<f64>, &Vector2<f64>),
+        h: f64,
+    ) {
+        if self.params.max_linear_accel <= 0.0 && self.params.max_angular_accel <= 0.0 {
+            return;
+        }
+        let (s, within) = self.accel_limited(feedback, ff, cmd.scale, h);
+        if !within {
+            self.accel_exceeded += 1;
+        }
+        let u = feedback * s + ff;
+        if s < cmd.scale && arc_is_free(world, z, &u, h) {
+            cmd.u = u;
+            cmd.scale = s;
+            cmd.next = arc(z, &u, h);
+        }
+    }
+
+    /// The stall watchdog, after a sample at `z` (time `t`) with retiming factor `scale` and
+    /// Ṽ = `v`: in step 1, too many slow samples, or no progress next to a saddle; in a stall
+    /// escape's step 3, no progress after at least T (eqs 56-57) to get going.
+    fn stalled(&mut self, z: &State, scale: f64, v: f64, t: f64, h: f64) -> bool {
+        let n = Self::window(self.params.stall_time, h);
+        let no_progress =
+            self.recent.len() > n && self.recent[0] - v <= self.params.stall_progress * v;
+        match self.supervisor.step {
+            Step::Descend => {
+                self.slow = if scale < self.params.stall_scale {
+                    self.slow + 1
+                } else {
+                    0
+                };
+                self.slow >= n || (no_progress && self.saddle_near(z, v).is_some())
+            }
+            Step::Escape { t0, .. } if self.supervisor.escaping_stall() => {
+                no_progress && t - t0 >= self.supervisor.params.turn_time
+            }
+            _ => false,
+        }
     }
 
     /// The largest s' <= `s` with s'·`feedback` + `ff` within the acceleration limits of the
