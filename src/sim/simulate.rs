@@ -281,118 +281,140 @@ pub fn simulate(sc: &Scenario, start: &State, opts: &SimOptions) -> (RunSummary,
     let goal_heading = sc.goal_heading(start.z);
     let mut rec = Recorder::new(sc, opts, goal_heading);
     let mut sup = sc.supervisor(goal_heading);
-    let mut z = *start;
-    let mut t = 0.0;
-    sup.advance(t, &z, &sc.nf, |tr| rec.transition(tr));
-    let mut steps = 0;
-    match opts.mode {
-        Mode::Sampled { rate } => {
-            let dt = 1.0 / rate;
-            let mut ctl = SampledController::new(sc.sampled, sup);
-            let mut last_u: Vector2<f64> = Vector2::zeros();
-            loop {
-                let cmd = ctl.sample(sc, &z, dt, |tr| rec.transition(Transition { t, ..tr }));
-                let fb = Feedback {
-                    u: cmd.u,
-                    v: cmd.v,
-                    ..Default::default()
-                };
-                rec.s.stall_escapes = ctl.stalls;
-                rec.s.accel_exceeded = ctl.accel_exceeded;
-                rec.scale = cmd.scale;
-                for (k, a) in rec.s.max_accel.iter_mut().enumerate() {
-                    *a = a.max((cmd.u[k] - last_u[k]).abs() / dt);
-                }
-                last_u = cmd.u;
-                if !rec.visit(t, &z, &ctl.supervisor, ctl.clock, &fb, steps == 0) {
-                    break;
-                }
-                if t >= opts.t_max - 0.5 * dt || rec.settled(&z) {
-                    break;
-                }
-                // Clearance along the arc, not only at its ends (the end is visited next).
-                for p in arc_checkpoints(&z, &fb.u, dt).take(ARC_CHECKS - 1) {
-                    let c = sc.world.clearance(&p);
-                    rec.s.min_obstacle_value = rec.s.min_obstacle_value.min(c);
-                }
-                if rec.s.min_obstacle_value <= 0.0 {
-                    rec.s.collided = true;
-                    break;
-                }
-                z = arc(&z, &fb.u, dt);
-                steps += 1;
-                t = steps as f64 * dt;
-            }
-        }
-        Mode::Adaptive(tol) => {
-            let fb = sup.command(&sc.control, &sc.nf, t, &z);
-            if !rec.visit(t, &z, &sup, t, &fb, true) {
-                return rec.finish(t, &z, steps, started);
-            }
-            let mut solver = Dopri5::new(t, z, tol);
-            solver.set_max_step(0.05);
-            let mut g0 = sup.switch_function(t, &z, &sc.nf);
-            while t < opts.t_max && !rec.settled(&z) {
-                let t_stop = sup
-                    .next_time_event()
-                    .map_or(opts.t_max, |te| te.min(opts.t_max));
-                // The law at the last stage evaluated: the accepted step's end (FSAL).
-                let mut last: Option<(f64, State, Feedback)> = None;
-                let step = {
-                    let sup = &sup;
-                    let mut rhs = |t: f64, y: &State| {
-                        let fb = sup.command(&sc.control, &sc.nf, t, y);
-                        last = Some((t, *y, fb));
-                        velocity(y, &fb.u)
-                    };
-                    match solver.step(&mut rhs, t_stop) {
-                        Ok(s) => s,
-                        Err(e) => {
-                            log::warn!("integration stopped at t = {t}: {e}");
-                            break;
-                        }
-                    }
-                };
-                steps += 1;
-                let g1 = sup.switch_function(step.t1, &step.y1, &sc.nf);
-                let (t_end, z_end, switched) =
-                    if g1 <= 0.0 && g0 > 0.0 && sup.next_time_event().is_none() {
-                        let mut g = |tt: f64, y: &State| sup.switch_function(tt, y, &sc.nf);
-                        let tc = locate_crossing(&step, &mut g, g0, g1, 1e-12);
-                        (tc, step.dense(tc), true)
-                    } else {
-                        (step.t1, step.y1, g1 <= 0.0)
-                    };
-                // The first time within tolerance, located on the dense output.
-                if rec.s.time_to_goal_s.is_none() && rec.within(&z_end) {
-                    let mut g = |_: f64, y: &State| opts.tolerance().excess(rec.errors(y));
-                    let a = g(step.t0, &step.y0);
-                    let b = g(t_end, &z_end);
-                    if a > 0.0 && b <= 0.0 {
-                        let tg = locate_crossing(&step, &mut g, a, b, 1e-9);
-                        rec.s.time_to_goal_s = Some(tg.min(t_end));
-                    }
-                }
-                t = t_end;
-                z = z_end;
-                if switched {
-                    sup.advance(t, &z, &sc.nf, |tr| rec.transition(tr));
-                    solver.restart(t, z);
-                }
-                let fb = match last {
-                    Some((tl, zl, fb)) if !switched && tl == t && zl == z => fb,
-                    _ => sup.command(&sc.control, &sc.nf, t, &z),
-                };
-                if !rec.visit(t, &z, &sup, t, &fb, switched) {
-                    break;
-                }
-                g0 = if !switched && t == step.t1 && z == step.y1 {
-                    g1
-                } else {
-                    sup.switch_function(t, &z, &sc.nf)
-                };
-            }
-        }
-    }
+    sup.advance(0.0, start, &sc.nf, |tr| rec.transition(tr));
+    let (t, z, steps) = match opts.mode {
+        Mode::Sampled { rate } => run_sampled(sc, opts, &mut rec, sup, *start, rate),
+        Mode::Adaptive(tol) => run_adaptive(sc, opts, &mut rec, sup, *start, tol),
+    };
     rec.finish(t, &z, steps, started)
+}
+
+/// The sampled-data loop: a command held for 1/`rate` s on its exact arc; returns the last
+/// time, state and the number of samples.
+fn run_sampled(
+    sc: &Scenario,
+    opts: &SimOptions,
+    rec: &mut Recorder,
+    sup: SaddleEscape,
+    mut z: State,
+    rate: f64,
+) -> (f64, State, usize) {
+    let (mut t, mut steps) = (0.0, 0);
+    let dt = 1.0 / rate;
+    let mut ctl = SampledController::new(sc.sampled, sup);
+    let mut last_u: Vector2<f64> = Vector2::zeros();
+    loop {
+        let cmd = ctl.sample(sc, &z, dt, |tr| rec.transition(Transition { t, ..tr }));
+        let fb = Feedback {
+            u: cmd.u,
+            v: cmd.v,
+            ..Default::default()
+        };
+        rec.s.stall_escapes = ctl.stalls;
+        rec.s.accel_exceeded = ctl.accel_exceeded;
+        rec.scale = cmd.scale;
+        for (k, a) in rec.s.max_accel.iter_mut().enumerate() {
+            *a = a.max((cmd.u[k] - last_u[k]).abs() / dt);
+        }
+        last_u = cmd.u;
+        if !rec.visit(t, &z, &ctl.supervisor, ctl.clock, &fb, steps == 0) {
+            break;
+        }
+        if t >= opts.t_max - 0.5 * dt || rec.settled(&z) {
+            break;
+        }
+        // Clearance along the arc, not only at its ends (the end is visited next).
+        for p in arc_checkpoints(&z, &fb.u, dt).take(ARC_CHECKS - 1) {
+            let c = sc.world.clearance(&p);
+            rec.s.min_obstacle_value = rec.s.min_obstacle_value.min(c);
+        }
+        if rec.s.min_obstacle_value <= 0.0 {
+            rec.s.collided = true;
+            break;
+        }
+        z = arc(&z, &fb.u, dt);
+        steps += 1;
+        t = steps as f64 * dt;
+    }
+    (t, z, steps)
+}
+
+/// The continuous law, integrated by DOPRI5 with its switches located on the dense output;
+/// returns the last time, state and the number of accepted steps.
+fn run_adaptive(
+    sc: &Scenario,
+    opts: &SimOptions,
+    rec: &mut Recorder,
+    mut sup: SaddleEscape,
+    mut z: State,
+    tol: Tolerances,
+) -> (f64, State, usize) {
+    let (mut t, mut steps) = (0.0, 0);
+    let fb = sup.command(&sc.control, &sc.nf, t, &z);
+    if !rec.visit(t, &z, &sup, t, &fb, true) {
+        return (t, z, steps);
+    }
+    let mut solver = Dopri5::new(t, z, tol);
+    solver.set_max_step(0.05);
+    let mut g0 = sup.switch_function(t, &z, &sc.nf);
+    while t < opts.t_max && !rec.settled(&z) {
+        let t_stop = sup
+            .next_time_event()
+            .map_or(opts.t_max, |te| te.min(opts.t_max));
+        // The law at the last stage evaluated: the accepted step's end (FSAL).
+        let mut last: Option<(f64, State, Feedback)> = None;
+        let step = {
+            let sup = &sup;
+            let mut rhs = |t: f64, y: &State| {
+                let fb = sup.command(&sc.control, &sc.nf, t, y);
+                last = Some((t, *y, fb));
+                velocity(y, &fb.u)
+            };
+            match solver.step(&mut rhs, t_stop) {
+                Ok(s) => s,
+                Err(e) => {
+                    log::warn!("integration stopped at t = {t}: {e}");
+                    break;
+                }
+            }
+        };
+        steps += 1;
+        let g1 = sup.switch_function(step.t1, &step.y1, &sc.nf);
+        let (t_end, z_end, switched) = if g1 <= 0.0 && g0 > 0.0 && sup.next_time_event().is_none() {
+            let mut g = |tt: f64, y: &State| sup.switch_function(tt, y, &sc.nf);
+            let tc = locate_crossing(&step, &mut g, g0, g1, 1e-12);
+            (tc, step.dense(tc), true)
+        } else {
+            (step.t1, step.y1, g1 <= 0.0)
+        };
+        // The first time within tolerance, located on the dense output.
+        if rec.s.time_to_goal_s.is_none() && rec.within(&z_end) {
+            let mut g = |_: f64, y: &State| opts.tolerance().excess(rec.errors(y));
+            let a = g(step.t0, &step.y0);
+            let b = g(t_end, &z_end);
+            if a > 0.0 && b <= 0.0 {
+                let tg = locate_crossing(&step, &mut g, a, b, 1e-9);
+                rec.s.time_to_goal_s = Some(tg.min(t_end));
+            }
+        }
+        t = t_end;
+        z = z_end;
+        if switched {
+            sup.advance(t, &z, &sc.nf, |tr| rec.transition(tr));
+            solver.restart(t, z);
+        }
+        let fb = match last {
+            Some((tl, zl, fb)) if !switched && tl == t && zl == z => fb,
+            _ => sup.command(&sc.control, &sc.nf, t, &z),
+        };
+        if !rec.visit(t, &z, &sup, t, &fb, switched) {
+            break;
+        }
+        g0 = if !switched && t == step.t1 && z == step.y1 {
+            g1
+        } else {
+            sup.switch_function(t, &z, &sc.nf)
+        };
+    }
+    (t, z, steps)
 }
