@@ -420,63 +420,7 @@ fn build_obstacle(
 ) -> Result<(StarObstacle, Superellipse), WorldError> {
     let f = |name: &str| format!("{at}.{name}");
     let center = finite_point(&f("center"), s.center)?;
-    let forbid = |name: &str, present: bool, kind: &str| {
-        if present {
-            Err(WorldError::invalid(
-                f(name),
-                "given",
-                format!("is not used by shape {kind}; remove it"),
-            ))
-        } else {
-            Ok(())
-        }
-    };
-    let (semi_axes, exponent) = match s.shape {
-        ShapeKind::Circle => {
-            forbid("semi_axes", s.semi_axes.is_some(), "circle")?;
-            forbid("exponent", s.exponent.is_some(), "circle")?;
-            let r = s.radius.ok_or_else(|| {
-                WorldError::invalid(f("radius"), "missing", "required for shape circle")
-            })?;
-            size(&f("radius"), r)?;
-            ([r, r], 2.0)
-        }
-        ShapeKind::Ellipse | ShapeKind::Superellipse => {
-            let kind = if s.shape == ShapeKind::Ellipse {
-                "ellipse"
-            } else {
-                "superellipse"
-            };
-            forbid("radius", s.radius.is_some(), kind)?;
-            let ax = s.semi_axes.ok_or_else(|| {
-                WorldError::invalid(
-                    f("semi_axes"),
-                    "missing",
-                    format!("required for shape {kind}"),
-                )
-            })?;
-            for (k, a) in ax.iter().enumerate() {
-                size(&f(&format!("semi_axes[{k}]")), *a)?;
-            }
-            let n = if s.shape == ShapeKind::Ellipse {
-                forbid("exponent", s.exponent.is_some(), "ellipse")?;
-                2.0
-            } else {
-                let n = s.exponent.ok_or_else(|| {
-                    WorldError::invalid(f("exponent"), "missing", "required for shape superellipse")
-                })?;
-                if !n.is_finite() || !(2.0..=MAX_EXPONENT).contains(&n) {
-                    return Err(WorldError::invalid(
-                        f("exponent"),
-                        n,
-                        format!("must be a number from 2 to {MAX_EXPONENT}"),
-                    ));
-                }
-                n
-            };
-            (ax, n)
-        }
-    };
+    let (semi_axes, exponent) = axes_and_exponent(&f, s)?;
     if side == Side::Boundary && (exponent.fract() != 0.0 || exponent as i64 % 2 != 0) {
         return Err(WorldError::invalid(
             f("exponent"),
@@ -549,6 +493,71 @@ fn build_obstacle(
         },
         footprint,
     ))
+}
+
+/// The footprint's semi-axes and exponent from the fields its shape kind uses; a field the
+/// kind does not use, or one it needs and lacks, is an error naming it (`f` makes field names).
+fn axes_and_exponent(
+    f: &dyn Fn(&str) -> String,
+    s: &ShapeSpec,
+) -> Result<([f64; 2], f64), WorldError> {
+    let forbid = |name: &str, present: bool, kind: &str| {
+        if present {
+            Err(WorldError::invalid(
+                f(name),
+                "given",
+                format!("is not used by shape {kind}; remove it"),
+            ))
+        } else {
+            Ok(())
+        }
+    };
+    match s.shape {
+        ShapeKind::Circle => {
+            forbid("semi_axes", s.semi_axes.is_some(), "circle")?;
+            forbid("exponent", s.exponent.is_some(), "circle")?;
+            let r = s.radius.ok_or_else(|| {
+                WorldError::invalid(f("radius"), "missing", "required for shape circle")
+            })?;
+            size(&f("radius"), r)?;
+            Ok(([r, r], 2.0))
+        }
+        ShapeKind::Ellipse | ShapeKind::Superellipse => {
+            let kind = if s.shape == ShapeKind::Ellipse {
+                "ellipse"
+            } else {
+                "superellipse"
+            };
+            forbid("radius", s.radius.is_some(), kind)?;
+            let ax = s.semi_axes.ok_or_else(|| {
+                WorldError::invalid(
+                    f("semi_axes"),
+                    "missing",
+                    format!("required for shape {kind}"),
+                )
+            })?;
+            for (k, a) in ax.iter().enumerate() {
+                size(&f(&format!("semi_axes[{k}]")), *a)?;
+            }
+            let n = if s.shape == ShapeKind::Ellipse {
+                forbid("exponent", s.exponent.is_some(), "ellipse")?;
+                2.0
+            } else {
+                let n = s.exponent.ok_or_else(|| {
+                    WorldError::invalid(f("exponent"), "missing", "required for shape superellipse")
+                })?;
+                if !n.is_finite() || !(2.0..=MAX_EXPONENT).contains(&n) {
+                    return Err(WorldError::invalid(
+                        f("exponent"),
+                        n,
+                        format!("must be a number from 2 to {MAX_EXPONENT}"),
+                    ));
+                }
+                n
+            };
+            Ok((ax, n))
+        }
+    }
 }
 
 /// Inflated obstacles pairwise disjoint and inside the boundary; model disks likewise.

@@ -245,6 +245,33 @@ fn arrow(a: &Area, p: (i32, i32), th: f64, len: f64) -> Res {
     Ok(())
 }
 
+/// Contours of V_n on a 300² grid over the free space, at 18 quantiles of its values there,
+/// each with its colour.
+fn contours(world: &World, nf: &NavigationFunction) -> Vec<(HSLColor, Vec<Seg>)> {
+    let (lo, hi) = world.bounds();
+    let n = 300;
+    let h = (hi - lo) / n as f64;
+    let mut v = vec![f64::NAN; (n + 1) * (n + 1)];
+    for i in 0..=n {
+        for j in 0..=n {
+            let p = lo + h.component_mul(&Vector2::new(i as f64, j as f64));
+            if world.is_free(&p) {
+                v[i * (n + 1) + j] = nf.vn(&p);
+            }
+        }
+    }
+    let mut sorted: Vec<f64> = v.iter().copied().filter(|x| x.is_finite()).collect();
+    sorted.sort_by(f64::total_cmp);
+    let levels = 18;
+    (1..=levels)
+        .map_while(|k| sorted.get(k * sorted.len() / (levels + 1)).map(|&l| (k, l)))
+        .map(|(k, l)| {
+            let color = level_color((k - 1) as f64 / (levels - 1) as f64);
+            (color, contour(&v, n, lo, h, l))
+        })
+        .collect()
+}
+
 fn draw_world(
     root: &Area,
     world: &World,
@@ -298,28 +325,8 @@ fn draw_world(
         }
     }
 
-    // Contours of V_n on a grid over the free space, at quantiles of its values there.
-    let n = 300;
-    let h = (hi - lo) / n as f64;
-    let mut v = vec![f64::NAN; (n + 1) * (n + 1)];
-    for i in 0..=n {
-        for j in 0..=n {
-            let p = lo + h.component_mul(&Vector2::new(i as f64, j as f64));
-            if world.is_free(&p) {
-                v[i * (n + 1) + j] = nf.vn(&p);
-            }
-        }
-    }
-    let mut sorted: Vec<f64> = v.iter().copied().filter(|x| x.is_finite()).collect();
-    sorted.sort_by(f64::total_cmp);
-    let levels = 18;
-    for k in 1..=levels {
-        let Some(&l) = sorted.get(k * sorted.len() / (levels + 1)) else {
-            break;
-        };
-        let color = level_color((k - 1) as f64 / (levels - 1) as f64);
-        let segs = contour(&v, n, lo, h, l).into_iter();
-        chart.draw_series(segs.map(|s| PathElement::new(s, color)))?;
+    for (color, segs) in contours(world, nf) {
+        chart.draw_series(segs.into_iter().map(|s| PathElement::new(s, color)))?;
     }
 
     for (k, run) in runs.iter().enumerate() {
@@ -339,26 +346,42 @@ fn draw_world(
     }
     arrow(&root, px(goal.x, goal.y), goal.z, len)?;
     mark(&root, Mark::Goal, px(goal.x, goal.y))?;
-    let label = (FONT, 16).into_font().color(&SADDLE);
     for c in critical {
-        let p = px(c.x, c.y);
-        match c.kind {
-            K::Saddle => {
-                let text = format!("θs = {:.2}", c.theta_s.unwrap_or(f64::NAN));
-                let (w, h) = root.estimate_text_size(&text, &label)?;
-                let (x, y) = (p.0 + 8, p.1 - h as i32 - 12);
-                let bg = WHITE.mix(0.85).filled();
-                root.draw(&Rectangle::new([(x, y), (x + w as i32 + 6, p.1 - 6)], bg))?;
-                root.draw(&Text::new(text, (x + 3, y + 3), label.clone()))?;
-                mark(&root, Mark::Saddle, p)?;
-            }
-            K::LocalMinimum => mark(&root, Mark::Minimum, p)?,
-            K::Maximum | K::Degenerate => mark(&root, Mark::Other, p)?,
-            K::Goal => {}
-        }
+        mark_critical(root, c, px(c.x, c.y))?;
     }
 
-    // Legend strip under the chart.
+    world_legend(&legend, critical, runs.len(), inflated, start.is_some())
+}
+
+/// A critical point's mark at pixel `p` (a saddle with its θ_s).
+fn mark_critical(root: &Area, c: &CriticalPoint, p: (i32, i32)) -> Res {
+    let label = (FONT, 16).into_font().color(&SADDLE);
+    match c.kind {
+        K::Saddle => {
+            let text = format!("θs = {:.2}", c.theta_s.unwrap_or(f64::NAN));
+            let (w, h) = root.estimate_text_size(&text, &label)?;
+            let (x, y) = (p.0 + 8, p.1 - h as i32 - 12);
+            let bg = WHITE.mix(0.85).filled();
+            root.draw(&Rectangle::new([(x, y), (x + w as i32 + 6, p.1 - 6)], bg))?;
+            root.draw(&Text::new(text, (x + 3, y + 3), label.clone()))?;
+            mark(root, Mark::Saddle, p)?;
+        }
+        K::LocalMinimum => mark(root, Mark::Minimum, p)?,
+        K::Maximum | K::Degenerate => mark(root, Mark::Other, p)?,
+        K::Goal => {}
+    }
+    Ok(())
+}
+
+/// The legend strip under the world chart: contours, obstacles, the kinds of critical points
+/// present, the runs, start and goal.
+fn world_legend(
+    legend: &Area,
+    critical: &[CriticalPoint],
+    runs: usize,
+    inflated: bool,
+    start: bool,
+) -> Res {
     let has = |k: &[K]| critical.iter().any(|c| k.contains(&c.kind));
     let contours = Mark::Line(level_color(0.5).stroke_width(2));
     let mut items: Vec<(String, Mark)> = vec![("V_n contours".into(), contours)];
@@ -374,15 +397,15 @@ fn draw_world(
             items.push((name.into(), m));
         }
     }
-    for k in 0..runs.len().min(if runs.len() > 3 { 1 } else { 3 }) {
-        let name = match runs.len() {
+    for k in 0..runs.min(if runs > 3 { 1 } else { 3 }) {
+        let name = match runs {
             1 => "path".into(),
             2 | 3 => format!("run {}", k + 1),
             m => format!("{m} runs"),
         };
         items.push((name, Mark::Line(run_color(k).stroke_width(3))));
     }
-    if start.is_some() {
+    if start {
         items.push(("start".into(), Mark::Start));
     }
     items.push(("goal".into(), Mark::Goal));

@@ -10,7 +10,7 @@ use super::msg::std_msgs::{ColorRGBA, Float64, Header, String as RosString};
 use super::msg::std_srvs::{Trigger, TriggerResponse};
 use super::msg::visualization_msgs::{Marker, MarkerArray};
 use super::msg::RosServiceType;
-use super::params::{self, ParamExt, ParamSpec};
+use super::params::{self, ParamSpec};
 use super::{
     best_effort, latched, relative_name, reliable, report, LoopStats, NodeArgs, RosClock, RosError,
 };
@@ -107,18 +107,8 @@ pub fn configure(args: &NodeArgs) -> Result<NavigatorSetup, RosError> {
     let node_name = NodeName::new(&ns, &args.node_name)
         .map_err(RosError::dds(format!("node name '{}'", args.node_name)))?;
     let fqn = node_name.fully_qualified_name();
-    let specs = specs();
-    let mut file = match &args.params_file {
-        Some(p) => params::load_file(p, &fqn, &specs)?,
-        None => Vec::new(),
-    };
-    params::apply_overrides(&mut file, &args.overrides, &specs)?;
-    let use_sim_time = file.iter().any(|(n, v)| n == "use_sim_time" && v.bool());
-    let mut p = NavigatorParams::default();
-    params::apply(&mut p, &file)?;
-    if let Some(w) = &args.world {
-        p.world_file = w.display().to_string();
-    }
+    let (p, values) = params::node_values::<NavigatorParams>(args, &fqn)?;
+    let use_sim_time = params::use_sim_time(&values);
     if p.world_file.is_empty() {
         return Err(RosError::setting(
             "parameter world_file",

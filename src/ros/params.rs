@@ -57,6 +57,36 @@ impl ParamSpec {
     }
 }
 
+/// A node's parameters at start-up: `T`'s defaults, then the parameter file's sections for
+/// the node `fqn`, then `--world` (as `world_file`), then the `-p` overrides, each value
+/// checked by its definition. Also returns the values given (for `use_sim_time`).
+pub fn node_values<T: Parameters>(
+    args: &super::NodeArgs,
+    fqn: &str,
+) -> Result<(T, Vec<(String, ParameterValue)>), RosError> {
+    let specs = specs_of::<T>();
+    let mut values = match &args.params_file {
+        Some(p) => load_file(p, fqn, &specs)?,
+        None => Vec::new(),
+    };
+    if let Some(w) = &args.world {
+        values.retain(|(n, _)| n != "world_file");
+        values.push((
+            "world_file".into(),
+            ParameterValue::String(w.display().to_string()),
+        ));
+    }
+    apply_overrides(&mut values, &args.overrides, &specs)?;
+    let mut t = T::default();
+    apply(&mut t, &values)?;
+    Ok((t, values))
+}
+
+/// Whether the values given set `use_sim_time`.
+pub fn use_sim_time(values: &[(String, ParameterValue)]) -> bool {
+    values.iter().any(|(n, v)| n == "use_sim_time" && v.bool())
+}
+
 /// Changes of a running node's parameters, each checked already: (name, value).
 pub type Changes = mpsc::Receiver<(String, ParameterValue)>;
 
@@ -242,7 +272,7 @@ pub fn spec<'a>(specs: &'a [ParamSpec], name: &str) -> Result<&'a ParamSpec, Par
 }
 
 /// `use_sim_time`, which every node has and no definition declares: a bool.
-fn use_sim_time(v: &Yaml, text: impl ToString) -> Result<ParameterValue, RosError> {
+fn sim_time_value(v: &Yaml, text: impl ToString) -> Result<ParameterValue, RosError> {
     match v {
         Yaml::Bool(b) => Ok(ParameterValue::Boolean(*b)),
         _ => Err(RosError::setting(
@@ -381,7 +411,7 @@ pub fn parse_file(
         flatten("", p, &mut flat);
         for (name, v) in flat {
             if name == "use_sim_time" {
-                out.push((name, use_sim_time(&v, format!("{v:?}"))?));
+                out.push((name, sim_time_value(&v, format!("{v:?}"))?));
                 continue;
             }
             let pv = validate(spec(specs, &name)?, &to_param(&name, &v)?)?;
@@ -499,7 +529,7 @@ impl RosArgs {
                 reason: format!("not a YAML value: {e}"),
             })?;
             if name == "use_sim_time" {
-                out.push((name.clone(), use_sim_time(&v, text)?));
+                out.push((name.clone(), sim_time_value(&v, text)?));
                 continue;
             }
             out.push((

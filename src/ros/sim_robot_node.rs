@@ -186,28 +186,13 @@ pub struct SimRobotSetup {
 /// Reads the parameter file, applies `--world` and the overrides, loads the world and checks
 /// the start: every check that needs no DDS, so bad input is reported before a participant starts.
 pub fn configure(args: &NodeArgs) -> Result<SimRobotSetup, RosError> {
-    let specs = specs();
     let ns = namespace(&args.namespace)?;
     let node_name = NodeName::new(&ns, &args.node_name)
         .map_err(RosError::dds(format!("node name '{}'", args.node_name)))?;
     let fqn = node_name.fully_qualified_name();
 
-    // Parameter values: defaults, then the file, then --world, then the overrides.
-    let mut values = match &args.params_file {
-        Some(p) => params::load_file(p, &fqn, &specs)?,
-        None => Vec::new(),
-    };
-    if let Some(w) = &args.world {
-        values.retain(|(n, _)| n != "world_file");
-        values.push((
-            "world_file".into(),
-            ParameterValue::String(w.display().to_string()),
-        ));
-    }
-    params::apply_overrides(&mut values, &args.overrides, &specs)?;
-    let mut config = SimRobotConfig::default();
-    params::apply(&mut config, &values)?;
-    let use_sim_time = values.iter().any(|(n, v)| n == "use_sim_time" && v.bool());
+    let (config, values) = params::node_values::<SimRobotConfig>(args, &fqn)?;
+    let use_sim_time = params::use_sim_time(&values);
     if config.odom_rate > config.physics_rate {
         return Err(RosError::setting(
             "parameter odom_rate",

@@ -211,6 +211,10 @@ impl Dopri5 {
     /// Integrates backwards when `t_stop < t`; `t_stop == t` gives a zero-length step.
     /// Err if the step size underflows (h < 1e-14 * max(1, |t|)) or f returns a non-finite
     /// value (at the current point, or in trial stages that persist down to underflow).
+    ///
+    /// Longer than most functions here, on purpose: the trial-step loop is the method itself
+    /// (seven stages of the Dormand–Prince tableau, the error norm, the step-size controller),
+    /// and split up it would no longer read against Hairer's `dopri5.f`.
     pub fn step<F: FnMut(f64, &Vector3<f64>) -> Vector3<f64>>(
         &mut self,
         f: &mut F,
