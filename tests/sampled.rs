@@ -207,8 +207,7 @@ fn a_goal_with_spurious_minima_gets_a_larger_kappa() {
     assert!(
         sc.critical
             .warnings
-            .iter()
-            .any(|w| *w == Warning::KappaRaised { from: 2.0, to: 3.0 }),
+            .contains(&Warning::KappaRaised { from: 2.0, to: 3.0 }),
         "{:?}",
         sc.critical.warnings
     );

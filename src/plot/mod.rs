@@ -341,11 +341,11 @@ fn draw_world(
     let px = |x: f64, y: f64| chart.backend_coord(&(x, y));
     let len = 0.05 * (hi - lo).max() / scale;
     if let Some(s) = start {
-        arrow(&root, px(s.x, s.y), s.z, len)?;
-        mark(&root, Mark::Start, px(s.x, s.y))?;
+        arrow(root, px(s.x, s.y), s.z, len)?;
+        mark(root, Mark::Start, px(s.x, s.y))?;
     }
-    arrow(&root, px(goal.x, goal.y), goal.z, len)?;
-    mark(&root, Mark::Goal, px(goal.x, goal.y))?;
+    arrow(root, px(goal.x, goal.y), goal.z, len)?;
+    mark(root, Mark::Goal, px(goal.x, goal.y))?;
     for c in critical {
         mark_critical(root, c, px(c.x, c.y))?;
     }
@@ -419,7 +419,7 @@ fn world_legend(
     let gap = (free / items.len() as i32).clamp(6, 22);
     let mut x = (SIZE.0 as i32 - widths.iter().sum::<i32>() - gap * items.len() as i32) / 2;
     for ((text, m), w) in items.iter().zip(&widths) {
-        mark(&legend, *m, (x + 12, 18))?;
+        mark(legend, *m, (x + 12, 18))?;
         legend.draw(&Text::new(text.clone(), (x + 30, 11), font.clone()))?;
         x += w + gap;
     }
