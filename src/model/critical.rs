@@ -372,11 +372,9 @@ fn warnings(
     grid: &Grid,
     points: &[CriticalPoint],
 ) -> Vec<Warning> {
-    let free = grid.free;
-    let (outside, folded) = (grid.outside, grid.folded);
+    let (free, lambda_s) = (grid.free, nf.params().lambda_s);
     let mut warnings = Vec::new();
-    let lambda_s = nf.params().lambda_s;
-    if let (points, Some(p)) = outside {
+    if let (points, Some(p)) = grid.outside {
         let at = [p.x, p.y];
         warnings.push(Warning::MapLeavesModelWorld {
             points,
@@ -385,7 +383,7 @@ fn warnings(
             lambda_s,
         });
     }
-    if let (points, Some(p)) = folded {
+    if let (points, Some(p)) = grid.folded {
         let at = [p.x, p.y];
         warnings.push(Warning::MapFolds {
             points,

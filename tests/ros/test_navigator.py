@@ -435,15 +435,21 @@ def test_parameters_list_get_set_refuse(nodes, peer, tmp_path):
 READ_ONLY = {"world_file", "world_frame", "control_rate", "control_trigger", "stamped_cmd_vel"}
 
 
-@pytest.mark.time_limit(60)
-def test_parameters_are_described(nodes, peer):
-    """`ros2 param describe`: each parameter's description, type, read-only flag and rule, as navfield defines them."""
+def navigator_parameters(nodes, peer):
+    """A Case 2 navigator's parameter client, once its services answer, and its 23 parameter names."""
     nodes.navigator(CASE2)
     peer.discover(nodes.running_nodes())
     client = AsyncParameterClient(peer.node, "/navigator")
     peer.wait_for(client.services_are_ready, 20, "the navigator's parameter services are not there")
     names = peer.wait_future(client.list_parameters(), 10, "list_parameters").result.names
     assert len(names) == 23, names
+    return client, names
+
+
+@pytest.mark.time_limit(60)
+def test_parameters_are_described(nodes, peer):
+    """`ros2 param describe`: each parameter's description, type, read-only flag and rule, as navfield defines them."""
+    client, names = navigator_parameters(nodes, peer)
     described = {}
     # One name per request: replies above ~1.7 kB do not reach rclpy (the xfail below).
     for name in names:
@@ -467,12 +473,7 @@ def test_parameters_are_described(nodes, peer):
 @pytest.mark.time_limit(60)
 def test_describe_all_navigator_parameters(nodes, peer):
     """What `rqt_reconfigure` and `ros2 param dump` ask for: every parameter's descriptor in one request."""
-    nodes.navigator(CASE2)
-    peer.discover(nodes.running_nodes())
-    client = AsyncParameterClient(peer.node, "/navigator")
-    peer.wait_for(client.services_are_ready, 20, "the navigator's parameter services are not there")
-    names = peer.wait_future(client.list_parameters(), 10, "list_parameters").result.names
-    assert len(names) == 23, names
+    client, names = navigator_parameters(nodes, peer)
     r = peer.wait_future(client.describe_parameters(names), 5, "describe_parameters for all 23 parameters")
     assert [d.name for d in r.descriptors] == names
 
