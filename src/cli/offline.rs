@@ -165,7 +165,9 @@ pub fn world(world: &Path, goal: Option<State>, plot: Option<&Path>) -> Result<(
     let g = goal_of(&w, goal)?;
     let nf = NavigationFunction::new(&w, Point2::new(g.x, g.y))
         .map_err(|e| bad(format!("{}: {e}", world.display())))?;
+    let started = std::time::Instant::now();
     let report = critical_points(&w, &nf, g.z);
+    let certificate = navfield::model::certificate::certify(&w, &nf, &report, started);
     if let Some(p) = plot {
         plot::world_plot(p, &w, &nf, &report.points, &[], w.start.as_ref(), &g)
             .map_err(|e| Failure(1, e.to_string()))?;
@@ -175,6 +177,7 @@ pub fn world(world: &Path, goal: Option<State>, plot: Option<&Path>) -> Result<(
         "goal": [g.x, g.y, g.z],
         "critical_points": report.points,
         "warnings": report.warnings,
+        "certificate": certificate,
     }));
     Ok(())
 }
