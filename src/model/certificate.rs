@@ -42,7 +42,8 @@ pub enum CheckName {
     Degenerate,
     /// Along rays normal to every surface, V_n rises towards the obstacle through its s_i layer.
     SurfaceValleys,
-    /// ‖∇V_n‖ away from the critical points is large enough to arrive within t_max.
+    /// ‖∇V_n‖ away from the critical points, and V's curvature at the goal, are large enough
+    /// to arrive within t_max.
     Flatness,
 }
 
@@ -109,8 +110,19 @@ impl Certificate {
 pub const FLATNESS_GRID: usize = 100;
 /// Points closer than this (m) to a critical point are not judged for flatness.
 pub const FLATNESS_EXEMPTION: f64 = 0.5;
-/// The smallest ‖∇V_n‖ allowed away from the critical points.
-pub const FLATNESS_BOUND: f64 = 1e-3;
+/// The gain α and the time limit t_max the flatness bounds are made for: the defaults of the
+/// control law (eq 42) and of the offline runs.
+pub const DESIGN_ALPHA: f64 = 10.0;
+/// See [`DESIGN_ALPHA`], s.
+pub const DESIGN_T_MAX: f64 = 400.0;
+/// The smallest ‖∇V_n‖ allowed away from the critical points: there the law moves the robot at
+/// about α‖∇V_n‖, so the bound is 1 cm/s at α = [`DESIGN_ALPHA`], at which a 4 m stretch takes
+/// the whole [`DESIGN_T_MAX`].
+pub const FLATNESS_BOUND: f64 = 0.01 / DESIGN_ALPHA;
+/// The smallest eigenvalue of the Hessian of V at the goal allowed: near the goal the error
+/// decays like exp(-α λ t), and going from 1 m to the 0.01 m tolerance (a factor e^4.6) must
+/// take at most half of [`DESIGN_T_MAX`].
+pub const GOAL_CURVATURE_BOUND: f64 = 2.0 * 4.605_170_185_988_091 / (DESIGN_ALPHA * DESIGN_T_MAX);
 
 /// The smallest ‖∇V_n‖ on a grid of free points at least [`FLATNESS_EXEMPTION`] from every
 /// critical point in `points`: its value, where, and the 1 % quantile.
@@ -396,10 +408,14 @@ mod tests {
     #[test]
     fn a_flat_field_and_a_broken_map_fail_their_checks() {
         let goal = [4.0, 2.0, std::f64::consts::FRAC_PI_2];
-        // κ = 2: ‖∇V_n‖ ~ 1e-4 half a metre from the goal; robots creep.
+        // κ = 2: ‖∇V_n‖ ~ 1e-4 half a metre from the goal; robots creep (0 of 200 arrive).
         let c = certificate(ROOM, goal, Some((2.0, 1e8)));
         let f = check(&c, CheckName::Flatness);
         assert!(!f.passed && f.figure < FLATNESS_BOUND, "{f:?}");
+        // κ = 6: the goal is steep, the rest flat (‖∇V_n‖ ~ 3e-7 near a wall).
+        let c = certificate(ROOM, goal, Some((6.0, 1e8)));
+        let f = check(&c, CheckName::Flatness);
+        assert!(!f.passed && f.figure < 1e-5, "{f:?}");
         // λ_s = 1e6 is too small for four obstacles: r̂ leaves the model world.
         let c = certificate(ROOM, goal, Some((4.0, 1e6)));
         assert!(!check(&c, CheckName::ModelWorld).passed);
