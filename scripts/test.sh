@@ -22,10 +22,14 @@ phase() {
 }
 # The rclpy venv (mostly downloads) is made while cargo compiles; its log is shown if it fails.
 venv_log=$(mktemp)
-t_venv=$(date +%s)
-scripts/setup_ros_python.sh >"$venv_log" 2>&1 &
+venv_time=$(mktemp)
+(
+  t0=$(date +%s)
+  scripts/setup_ros_python.sh
+  echo "$(( $(date +%s) - t0 ))" >"$venv_time"
+) >"$venv_log" 2>&1 &
 venv_pid=$!
-trap 'kill "$venv_pid" 2>/dev/null || true; rm -f "$venv_log"' EXIT
+trap 'kill "$venv_pid" 2>/dev/null || true; rm -f "$venv_log" "$venv_time"' EXIT
 
 # One feature set for the build and the tests (Cargo.toml says how), so the tests compile only
 # the test harnesses and the dev-dependencies on top of the build.
@@ -40,7 +44,7 @@ if ! wait "$venv_pid"; then
   echo "test.sh: scripts/setup_ros_python.sh failed" >&2
   exit 1
 fi
-echo "test.sh: scripts/setup_ros_python.sh (alongside cargo) took $(( $(date +%s) - t_venv )) s" >&2
+echo "test.sh: scripts/setup_ros_python.sh (alongside cargo) took $(cat "$venv_time") s" >&2
 
 # The rclpy suite. No test collected (pytest's exit 5) is a failure, not a pass.
 status=0
