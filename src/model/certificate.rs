@@ -172,18 +172,33 @@ pub fn certify(
     critical: &CriticalReport,
     started: std::time::Instant,
 ) -> Certificate {
-    let mut checks = Vec::new();
-    let mut check = |name: CheckName, passed: bool, figure: f64, detail: String| {
-        checks.push(Check {
-            name,
-            passed,
-            decisive: name.decisive(),
-            figure,
-            detail,
-        })
-    };
-    let (mut outside, mut folded) = (None, None);
-    let mut morse = None;
+    let mut checks = critical_checks(world, critical);
+    checks.push(valley_check(world, nf, critical));
+    checks.push(flatness_check(world, nf, critical));
+    let p = nf.params();
+    Certificate {
+        passed: checks.iter().all(|c| c.passed || !c.decisive),
+        kappa: p.kappa,
+        lambda_s: p.lambda_s,
+        checks,
+        ms: started.elapsed().as_secs_f64() * 1e3,
+    }
+}
+
+fn check(name: CheckName, passed: bool, figure: f64, detail: String) -> Check {
+    Check {
+        name,
+        passed,
+        decisive: name.decisive(),
+        figure,
+        detail,
+    }
+}
+
+/// The checks that the critical-point search decides: the map on the grid, the minima, the
+/// Morse count and degenerate points.
+fn critical_checks(world: &World, critical: &CriticalReport) -> Vec<Check> {
+    let (mut outside, mut folded, mut morse) = (None, None, None);
     for w in &critical.warnings {
         match w {
             Warning::MapLeavesModelWorld { points, free, .. } => {
@@ -194,57 +209,52 @@ pub fn certify(
             _ => {}
         }
     }
-    let map = |m: Option<(usize, usize, &Warning)>| match m {
-        Some((n, free, w)) => (false, n as f64 / free.max(1) as f64, w.to_string()),
-        None => (true, 0.0, "none".to_string()),
+    let map = |name, m: Option<(usize, usize, &Warning)>| match m {
+        Some((n, free, w)) => check(name, false, n as f64 / free.max(1) as f64, w.to_string()),
+        None => check(name, true, 0.0, "none".into()),
     };
-    let (ok, f, d) = map(outside);
-    check(CheckName::ModelWorld, ok, f, d);
-    let (ok, f, d) = map(folded);
-    check(CheckName::MapFold, ok, f, d);
-    let minima: Vec<String> = critical
-        .points
-        .iter()
-        .filter(|p| p.kind == CriticalKind::LocalMinimum)
-        .map(|p| format!("({:.3}, {:.3})", p.x, p.y))
-        .collect();
-    let detail = match minima.is_empty() {
-        true => "the goal only".to_string(),
-        false => format!("besides the goal: {}", minima.join(", ")),
+    let of = |kind: CriticalKind| -> Vec<String> {
+        let at = critical.points.iter().filter(|p| p.kind == kind);
+        at.map(|p| format!("({:.3}, {:.3})", p.x, p.y)).collect()
     };
-    check(
-        CheckName::Minima,
-        minima.is_empty(),
-        minima.len() as f64,
-        detail,
-    );
+    let (minima, degenerate) = (of(CriticalKind::LocalMinimum), of(CriticalKind::Degenerate));
     let expected = Warning::expected_morse_count(world.inner().len());
-    let (found, detail) = match morse {
+    let (found, morse) = match morse {
         Some((found, w)) => (found, w.to_string()),
         None => (expected, format!("{expected}, as expected")),
     };
-    check(
-        CheckName::MorseCount,
-        found == expected,
-        found as f64,
-        detail,
-    );
-    let degenerate: Vec<String> = critical
-        .points
-        .iter()
-        .filter(|p| p.kind == CriticalKind::Degenerate)
-        .map(|p| format!("({:.3}, {:.3})", p.x, p.y))
-        .collect();
-    let detail = match degenerate.is_empty() {
-        true => "none".to_string(),
-        false => degenerate.join(", "),
-    };
-    check(
-        CheckName::Degenerate,
-        degenerate.is_empty(),
-        degenerate.len() as f64,
-        detail,
-    );
+    vec![
+        map(CheckName::ModelWorld, outside),
+        map(CheckName::MapFold, folded),
+        check(
+            CheckName::Minima,
+            minima.is_empty(),
+            minima.len() as f64,
+            match minima.is_empty() {
+                true => "the goal only".into(),
+                false => format!("besides the goal: {}", minima.join(", ")),
+            },
+        ),
+        check(
+            CheckName::MorseCount,
+            found == expected,
+            found as f64,
+            morse,
+        ),
+        check(
+            CheckName::Degenerate,
+            degenerate.is_empty(),
+            degenerate.len() as f64,
+            match degenerate.is_empty() {
+                true => "none".into(),
+                false => degenerate.join(", "),
+            },
+        ),
+    ]
+}
+
+/// [`CheckName::SurfaceValleys`]: the number of failing rays; the deepest fall in words.
+fn valley_check(world: &World, nf: &NavigationFunction, critical: &CriticalReport) -> Check {
     let saddles: Vec<Point2<f64>> = critical.saddles().map(|p| p.position()).collect();
     let mut valleys = surface_valleys(world, nf, &saddles);
     valleys.sort_by(|a, b| b.depth.total_cmp(&a.depth));
@@ -262,31 +272,33 @@ pub fn certify(
             v.o
         ),
     };
-    check(
-        CheckName::SurfaceValleys,
-        valleys.is_empty(),
-        valleys.len() as f64,
-        detail,
-    );
+    let n = valleys.len();
+    check(CheckName::SurfaceValleys, n == 0, n as f64, detail)
+}
+
+/// [`CheckName::Flatness`]: the smallest ‖∇V_n‖ away from the critical points against
+/// [`FLATNESS_BOUND`], and the smallest Hessian eigenvalue at the goal against
+/// [`GOAL_CURVATURE_BOUND`]; the figure is the former.
+fn flatness_check(world: &World, nf: &NavigationFunction, critical: &CriticalReport) -> Check {
     let points: Vec<Point2<f64>> = critical.points.iter().map(|p| p.position()).collect();
     let (g, at, q) = flattest(world, nf, &points);
-    check(
-        CheckName::Flatness,
-        g >= FLATNESS_BOUND,
-        g,
-        format!(
-            "min ‖∇V_n‖ {g:.2e} at ({:.3}, {:.3}); 1 % quantile {q:.2e}",
-            at.x, at.y
-        ),
+    let curvature = critical
+        .points
+        .iter()
+        .find(|p| p.kind == CriticalKind::Goal)
+        .map_or(f64::NAN, |p| {
+            p.hessian_eigenvalues
+                .iter()
+                .copied()
+                .fold(f64::INFINITY, f64::min)
+        });
+    let detail = format!(
+        "min ‖∇V_n‖ {g:.2e} (bound {FLATNESS_BOUND:.0e}) at ({:.3}, {:.3}), 1 % quantile {q:.2e}; \
+         smallest Hessian eigenvalue at the goal {curvature:.2e} (bound {GOAL_CURVATURE_BOUND:.1e})",
+        at.x, at.y
     );
-    let p = nf.params();
-    Certificate {
-        passed: checks.iter().all(|c| c.passed || !c.decisive),
-        kappa: p.kappa,
-        lambda_s: p.lambda_s,
-        checks,
-        ms: started.elapsed().as_secs_f64() * 1e3,
-    }
+    let passed = g >= FLATNESS_BOUND && curvature >= GOAL_CURVATURE_BOUND;
+    check(CheckName::Flatness, passed, g, detail)
 }
 
 /// Rays normal to every obstacle surface ([`VALLEY_RAYS`] each) along which V_n does not rise
@@ -412,6 +424,7 @@ mod tests {
         let c = certificate(ROOM, goal, Some((2.0, 1e8)));
         let f = check(&c, CheckName::Flatness);
         assert!(!f.passed && f.figure < FLATNESS_BOUND, "{f:?}");
+        assert!(f.detail.contains("at the goal 3.97e-4"), "{f:?}");
         // κ = 6: the goal is steep, the rest flat (‖∇V_n‖ ~ 3e-7 near a wall).
         let c = certificate(ROOM, goal, Some((6.0, 1e8)));
         let f = check(&c, CheckName::Flatness);
