@@ -34,11 +34,11 @@ trap 'kill "$venv_pid" 2>/dev/null || true; rm -f "$venv_log" "$venv_time"' EXIT
 # One feature set for the build and the tests (Cargo.toml says how), so the tests compile only
 # the test harnesses and the dev-dependencies on top of the build.
 phase cargo build --release --locked
-# The core alone (model, control, sim) compiles, tests included, with no ros2-client, rustdds,
-# tokio, plotters or clap. Its tests run in the full build below: no code of the core depends
-# on a feature, and `cargo test --no-default-features --lib` would build the core's
-# dependencies a second time (their features differ without the middleware), ~100 s more.
-phase cargo check --release --locked --no-default-features --lib --tests
+# The core alone (model, control, sim): no ros2-client, rustdds, tokio, plotters or clap.
+# (Its dependencies are built a second time here, with the fewer features they have without
+# the middleware; `cargo check` instead saved nothing overall: the dev-dependencies it leaves
+# unbuilt are then built by the full `cargo test`.)
+phase cargo test --release --locked --no-default-features --lib
 phase cargo test --release --locked
 phase cargo bench --locked --bench core -- --test  # each benchmark once: a smoke test, no timing
 
