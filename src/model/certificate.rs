@@ -133,7 +133,7 @@ pub fn flattest(
 ) -> (f64, Point2<f64>, f64) {
     let (lo, hi) = world.bounds();
     let h = (hi - lo) / FLATNESS_GRID as f64;
-    let mut g: Vec<(f64, Point2<f64>)> = (0..=FLATNESS_GRID * FLATNESS_GRID + 2 * FLATNESS_GRID)
+    let mut g: Vec<(f64, Point2<f64>)> = (0..(FLATNESS_GRID + 1).pow(2))
         .into_par_iter()
         .filter_map(|k| {
             let (i, j) = (k / (FLATNESS_GRID + 1), k % (FLATNESS_GRID + 1));
