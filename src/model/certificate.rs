@@ -405,6 +405,29 @@ mod tests {
     }
 
     #[test]
+    fn a_degenerate_point_fails_its_check() {
+        let w = World::from_yaml(CASE1).unwrap();
+        let nf = NavigationFunction::new(&w, Point2::origin()).unwrap();
+        let mut critical = critical_points(&w, &nf, 0.0);
+        let degenerate = |c: &CriticalReport| {
+            let checks = critical_checks(&w, c);
+            checks
+                .into_iter()
+                .find(|k| k.name == CheckName::Degenerate)
+                .unwrap()
+        };
+        assert!(degenerate(&critical).passed);
+        let mut p = critical.points[1].clone();
+        p.kind = CriticalKind::Degenerate;
+        critical.points.push(p);
+        let d = degenerate(&critical);
+        assert!(
+            !d.passed && d.figure == 1.0 && d.detail.contains("(-3."),
+            "{d:?}"
+        );
+    }
+
+    #[test]
     fn the_rooms_desk_valley_is_caught_with_its_old_values() {
         let c = certificate(ROOM, [4.0, 2.0, std::f64::consts::FRAC_PI_2], None);
         assert!(!c.passed);
@@ -432,14 +455,11 @@ mod tests {
         // λ_s = 1e6 is too small for four obstacles: r̂ leaves the model world.
         let c = certificate(ROOM, goal, Some((4.0, 1e6)));
         assert!(!check(&c, CheckName::ModelWorld).passed);
-        // With λ_s = 1e9 the room's Morse count is off by one at κ = 4 (a critical point next
-        // to the quartic walls is missed or not Morse), and κ = 6 has degenerate points.
+        // With λ_s = 1e9 the room's Morse count is off by one at κ = 4: the saddle in the
+        // desk's valley lies closer to its surface than the search's thinnest layer.
         let c = certificate(ROOM, goal, Some((4.0, 1e9)));
         let m = check(&c, CheckName::MorseCount);
         assert!(!m.passed && m.figure == -2.0, "{m:?}");
-        let c = certificate(ROOM, goal, Some((6.0, 1e9)));
-        let d = check(&c, CheckName::Degenerate);
-        assert!(!d.passed && d.figure >= 1.0, "{d:?}");
         // Goal (1, -2) of Case 2 has two spurious minima with κ = 2.
         let c = certificate(CASE2, [1.0, -2.0, 2.5], None);
         let m = check(&c, CheckName::Minima);

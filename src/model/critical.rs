@@ -197,8 +197,12 @@ const GRID: usize = 160;
 /// Newton iterations per seed.
 const NEWTON_ITERS: usize = 60;
 /// Distances of the seed layers from each obstacle surface, m.
-const LAYERS: [f64; 1] = [1e-3];
-/// Seeds per layer.
+const LAYERS: [f64; 7] = [1e-4, 3e-4, 1e-3, 3e-3, 1e-2, 3e-2, 8e-2];
+/// Seeds on each side of a flagged layer point.
+const SEED_SPREAD: usize = 1;
+/// Critical points with 1 − V_n below this are rounding on an obstacle surface, not points.
+const ON_SURFACE: f64 = 1e-9;
+/// Points per layer.
 const LAYER_POINTS: usize = 360;
 
 /// Finds every critical point of V_n in free space.
@@ -212,7 +216,7 @@ pub fn critical_points(
 ) -> CriticalReport {
     let grid = Grid::sample(world, nf);
     let mut seeds = grid.gradient_minima();
-    seeds.extend(surface_seeds(world));
+    seeds.extend(surface_seeds(world, nf));
     let found = refine(world, nf, &seeds, grid.step.norm());
 
     let d = Vector2::new(goal_heading.cos(), goal_heading.sin());
@@ -320,25 +324,83 @@ impl Grid {
     }
 }
 
-/// A layer around each obstacle surface: saddles can lie within about 1 mm of one.
-fn surface_seeds(world: &World) -> Vec<Point2<f64>> {
+/// ∇V_n at one point of a seed layer, split along the surface.
+#[derive(Clone, Copy)]
+struct LayerPoint {
+    p: Point2<f64>,
+    norm: f64,
+    /// Along the tangent.
+    along: f64,
+    /// Along the normal into free space.
+    across: f64,
+}
+
+/// Layers around each obstacle surface, where saddles can lie within millimetres of one: the
+/// layer points where ∇V_n turns normal to the surface (its tangential part changes sign), where
+/// ‖∇V_n‖ is a local minimum along the layer, and where its normal part changes sign from one
+/// layer to the next (the floor of a valley along the surface lies between), with
+/// [`SEED_SPREAD`] neighbours on each side.
+fn surface_seeds(world: &World, nf: &NavigationFunction) -> Vec<Point2<f64>> {
     let mut seeds = Vec::new();
     for o in world.obstacles.iter() {
         let out = match o.side {
             Side::Inner => 1.0,
             Side::Boundary => -1.0,
         };
-        for k in 0..LAYER_POINTS {
-            let b = o
-                .shape
-                .boundary_point(2.0 * PI * k as f64 / LAYER_POINTS as f64);
-            let n = o.shape.normal(&b);
-            for d in LAYERS {
-                let p = b + n * (out * d);
-                if world.is_free(&p) {
-                    seeds.push(p);
+        let rings: Vec<Vec<Option<LayerPoint>>> = LAYERS
+            .iter()
+            .map(|d| {
+                (0..LAYER_POINTS)
+                    .into_par_iter()
+                    .map(|k| {
+                        let b = o
+                            .shape
+                            .boundary_point(2.0 * PI * k as f64 / LAYER_POINTS as f64);
+                        let n = o.shape.normal(&b) * out;
+                        let p = b + n * *d;
+                        let g = nf.vn_gradient(&p).1;
+                        let point = LayerPoint {
+                            p,
+                            norm: g.norm(),
+                            along: g.x * -n.y + g.y * n.x,
+                            across: g.dot(&n),
+                        };
+                        (world.is_free(&p) && point.norm.is_finite()).then_some(point)
+                    })
+                    .collect()
+            })
+            .collect();
+        let mut flagged = vec![vec![false; LAYER_POINTS]; LAYERS.len()];
+        let mut flag = |l: usize, k: usize| {
+            for j in 0..=2 * SEED_SPREAD {
+                flagged[l][(k + LAYER_POINTS + j - SEED_SPREAD) % LAYER_POINTS] = true;
+            }
+        };
+        for (l, ring) in rings.iter().enumerate() {
+            let at = |k: usize| ring[k % LAYER_POINTS];
+            for k in 0..LAYER_POINTS {
+                let Some(c) = ring[k] else { continue };
+                let (before, after) = (at(k + LAYER_POINTS - 1), at(k + 1));
+                let turns = after.is_some_and(|a| a.along.signum() != c.along.signum());
+                let least = [before, after]
+                    .iter()
+                    .all(|n| n.is_none_or(|n| c.norm <= n.norm));
+                let floor = rings
+                    .get(l + 1)
+                    .and_then(|r| r[k])
+                    .is_some_and(|n| n.across.signum() != c.across.signum());
+                if turns || least {
+                    flag(l, k);
+                }
+                if floor {
+                    flag(l, k);
+                    flag(l + 1, k);
                 }
             }
+        }
+        for (ring, flags) in rings.iter().zip(&flagged) {
+            let points = ring.iter().zip(flags).filter(|(_, f)| **f);
+            seeds.extend(points.filter_map(|(c, _)| c.map(|c| c.p)));
         }
     }
     seeds
@@ -357,6 +419,10 @@ fn refine(
         .collect();
     let mut found: Vec<Point2<f64>> = vec![nf.goal()];
     for p in ends.into_iter().flatten() {
+        // Where V_n is 1 to rounding the point is on a surface as far as f64 can tell.
+        if 1.0 - nf.vn(&p) < ON_SURFACE {
+            continue;
+        }
         if found.iter().all(|q| (q - p).norm() > 1e-6) {
             found.push(p);
         }
