@@ -48,7 +48,7 @@ pub mod throttle;
 
 pub use control::{escape, navigator, sampled, Scenario};
 pub use model::navigation_function as navigation;
-pub use model::{critical, obstacle, unicycle, world};
+pub use model::{certificate, critical, obstacle, unicycle, world};
 pub use sim::{ode, robot, simulate, sweep};
 
 /// A unicycle state z = (z1, z2, θ) (eq 31), θ continuous (not wrapped).

@@ -7,7 +7,6 @@ use navfield::critical::{critical_points, CriticalKind, Warning};
 use navfield::escape::EscapeParams;
 use navfield::navigation::NavigationFunction;
 use navfield::simulate::{simulate, Mode, RunSummary, Scenario, SimOptions};
-use navfield::world::World;
 use navfield::State;
 use std::f64::consts::PI;
 
@@ -211,24 +210,4 @@ fn sampled_at_50hz_case2_arrives() {
     let sc = scenario("case2.yaml", None, EscapeParams::default());
     let r = run(&sc, State::new(3.5, 3.5, 0.0), Mode::Sampled { rate: 50.0 });
     assert!(r.reached && !r.collided, "{r:?}");
-}
-
-#[test]
-fn a_too_small_lambda_s_is_reported_as_an_invalid_star_to_sphere_map() {
-    // Four obstacles need λ_s = 1e8; with the paper's 1e6, r̂ leaves the model world.
-    let mut w = world("room.yaml");
-    let g = w.goal.unwrap();
-    let check = |w: &World| {
-        let nf = NavigationFunction::new(w, Point2::new(g.x, g.y)).unwrap();
-        critical_points(w, &nf, g.z).warnings
-    };
-    assert!(check(&w).is_empty(), "{:?}", check(&w));
-    w.nav.lambda_s = 1e6;
-    let warnings = check(&w);
-    assert!(
-        warnings.iter().any(
-            |m| matches!(m, Warning::MapLeavesModelWorld { lambda_s, .. } if *lambda_s == 1e6)
-        ),
-        "{warnings:?}"
-    );
 }

@@ -205,9 +205,11 @@ fn a_goal_with_spurious_minima_gets_a_larger_kappa() {
     assert_eq!(sc.nf.params().kappa, 3.0);
     assert_eq!(sc.critical.spurious_minima(), 0);
     assert!(
-        sc.critical
-            .warnings
-            .contains(&Warning::KappaRaised { from: 2.0, to: 3.0 }),
+        sc.critical.warnings.contains(&Warning::Raised {
+            parameter: "navigation.kappa",
+            from: 2.0,
+            to: 3.0
+        }),
         "{:?}",
         sc.critical.warnings
     );

@@ -4,9 +4,10 @@
 
 use approx::assert_abs_diff_eq;
 use nalgebra::Point2;
-use navfield::critical::critical_points;
+use navfield::certificate::tune;
+use navfield::critical::{critical_points, map_stays_in_model_world, Warning};
 use navfield::navigation::NavigationFunction;
-use navfield::world::{World, WorldError};
+use navfield::world::{Setting, Tuning, World, WorldError};
 use proptest::prelude::*;
 use proptest::sample::{select, Index};
 use proptest::test_runner::{RngAlgorithm, TestRng, TestRunner};
@@ -75,6 +76,8 @@ const CASES: &[Case] = &[
     case("negative_robot_radius.yaml", Invalid("robot_radius"), &["robot_radius", "-0.1"]),
     case("negative_inflation_margin.yaml", Invalid("inflation_margin"), &["inflation_margin", "-0.05"]),
     case("kappa_zero.yaml", Invalid("navigation.kappa"), &["navigation.kappa", "0.0"]),
+    case("kappa_word.yaml", Parse(Some(2)), &["navigation.kappa", "\"often\"", "a number or `auto`"]),
+    case("tuning_fixed_with_auto.yaml", Invalid("navigation.tuning"), &["navigation.tuning", "fixed", "navigation.lambda_s"]),
     case("kappa_below_one.yaml", Invalid("navigation.kappa"), &["navigation.kappa", "0.5", ">= 1"]),
     case("lambda_s_inf.yaml", Invalid("navigation.lambda_s"), &["navigation.lambda_s", "inf"]),
     case("k_w_negative.yaml", Invalid("navigation.k_w"), &["navigation.k_w", "-0.1"]),
@@ -257,8 +260,9 @@ fn good_fixtures_load() {
 #[test]
 fn room_has_the_advertised_layout() {
     let w = load(Path::new("config/worlds/room.yaml"));
-    assert_eq!(w.nav.kappa, 4.0);
-    assert_eq!(w.nav.lambda_s, 1e8);
+    assert_eq!(w.navigation.kappa, Setting::Auto);
+    assert_eq!(w.navigation.lambda_s, Setting::Auto);
+    assert_eq!(w.navigation.tuning, Tuning::Raise);
     assert_abs_diff_eq!(w.inflation, 0.25, epsilon = 1e-12);
     let fp = &w.footprints;
     assert_eq!(fp[0].exponent, 4.0);
@@ -570,15 +574,43 @@ fn readme_example_loads_and_its_goal_is_usable() {
     NavigationFunction::new(&w, Point2::new(g.x, g.y)).unwrap();
 }
 
-/// What `navfield world --world config/worlds/room.yaml` reports: the goal, one saddle per
-/// obstacle, nothing else and no warnings.
+/// What `navfield world --world config/worlds/room.yaml` reports: certified at κ 3, λ_s 1e8
+/// (the first pair tried in full), the goal and one saddle per obstacle, no warnings.
 #[test]
 fn room_has_a_clean_navigation_function_for_its_goal() {
     let w = load(Path::new("config/worlds/room.yaml"));
+    let t = tune(&w, &w.goal.unwrap()).unwrap();
+    let c = &t.certificate;
+    assert!(c.passed, "{c:#?}");
+    assert_eq!((c.kappa, c.lambda_s, c.tried), (3.0, 1e8, 1));
+    assert!(t.critical.warnings.is_empty(), "{:#?}", t.critical.warnings);
+    assert_eq!(t.critical.spurious_minima(), 0);
+    assert_eq!(t.critical.saddles().count(), w.inner().len());
+}
+
+/// Four obstacles need λ_s = 1e8: with the paper's 1e6 (where `auto` starts), r̂ leaves the
+/// model world, which the search sees on the grid alone.
+#[test]
+fn a_too_small_lambda_s_is_reported_as_an_invalid_star_to_sphere_map() {
+    let mut w = load(Path::new("config/worlds/room.yaml"));
     let g = w.goal.unwrap();
-    let nf = NavigationFunction::new(&w, Point2::new(g.x, g.y)).unwrap();
-    let r = critical_points(&w, &nf, g.z);
-    assert!(r.warnings.is_empty(), "{:#?}", r.warnings);
-    assert_eq!(r.spurious_minima(), 0);
-    assert_eq!(r.saddles().count(), w.inner().len());
+    let check = |w: &World| {
+        let nf = NavigationFunction::new(w, Point2::new(g.x, g.y)).unwrap();
+        (
+            map_stays_in_model_world(w, &nf),
+            critical_points(w, &nf, g.z).warnings,
+        )
+    };
+    w.nav.kappa = 3.0;
+    w.nav.lambda_s = 1e8;
+    assert_eq!(check(&w), (true, vec![]));
+    w.nav.lambda_s = 1e6;
+    let (stays, warnings) = check(&w);
+    assert!(!stays);
+    assert!(
+        warnings.iter().any(
+            |m| matches!(m, Warning::MapLeavesModelWorld { lambda_s, .. } if *lambda_s == 1e6)
+        ),
+        "{warnings:?}"
+    );
 }

@@ -3,8 +3,8 @@
 # other footprint, so the inflated shapes (robot 0.2 m + margin 0.05 m) stay well apart.
 name: room
 navigation:
-  kappa: 4.0          # grows with the number of obstacles (2 was enough for the paper's 1-2)
-  lambda_s: 1.0e8     # four obstacles, one of them quartic: 1e6 is not enough
+  kappa: auto         # chosen per goal with lambda_s: the smallest pair whose certificate passes
+  lambda_s: auto
   k_w: 0.1
 robot_radius: 0.2     # m
 inflation_margin: 0.05  # m, extra clearance on top of the robot radius
@@ -34,5 +34,8 @@ obstacles:
     center: [3.2, -1.0]
     semi_axes: [1.5, 0.6]
     rotation: 0.5          # rad, counter-clockwise
+    # The desk is long (1.75 m x 0.85 m inflated): with the default disk (0.8 x 0.85 m) V_n has
+    # a valley along its ends for every kappa and lambda_s; 0.75 m certifies.
+    disk_radius: 0.75
 start: [-4.8, 0.0, 0.0]    # x [m], y [m], theta [rad]
 goal: [4.0, 2.0, 1.5707963267948966]

@@ -94,8 +94,14 @@ impl Cmd {
     }
 }
 
-/// A failure of the command: exit code 2 for bad input, 1 otherwise.
+/// A failure of the command: exit code 2 for bad input, 3 for a world the certificate refuses
+/// for the goal, 1 otherwise.
 pub struct Failure(u8, String);
+
+/// The world cannot be certified for the goal: exit code 3.
+pub fn uncertified(msg: impl std::fmt::Display) -> Failure {
+    Failure(3, msg.to_string())
+}
 
 /// Bad input: exit code 2.
 pub fn bad(msg: impl std::fmt::Display) -> Failure {

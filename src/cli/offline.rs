@@ -1,12 +1,12 @@
 //! The offline commands: `world`, `simulate`, `sweep`, `control`.
 
-use crate::{bad, print_json, Failure};
+use crate::{bad, print_json, uncertified, Failure};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
-use nalgebra::Point2;
+use navfield::control::scenario::GoalError;
 use navfield::control::ControllerConfig;
-use navfield::critical::{critical_points, CriticalPoint};
-use navfield::model::navigation_function::NavigationFunction;
+use navfield::critical::CriticalPoint;
+use navfield::model::certificate::tune;
 use navfield::ode::Tolerances;
 use navfield::sampled::SampledDesign;
 use navfield::simulate::{simulate, Mode, Sample, Scenario, SimOptions};
@@ -137,7 +137,13 @@ fn scenario(c: &CommonArgs) -> Result<Scenario, Failure> {
             return Err(bad(format!("--rate = {r}: must be finite and > 0")));
         }
     }
-    Scenario::from_config(world, goal, cfg).map_err(|e| bad(format!("{}: {e}", c.world.display())))
+    Scenario::from_config(world, goal, cfg).map_err(|e| {
+        let msg = format!("{}: {e}", c.world.display());
+        match e {
+            GoalError::Uncertified(_) => uncertified(msg),
+            _ => bad(msg),
+        }
+    })
 }
 
 pub fn options(c: &CommonArgs, record: bool) -> SimOptions {
@@ -159,27 +165,27 @@ fn warn_critical(sc: &Scenario) {
     }
 }
 
-/// `navfield world`: the critical points of V_n for a goal, and warnings.
+/// `navfield world`: κ and λ_s chosen for a goal, the critical points of V_n, warnings, and the
+/// certificate; exit code 3 (after the JSON) when the certificate fails.
 pub fn world(world: &Path, goal: Option<State>, plot: Option<&Path>) -> Result<(), Failure> {
     let w = load_world(world)?;
     let g = goal_of(&w, goal)?;
-    let nf = NavigationFunction::new(&w, Point2::new(g.x, g.y))
-        .map_err(|e| bad(format!("{}: {e}", world.display())))?;
-    let started = std::time::Instant::now();
-    let report = critical_points(&w, &nf, g.z);
-    let certificate = navfield::model::certificate::certify(&w, &nf, &report, started);
+    let t = tune(&w, &g).map_err(|e| bad(format!("{}: {e}", world.display())))?;
     if let Some(p) = plot {
-        plot::world_plot(p, &w, &nf, &report.points, &[], w.start.as_ref(), &g)
+        plot::world_plot(p, &w, &t.nf, &t.critical.points, &[], w.start.as_ref(), &g)
             .map_err(|e| Failure(1, e.to_string()))?;
     }
     print_json(&json!({
         "world": w.name,
         "goal": [g.x, g.y, g.z],
-        "critical_points": report.points,
-        "warnings": report.warnings,
-        "certificate": certificate,
+        "critical_points": t.critical.points,
+        "warnings": t.critical.warnings,
+        "certificate": t.certificate,
     }));
-    Ok(())
+    match t.certified() {
+        Ok(_) => Ok(()),
+        Err(u) => Err(uncertified(format!("{}: {u}", world.display()))),
+    }
 }
 
 /// `navfield simulate`: one closed loop.
@@ -285,11 +291,18 @@ pub fn plot_path(
     let g = goal
         .or(w.goal)
         .ok_or_else(|| bad("--plot needs --goal or a goal in the world file"))?;
-    let nf = NavigationFunction::new(&w, Point2::new(g.x, g.y)).map_err(bad)?;
-    let crit = critical_points(&w, &nf, g.z);
+    let t = tune(&w, &g).map_err(bad)?;
     let start = path.first().map(|s| State::new(s.x, s.y, s.theta));
-    plot::world_plot(p, &w, &nf, &crit.points, &[path], start.as_ref(), &g)
-        .map_err(|e| Failure(1, e.to_string()))
+    plot::world_plot(
+        p,
+        &w,
+        &t.nf,
+        &t.critical.points,
+        &[path],
+        start.as_ref(),
+        &g,
+    )
+    .map_err(|e| Failure(1, e.to_string()))
 }
 
 fn plot_run(p: &Path, sc: &Scenario, samples: &[Sample], start: &State) -> Result<(), Failure> {

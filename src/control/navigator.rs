@@ -4,7 +4,8 @@ use crate::control::config::ControllerConfig;
 use crate::control::escape::Step;
 use crate::control::law::wrap_angle;
 use crate::control::sampled::SampledController;
-use crate::control::scenario::{Scenario, Tolerance};
+use crate::control::scenario::{GoalError, Scenario, Tolerance};
+use crate::model::certificate::Uncertified;
 use crate::model::critical::CriticalReport;
 use crate::model::unicycle::arc;
 use crate::model::world::{World, WorldError};
@@ -176,6 +177,10 @@ pub enum GoalRefused {
         /// The rule it breaks.
         reason: String,
     },
+    /// No κ and λ_s make V_n a navigation function for the goal: the failed check, where, and
+    /// what to change.
+    #[error(transparent)]
+    Uncertified(Box<Uncertified>),
     /// The planning task ended without a result (it panicked or was aborted).
     #[error("planning failed: {0}")]
     Planning(String),
@@ -203,6 +208,15 @@ impl From<WorldError> for GoalRefused {
                 value: String::new(),
                 reason: other.to_string(),
             },
+        }
+    }
+}
+
+impl From<GoalError> for GoalRefused {
+    fn from(e: GoalError) -> Self {
+        match e {
+            GoalError::World(e) => e.into(),
+            GoalError::Uncertified(u) => GoalRefused::Uncertified(u),
         }
     }
 }

@@ -5,7 +5,8 @@ use crate::control::config::ControllerConfig;
 use crate::control::escape::{EscapeParams, EscapePoint, SaddleEscape};
 use crate::control::law::{unwrap_goal_heading, ControlParams};
 use crate::control::sampled::{SampledController, SampledParams};
-use crate::model::critical::{critical_points, CriticalKind, CriticalReport, Warning};
+use crate::model::certificate::{tune, Certificate, Uncertified};
+use crate::model::critical::CriticalReport;
 use crate::model::navigation_function::NavigationFunction;
 use crate::model::world::{World, WorldError};
 use crate::State;
@@ -40,8 +41,17 @@ impl Tolerance {
     }
 }
 
-/// The largest κ the per-goal check raises it to.
-pub const KAPPA_MAX: f64 = 8.0;
+/// Why no scenario is built for a goal.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum GoalError {
+    /// The goal is not a free pose of the world, or V cannot be built for it.
+    #[error(transparent)]
+    World(#[from] WorldError),
+    /// No κ and λ_s tried make V_n a navigation function for the goal.
+    #[error(transparent)]
+    Uncertified(#[from] Box<Uncertified>),
+}
 
 /// A world, a goal, V for it, and the controller that drives to it.
 #[derive(Debug, Clone)]
@@ -49,10 +59,12 @@ pub const KAPPA_MAX: f64 = 8.0;
 pub struct Scenario {
     /// The world, obstacles inflated.
     pub world: World,
-    /// V for the goal's position, with κ as raised for it.
+    /// V for the goal's position, with κ and λ_s as chosen for it.
     pub nf: NavigationFunction,
     /// The critical points of V_n for the goal, and the warnings about them.
     pub critical: CriticalReport,
+    /// The certificate of V_n for the goal (passed).
+    pub certificate: Certificate,
     /// The law's gains and saturation (eqs 42-43, 51, 59).
     pub control: ControlParams,
     /// The saddle-escape supervisor's τ and T (Sect. 3.3).
@@ -64,50 +76,20 @@ pub struct Scenario {
 }
 
 impl Scenario {
-    /// Builds V and its critical points for `goal`. While V_n has a local minimum other than
-    /// the goal, κ is raised by 1, up to [`KAPPA_MAX`]; past that the goal is refused.
+    /// Builds V for `goal` with κ and λ_s chosen and certified for it
+    /// ([`tune`]); a goal whose world cannot be certified is refused.
     pub fn from_config(
         world: World,
         goal: State,
         config: ControllerConfig,
-    ) -> Result<Self, WorldError> {
+    ) -> Result<Self, GoalError> {
         world.check_pose("goal", &goal)?;
-        let mut params = world.nav;
-        let (nf, mut critical) = loop {
-            let nf = NavigationFunction::with_params(&world, Point2::new(goal.x, goal.y), params)?;
-            let critical = critical_points(&world, &nf, goal.z);
-            if critical.spurious_minima() == 0 {
-                break (nf, critical);
-            }
-            if params.kappa + 1.0 > KAPPA_MAX {
-                let p = critical
-                    .points
-                    .iter()
-                    .find(|p| p.kind == CriticalKind::LocalMinimum)
-                    .map_or([f64::NAN; 2], |p| [p.x, p.y]);
-                return Err(WorldError::invalid(
-                    "goal",
-                    [goal.x, goal.y],
-                    format!(
-                        "V_n keeps {} local minima besides the goal (one at ({:.3}, {:.3})) for every κ up to {KAPPA_MAX}; move the goal or the obstacles",
-                        critical.spurious_minima(),
-                        p[0],
-                        p[1]
-                    ),
-                ));
-            }
-            params.kappa += 1.0;
-        };
-        if params.kappa != world.nav.kappa {
-            critical.warnings.push(Warning::KappaRaised {
-                from: world.nav.kappa,
-                to: params.kappa,
-            });
-        }
+        let t = tune(&world, &goal)?.certified().map_err(Box::new)?;
         Ok(Scenario {
             world,
-            nf,
-            critical,
+            nf: t.nf,
+            critical: t.critical,
+            certificate: t.certificate,
             control: config.control,
             escape: config.escape,
             sampled: config.sampled,
@@ -122,7 +104,7 @@ impl Scenario {
         goal: State,
         control: ControlParams,
         escape: EscapeParams,
-    ) -> Result<Self, WorldError> {
+    ) -> Result<Self, GoalError> {
         let config = ControllerConfig {
             control,
             escape,

@@ -8,11 +8,14 @@
 //! [`CheckName::MapFold`]: a fold of the star-to-sphere map that creates no critical point is
 //! harmless in practice (Case 2 of the paper at λ_s = 1e6: every start arrives).
 
-use crate::model::critical::{CriticalKind, CriticalReport, Warning};
+use crate::model::critical::{
+    critical_points, map_stays_in_model_world, CriticalKind, CriticalReport, Warning,
+};
 use crate::model::navigation_function::NavigationFunction;
 use crate::model::obstacle::Side;
-use crate::model::world::World;
-use nalgebra::Point2;
+use crate::model::world::{NavigationParams, Setting, Tuning, World, WorldError};
+use crate::State;
+use nalgebra::{Point2, SymmetricEigen, Vector3};
 use rayon::prelude::*;
 use serde::Serialize;
 use std::f64::consts::PI;
@@ -23,6 +26,11 @@ pub const VALLEY_RAYS: usize = 180;
 pub const VALLEY_LEVELS: usize = 19;
 /// A ray fails when V_n falls towards the obstacle by more than this between two samples.
 pub const VALLEY_TOLERANCE: f64 = 1e-9;
+/// A valley deeper than this fails the check; shallower ones are reported only. Set between
+/// the room's desk (κ 4, λ_s 1e8: depth 2.75e-2, 3 of 200 starts end against the desk) and
+/// Case 2 with goal (1, -2, 2.5) (κ 3, λ_s 1e6: depth 3.0e-3, every start arrives
+/// continuous and at 20 and 50 Hz).
+pub const VALLEY_DEPTH_BOUND: f64 = 1e-2;
 /// Rays whose fall lies within this distance (m) of a saddle are the saddle's, not a valley.
 pub const SADDLE_EXEMPTION: f64 = 0.05;
 
@@ -80,6 +88,8 @@ pub struct Check {
     pub decisive: bool,
     /// Its figure: the failing fraction of grid points, a count, or a Morse count.
     pub figure: f64,
+    /// Where it failed (or the figure was taken), (x, y), if at one place.
+    pub at: Option<[f64; 2]>,
     /// What was found, and where, in words.
     pub detail: String,
 }
@@ -95,8 +105,12 @@ pub struct Certificate {
     pub lambda_s: f64,
     /// The checks, in the order of [`CheckName`].
     pub checks: Vec<Check>,
-    /// Wall time of the certification (critical points included), ms.
+    /// Wall time of the certification (critical points included; with the search, all of it), ms.
     pub ms: f64,
+    /// Pairs (κ, λ_s) certified by the search to reach this one (1 without a search).
+    pub tried: usize,
+    /// Whether κ and λ_s were searched or fixed (`navigation.tuning`).
+    pub tuning: Tuning,
 }
 
 impl Certificate {
@@ -104,6 +118,214 @@ impl Certificate {
     pub fn failure(&self) -> Option<&Check> {
         self.checks.iter().find(|c| c.decisive && !c.passed)
     }
+
+    /// A few lines for a display (RViz text): the verdict with κ, λ_s and the time, then one
+    /// line a check with its figure (`info` for a failed check that is information only).
+    pub fn summary(&self) -> String {
+        let verdict = match self.passed {
+            true => "certified",
+            false => "NOT certified",
+        };
+        let mut lines = vec![format!(
+            "{verdict}: κ {}, λ_s {:e} ({} tried, {:.0} ms)",
+            self.kappa, self.lambda_s, self.tried, self.ms
+        )];
+        for c in &self.checks {
+            let mark = match (c.passed, c.decisive) {
+                (true, _) => "ok",
+                (false, true) => "FAILED",
+                (false, false) => "info",
+            };
+            lines.push(format!("{} {mark} ({:.3e})", c.name, c.figure));
+        }
+        lines.join("\n")
+    }
+}
+
+impl CheckName {
+    /// What to change in the world when this check fails for every κ and λ_s tried.
+    pub fn advice(self) -> &'static str {
+        match self {
+            CheckName::ModelWorld => {
+                "obstacles are too close to each other or to the boundary for their model disks: \
+                 move them apart or give them a smaller disk_radius"
+            }
+            CheckName::MapFold => "the map folds; this alone refuses nothing",
+            CheckName::Minima => "move the goal, or the obstacle next to the minimum",
+            CheckName::MorseCount | CheckName::Degenerate => {
+                "V_n is not a Morse function with the critical points found: move the goal a \
+                 little, or the obstacles apart"
+            }
+            CheckName::SurfaceValleys => {
+                "the obstacle reaches far beyond its model disk: make it rounder (or split it \
+                 into rounder pieces), or give it a larger disk_radius"
+            }
+            CheckName::Flatness => {
+                "the field is too flat to arrive within t_max: move the goal away from the walls, \
+                 or give the boundary a smaller disk_radius"
+            }
+        }
+    }
+}
+
+/// The largest κ the per-goal search tries (steps of 1 from its start).
+pub const KAPPA_MAX: f64 = 8.0;
+/// The largest λ_s the per-goal search tries (powers of ten from its start): beyond it the s_i
+/// layers (eq 38) are thinner than the critical-point search resolves.
+pub const LAMBDA_S_MAX: f64 = 1e10;
+
+/// V_n for one goal with the κ and λ_s chosen for it, its critical points and its certificate.
+#[derive(Debug, Clone)]
+pub struct Tuned {
+    /// V for the goal.
+    pub nf: NavigationFunction,
+    /// Its critical points, and the warnings (with [`Warning::Raised`] where the file's values
+    /// were raised).
+    pub critical: CriticalReport,
+    /// Its certificate; [`Certificate::ms`] and [`Certificate::tried`] count the whole search.
+    pub certificate: Certificate,
+}
+
+impl Tuned {
+    /// This, if its certificate passed.
+    pub fn certified(self) -> Result<Tuned, Uncertified> {
+        match self.certificate.passed {
+            true => Ok(self),
+            false => Err(Uncertified {
+                certificate: self.certificate,
+            }),
+        }
+    }
+}
+
+/// A goal for which no κ and λ_s tried pass every decisive check. `Display` names the failed
+/// check, where, and what to change in the world.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{}", refusal(certificate))]
+pub struct Uncertified {
+    /// The certificate that failed fewest decisive checks.
+    pub certificate: Certificate,
+}
+
+fn refusal(c: &Certificate) -> String {
+    let tried = match c.tuning {
+        Tuning::Fixed => format!("with the fixed κ {} and λ_s {:e}", c.kappa, c.lambda_s),
+        Tuning::Raise => format!(
+            "for any κ up to {KAPPA_MAX} and λ_s up to {LAMBDA_S_MAX:e} ({} tried; fewest failures at \
+             κ {}, λ_s {:e})",
+            c.tried, c.kappa, c.lambda_s
+        ),
+    };
+    match c.failure() {
+        Some(f) => format!(
+            "V_n is not certified {tried}: check {} failed{}: {}; {}",
+            f.name,
+            f.at.map_or(String::new(), |p| format!(" at ({:.3}, {:.3})", p[0], p[1])),
+            f.detail,
+            f.name.advice()
+        ),
+        None => format!("V_n is not certified {tried}"),
+    }
+}
+
+/// Chooses κ and λ_s for `goal` as the world's `navigation` block says, and certifies V_n.
+///
+/// λ_s goes up from its start by powers of ten to [`LAMBDA_S_MAX`]; at each, κ goes up from its
+/// start by 1 to [`KAPPA_MAX`]; the first pair whose certificate passes is taken (smallest λ_s,
+/// then smallest κ). A λ_s whose map leaves the model world is passed over on the grid alone,
+/// and a κ whose goal is too flat on one Hessian, while larger ones remain. With
+/// [`Tuning::Fixed`] only the file's pair is certified. When nothing passes, the certificate
+/// that failed fewest decisive checks (the first of them) is returned, not passed
+/// ([`Tuned::certified`] tells). `WorldError` only where V cannot be built for the goal.
+pub fn tune(world: &World, goal: &State) -> Result<Tuned, WorldError> {
+    let started = std::time::Instant::now();
+    let start = world.nav;
+    let fixed = world.navigation.tuning == Tuning::Fixed;
+    let steps = |from: f64, to: f64, next: fn(f64) -> f64| -> Vec<f64> {
+        let mut v = vec![from];
+        while !fixed && next(*v.last().unwrap()) <= to * (1.0 + 1e-12) {
+            v.push(next(*v.last().unwrap()));
+        }
+        v
+    };
+    let lambdas = steps(start.lambda_s, LAMBDA_S_MAX, |l| l * 10.0);
+    let kappas = steps(start.kappa, KAPPA_MAX, |k| k + 1.0);
+    let goal_at = Point2::new(goal.x, goal.y);
+    let (mut best, mut tried): (Option<(usize, Tuned)>, usize) = (None, 0);
+    for (li, &lambda_s) in lambdas.iter().enumerate() {
+        let at = |kappa| NavigationParams {
+            kappa,
+            lambda_s,
+            ..start
+        };
+        let last_lambda = li + 1 == lambdas.len();
+        let nf = NavigationFunction::with_params(world, goal_at, at(kappas[0]))?;
+        if !last_lambda && !map_stays_in_model_world(world, &nf) {
+            continue;
+        }
+        for (ki, &kappa) in kappas.iter().enumerate() {
+            let nf = NavigationFunction::with_params(world, goal_at, at(kappa))?;
+            let more = ki + 1 < kappas.len() || !last_lambda;
+            if more && goal_curvature(&nf) < GOAL_CURVATURE_BOUND {
+                continue;
+            }
+            let critical = critical_points(world, &nf, goal.z);
+            let certificate = certify(world, &nf, &critical, started);
+            tried += 1;
+            log::debug!(
+                "κ {kappa}, λ_s {lambda_s:e}: {}",
+                match certificate.failure() {
+                    Some(f) => format!("{} failed: {}", f.name, f.detail),
+                    None => "passed".into(),
+                }
+            );
+            let failures = certificate
+                .checks
+                .iter()
+                .filter(|c| c.decisive && !c.passed)
+                .count();
+            let t = Tuned {
+                nf,
+                critical,
+                certificate,
+            };
+            if failures == 0 {
+                return Ok(finish(world, t, started, tried));
+            }
+            if best.as_ref().is_none_or(|b| failures < b.0) {
+                best = Some((failures, t));
+            }
+        }
+    }
+    let best = best.expect("the last pair is always certified").1;
+    Ok(finish(world, best, started, tried))
+}
+
+/// The search's totals in the certificate, and a warning for each value of the file raised.
+fn finish(world: &World, mut t: Tuned, started: std::time::Instant, tried: usize) -> Tuned {
+    t.certificate.ms = started.elapsed().as_secs_f64() * 1e3;
+    t.certificate.tried = tried;
+    let used = t.nf.params();
+    let given = [
+        ("navigation.kappa", world.navigation.kappa, used.kappa),
+        (
+            "navigation.lambda_s",
+            world.navigation.lambda_s,
+            used.lambda_s,
+        ),
+    ];
+    for (parameter, setting, to) in given {
+        if let Setting::Value(from) = setting {
+            if from != to {
+                t.critical.warnings.push(Warning::Raised {
+                    parameter,
+                    from,
+                    to,
+                });
+            }
+        }
+    }
+    t
 }
 
 /// Grid points per side for [`CheckName::Flatness`].
@@ -182,6 +404,8 @@ pub fn certify(
         lambda_s: p.lambda_s,
         checks,
         ms: started.elapsed().as_secs_f64() * 1e3,
+        tried: 1,
+        tuning: world.navigation.tuning,
     }
 }
 
@@ -191,7 +415,17 @@ fn check(name: CheckName, passed: bool, figure: f64, detail: String) -> Check {
         passed,
         decisive: name.decisive(),
         figure,
+        at: None,
         detail,
+    }
+}
+
+impl Check {
+    fn at(self, p: Option<Point2<f64>>) -> Check {
+        Check {
+            at: p.map(|p| [p.x, p.y]),
+            ..self
+        }
     }
 }
 
@@ -201,21 +435,33 @@ fn critical_checks(world: &World, critical: &CriticalReport) -> Vec<Check> {
     let (mut outside, mut folded, mut morse) = (None, None, None);
     for w in &critical.warnings {
         match w {
-            Warning::MapLeavesModelWorld { points, free, .. } => {
-                outside = Some((*points, *free, w))
-            }
-            Warning::MapFolds { points, free, .. } => folded = Some((*points, *free, w)),
+            Warning::MapLeavesModelWorld {
+                points, free, at, ..
+            } => outside = Some((*points, *free, *at, w)),
+            Warning::MapFolds {
+                points, free, at, ..
+            } => folded = Some((*points, *free, *at, w)),
             Warning::MorseCount { found, .. } => morse = Some((*found, w)),
             _ => {}
         }
     }
-    let map = |name, m: Option<(usize, usize, &Warning)>| match m {
-        Some((n, free, w)) => check(name, false, n as f64 / free.max(1) as f64, w.to_string()),
+    let map = |name, m: Option<(usize, usize, [f64; 2], &Warning)>| match m {
+        Some((n, free, at, w)) => {
+            let c = check(name, false, n as f64 / free.max(1) as f64, w.to_string());
+            c.at(Some(Point2::new(at[0], at[1])))
+        }
         None => check(name, true, 0.0, "none".into()),
     };
-    let of = |kind: CriticalKind| -> Vec<String> {
+    let of = |kind: CriticalKind| -> Vec<Point2<f64>> {
         let at = critical.points.iter().filter(|p| p.kind == kind);
-        at.map(|p| format!("({:.3}, {:.3})", p.x, p.y)).collect()
+        at.map(|p| p.position()).collect()
+    };
+    let listed = |ps: &[Point2<f64>]| -> String {
+        let each: Vec<String> = ps
+            .iter()
+            .map(|p| format!("({:.3}, {:.3})", p.x, p.y))
+            .collect();
+        each.join(", ")
     };
     let (minima, degenerate) = (of(CriticalKind::LocalMinimum), of(CriticalKind::Degenerate));
     let expected = Warning::expected_morse_count(world.inner().len());
@@ -232,9 +478,10 @@ fn critical_checks(world: &World, critical: &CriticalReport) -> Vec<Check> {
             minima.len() as f64,
             match minima.is_empty() {
                 true => "the goal only".into(),
-                false => format!("besides the goal: {}", minima.join(", ")),
+                false => format!("besides the goal: {}", listed(&minima)),
             },
-        ),
+        )
+        .at(minima.first().copied()),
         check(
             CheckName::MorseCount,
             found == expected,
@@ -247,33 +494,43 @@ fn critical_checks(world: &World, critical: &CriticalReport) -> Vec<Check> {
             degenerate.len() as f64,
             match degenerate.is_empty() {
                 true => "none".into(),
-                false => degenerate.join(", "),
+                false => listed(&degenerate),
             },
-        ),
+        )
+        .at(degenerate.first().copied()),
     ]
 }
 
-/// [`CheckName::SurfaceValleys`]: the number of failing rays; the deepest fall in words.
+/// [`CheckName::SurfaceValleys`]: the number of rays whose valley is deeper than
+/// [`VALLEY_DEPTH_BOUND`]; the deepest in words, and how many shallower ones there are.
 fn valley_check(world: &World, nf: &NavigationFunction, critical: &CriticalReport) -> Check {
     let saddles: Vec<Point2<f64>> = critical.saddles().map(|p| p.position()).collect();
     let mut valleys = surface_valleys(world, nf, &saddles);
     valleys.sort_by(|a, b| b.depth.total_cmp(&a.depth));
+    let deep = valleys
+        .iter()
+        .filter(|v| v.depth > VALLEY_DEPTH_BOUND)
+        .count();
     let detail = match valleys.first() {
         None => "none".to_string(),
         Some(v) => format!(
-            "{} of {} rays; V_n falls by {:.2e} towards {} at ({:.3}, {:.3}) (O_i = {:.1e}): \
-             robots can slide along that surface",
-            valleys.len(),
+            "{deep} of {} rays deeper than {VALLEY_DEPTH_BOUND:.0e} ({} shallower); V_n falls by \
+             {:.2e} towards {} at ({:.3}, {:.3}) (O_i = {:.1e}){}",
             VALLEY_RAYS * world.obstacles.len(),
+            valleys.len() - deep,
             v.depth,
             world.obstacles[v.obstacle].name,
             v.at.x,
             v.at.y,
-            v.o
+            v.o,
+            match deep > 0 {
+                true => ": robots can slide into that surface",
+                false => "",
+            }
         ),
     };
-    let n = valleys.len();
-    check(CheckName::SurfaceValleys, n == 0, n as f64, detail)
+    let c = check(CheckName::SurfaceValleys, deep == 0, deep as f64, detail);
+    c.at(valleys.first().map(|v| v.at))
 }
 
 /// [`CheckName::Flatness`]: the smallest ‖∇V_n‖ away from the critical points against
@@ -282,23 +539,31 @@ fn valley_check(world: &World, nf: &NavigationFunction, critical: &CriticalRepor
 fn flatness_check(world: &World, nf: &NavigationFunction, critical: &CriticalReport) -> Check {
     let points: Vec<Point2<f64>> = critical.points.iter().map(|p| p.position()).collect();
     let (g, at, q) = flattest(world, nf, &points);
-    let curvature = critical
-        .points
-        .iter()
-        .find(|p| p.kind == CriticalKind::Goal)
-        .map_or(f64::NAN, |p| {
-            p.hessian_eigenvalues
-                .iter()
-                .copied()
-                .fold(f64::INFINITY, f64::min)
-        });
+    let curvature = goal_curvature(nf);
     let detail = format!(
         "min ‖∇V_n‖ {g:.2e} (bound {FLATNESS_BOUND:.0e}) at ({:.3}, {:.3}), 1 % quantile {q:.2e}; \
          smallest Hessian eigenvalue at the goal {curvature:.2e} (bound {GOAL_CURVATURE_BOUND:.1e})",
         at.x, at.y
     );
     let passed = g >= FLATNESS_BOUND && curvature >= GOAL_CURVATURE_BOUND;
-    check(CheckName::Flatness, passed, g, detail)
+    let at = if g >= FLATNESS_BOUND && !passed {
+        nf.goal()
+    } else {
+        at
+    };
+    check(CheckName::Flatness, passed, g, detail).at(Some(at))
+}
+
+/// The smallest eigenvalue of the Hessian of V at the goal (zero heading error): how fast the
+/// law closes the last metre, see [`GOAL_CURVATURE_BOUND`].
+pub fn goal_curvature(nf: &NavigationFunction) -> f64 {
+    let g = nf.goal();
+    let (_, _, h) = nf.v_hessian(&Vector3::new(g.x, g.y, 0.0));
+    SymmetricEigen::new(h)
+        .eigenvalues
+        .iter()
+        .copied()
+        .fold(f64::INFINITY, f64::min)
 }
 
 /// Rays normal to every obstacle surface ([`VALLEY_RAYS`] each) along which V_n does not rise
@@ -330,11 +595,11 @@ pub fn surface_valleys(
             if !(slope.is_finite() && slope > 0.0) {
                 return None;
             }
+            let at = |l: usize| b + n * (10f64.powf(-1.0 - 0.5 * l as f64) / slope);
             let mut high: Option<f64> = None;
-            let mut valley: Option<Valley> = None;
+            let mut deepest: Option<(usize, f64)> = None;
             for l in 0..VALLEY_LEVELS {
-                let target = 10f64.powf(-1.0 - 0.5 * l as f64);
-                let p = b + n * (target / slope);
+                let p = at(l);
                 if !world.is_free(&p) {
                     high = None;
                     continue;
@@ -343,21 +608,21 @@ pub fn surface_valleys(
                 let near_saddle = saddles.iter().any(|s| (s - p).norm() < SADDLE_EXEMPTION);
                 match high {
                     Some(h) if v < h - VALLEY_TOLERANCE && !near_saddle => {
-                        let depth = h - v;
-                        if valley.is_none_or(|w| depth > w.depth) {
-                            valley = Some(Valley {
-                                obstacle: i,
-                                at: p,
-                                o: o.at(&p),
-                                depth,
-                            });
+                        if deepest.is_none_or(|(_, d)| h - v > d) {
+                            deepest = Some((l, h - v));
                         }
                     }
                     _ => {}
                 }
                 high = Some(high.map_or(v, |h| h.max(v)));
             }
-            valley
+            let (l, depth) = deepest?;
+            Some(Valley {
+                obstacle: i,
+                at: at(l),
+                o: o.at(&at(l)),
+                depth,
+            })
         })
         .collect()
 }
@@ -389,7 +654,7 @@ mod tests {
 
     const CASE1: &str = include_str!("../../config/worlds/case1.yaml");
     const CASE2: &str = include_str!("../../config/worlds/case2.yaml");
-    const ROOM: &str = include_str!("../../config/worlds/room.yaml");
+    const ROOM: &str = include_str!("../../tests/fixtures/certificate/room_hand_tuned.yaml");
 
     #[test]
     fn the_papers_cases_are_certified() {
@@ -402,6 +667,35 @@ mod tests {
         let fold = check(&c, CheckName::MapFold);
         assert!(!fold.passed && !fold.decisive && (fold.figure - 574.0 / 20387.0).abs() < 1e-12);
         assert_eq!(check(&c, CheckName::MorseCount).figure, -1.0);
+    }
+
+    #[test]
+    fn the_search_raises_kappa_where_a_check_fails_and_a_fixed_world_is_refused() {
+        // Case 2, goal (1, -2): two spurious minima at the paper's κ 2, none at κ 3.
+        let w = World::from_yaml(CASE2).unwrap();
+        let t = tune(&w, &State::new(1.0, -2.0, 2.5)).unwrap();
+        let c = &t.certificate;
+        assert!(
+            c.passed && (c.kappa, c.lambda_s, c.tried) == (3.0, 1e6, 2),
+            "{c:#?}"
+        );
+        assert!(t.critical.warnings.iter().any(|w| matches!(
+            w,
+            Warning::Raised { parameter: "navigation.kappa", from, to } if (*from, *to) == (2.0, 3.0)
+        )));
+        // The hand-tuned room, fixed: refused by its desk valley, with what to change.
+        let w = World::from_yaml(ROOM).unwrap();
+        let u = tune(&w, &w.goal.unwrap()).unwrap().certified().unwrap_err();
+        assert_eq!(u.certificate.tried, 1);
+        let msg = u.to_string();
+        for s in [
+            "fixed κ 4 and λ_s 1e8",
+            "surface_valleys failed at (1.589, -1.606)",
+            "desk",
+            "disk_radius",
+        ] {
+            assert!(msg.contains(s), "{msg}");
+        }
     }
 
     #[test]

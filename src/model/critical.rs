@@ -110,11 +110,14 @@ pub enum Warning {
         /// Where, (x, y).
         at: [f64; 2],
     },
-    /// κ was raised for this goal because V_n had local minima besides the goal.
-    KappaRaised {
-        /// The world's κ.
+    /// κ or λ_s was raised from the world file's value for this goal: with it a decisive
+    /// check of the certificate failed.
+    Raised {
+        /// `navigation.kappa` or `navigation.lambda_s`.
+        parameter: &'static str,
+        /// The file's value.
         from: f64,
-        /// The κ used.
+        /// The value used.
         to: f64,
     },
 }
@@ -160,10 +163,17 @@ impl std::fmt::Display for Warning {
                 "degenerate critical point at ({:.4}, {:.4}): V_n is not a Morse function there",
                 at[0], at[1]
             ),
-            Warning::KappaRaised { from, to } => write!(
-                f,
-                "κ raised from {from} to {to} for this goal: with {from} V_n had local minima besides the goal"
-            ),
+            Warning::Raised { parameter, from, to } => {
+                let (from, to) = match parameter.ends_with("lambda_s") {
+                    true => (format!("{from:e}"), format!("{to:e}")),
+                    false => (from.to_string(), to.to_string()),
+                };
+                write!(
+                    f,
+                    "{parameter} raised from {from} to {to} for this goal: with {from} a \
+                     decisive check of the certificate failed"
+                )
+            }
         }
     }
 }
@@ -232,6 +242,18 @@ pub fn critical_points(
     });
     let warnings = warnings(world, nf, &grid, &points);
     CriticalReport { points, warnings }
+}
+
+/// Whether r̂ (eq 37) stays in the model world at every free point of the grid
+/// [`critical_points`] uses: the map alone, without ∇V_n (for choosing λ_s before κ).
+pub fn map_stays_in_model_world(world: &World, nf: &NavigationFunction) -> bool {
+    let (lo, hi) = world.bounds();
+    let step = Vector2::new((hi.x - lo.x) / GRID as f64, (hi.y - lo.y) / GRID as f64);
+    (0..(GRID + 1) * (GRID + 1)).into_par_iter().all(|k| {
+        let (i, j) = (k / (GRID + 1), k % (GRID + 1));
+        let p = Point2::new(lo.x + i as f64 * step.x, lo.y + j as f64 * step.y);
+        !world.is_free(&p) || nf.model_validity(&p).0 > 0.0
+    })
 }
 
 /// V_n on the world's (GRID + 1)² grid: ‖∇V_n‖ per point (NaN outside free space), and where

@@ -9,38 +9,103 @@ use std::fmt;
 use std::path::{Path, PathBuf};
 
 /// Parameters of the navigation function (eqs 36-41).
-#[derive(Debug, Clone, Copy, PartialEq, Deserialize, serde::Serialize)]
-#[serde(deny_unknown_fields)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct NavigationParams {
     /// κ of eq 36.
-    #[serde(default = "default_kappa")]
     pub kappa: f64,
     /// λ_s of eq 38.
-    #[serde(default = "default_lambda_s")]
     pub lambda_s: f64,
     /// k_w of eq 41.
-    #[serde(default = "default_k_w")]
     pub k_w: f64,
 }
 
-fn default_kappa() -> f64 {
-    2.0
-}
-fn default_lambda_s() -> f64 {
-    1e6
-}
-fn default_k_w() -> f64 {
-    0.1
-}
-
 impl Default for NavigationParams {
+    /// The smallest κ and λ_s the per-goal search tries (where `auto` starts), and k_w = 0.1.
     fn default() -> Self {
         NavigationParams {
-            kappa: default_kappa(),
-            lambda_s: default_lambda_s(),
-            k_w: default_k_w(),
+            kappa: 2.0,
+            lambda_s: 1e6,
+            k_w: 0.1,
         }
     }
+}
+
+/// κ or λ_s as a world file gives it: a number, or `auto` (navfield chooses it per goal).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub enum Setting {
+    /// Chosen per goal, from the smallest value the search tries.
+    #[default]
+    Auto,
+    /// This value, raised per goal only where a decisive check fails (unless
+    /// `navigation.tuning` is `fixed`).
+    Value(f64),
+}
+
+impl<'de> Deserialize<'de> for Setting {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct Visitor;
+        impl serde::de::Visitor<'_> for Visitor {
+            type Value = Setting;
+            fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+                f.write_str("a number or `auto`")
+            }
+            fn visit_f64<E: serde::de::Error>(self, v: f64) -> Result<Setting, E> {
+                Ok(Setting::Value(v))
+            }
+            fn visit_i64<E: serde::de::Error>(self, v: i64) -> Result<Setting, E> {
+                Ok(Setting::Value(v as f64))
+            }
+            fn visit_u64<E: serde::de::Error>(self, v: u64) -> Result<Setting, E> {
+                Ok(Setting::Value(v as f64))
+            }
+            fn visit_str<E: serde::de::Error>(self, v: &str) -> Result<Setting, E> {
+                match v {
+                    "auto" => Ok(Setting::Auto),
+                    _ => Err(E::invalid_value(serde::de::Unexpected::Str(v), &self)),
+                }
+            }
+        }
+        d.deserialize_any(Visitor)
+    }
+}
+
+impl Setting {
+    /// The value, or `auto_start` for `auto`.
+    pub fn or(self, auto_start: f64) -> f64 {
+        match self {
+            Setting::Auto => auto_start,
+            Setting::Value(v) => v,
+        }
+    }
+}
+
+/// Whether κ and λ_s may be raised for a goal whose certificate fails.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Tuning {
+    /// Raised from the given values (or chosen, for `auto`) until every decisive check passes.
+    #[default]
+    Raise,
+    /// Kept as given: a goal whose certificate fails is refused.
+    Fixed,
+}
+
+/// The `navigation` block of a world file.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct NavigationSpec {
+    /// κ of eq 36 (`auto` if omitted).
+    #[serde(default)]
+    pub kappa: Setting,
+    /// λ_s of eq 38 (`auto` if omitted).
+    #[serde(default)]
+    pub lambda_s: Setting,
+    /// k_w of eq 41 (0.1 if omitted).
+    #[serde(default)]
+    pub k_w: Option<f64>,
+    /// `raise` (default) or `fixed`.
+    #[serde(default)]
+    pub tuning: Tuning,
 }
 
 /// Kinds of shape a world file may name.
@@ -96,9 +161,9 @@ pub struct WorldFile {
     /// The world's name (default: the file's).
     #[serde(default)]
     pub name: Option<String>,
-    /// κ, λ_s, λ_r and k_w of V (eqs 36-41).
+    /// κ, λ_s and k_w of V (eqs 36-41), and how they are chosen per goal.
     #[serde(default)]
-    pub navigation: NavigationParams,
+    pub navigation: NavigationSpec,
     /// Obstacles grow and the boundary shrinks by `robot_radius + inflation_margin`.
     #[serde(default)]
     pub robot_radius: f64,
@@ -123,8 +188,10 @@ pub struct WorldFile {
 pub struct World {
     /// The world's name.
     pub name: String,
-    /// κ, λ_s, λ_r and k_w of V (eqs 36-41).
+    /// κ, λ_s and k_w of V (eqs 36-41): the values the per-goal search starts from.
     pub nav: NavigationParams,
+    /// κ and λ_s as the file gives them, and whether they may be raised.
+    pub navigation: NavigationSpec,
     /// O_0 (the boundary) then O_1..O_M, inflated.
     pub obstacles: Vec<StarObstacle>,
     /// The same shapes before inflation, for drawing.
@@ -227,7 +294,13 @@ impl World {
 
     /// Validates a parsed world file.
     pub fn from_spec(file: &WorldFile) -> Result<World, WorldError> {
-        let nav = file.navigation;
+        let spec = file.navigation;
+        let start = NavigationParams::default();
+        let nav = NavigationParams {
+            kappa: spec.kappa.or(start.kappa),
+            lambda_s: spec.lambda_s.or(start.lambda_s),
+            k_w: spec.k_w.unwrap_or(start.k_w),
+        };
         positive("navigation.kappa", nav.kappa)?;
         if nav.kappa < 1.0 {
             return Err(WorldError::invalid(
@@ -238,6 +311,17 @@ impl World {
         }
         positive("navigation.lambda_s", nav.lambda_s)?;
         positive("navigation.k_w", nav.k_w)?;
+        if spec.tuning == Tuning::Fixed {
+            for (field, v) in [("kappa", spec.kappa), ("lambda_s", spec.lambda_s)] {
+                if v == Setting::Auto {
+                    return Err(WorldError::invalid(
+                        "navigation.tuning",
+                        "fixed",
+                        format!("needs a number for navigation.{field}, not auto"),
+                    ));
+                }
+            }
+        }
         for (field, v) in [
             ("robot_radius", file.robot_radius),
             ("inflation_margin", file.inflation_margin),
@@ -268,6 +352,7 @@ impl World {
         let world = World {
             name: file.name.clone().unwrap_or_else(|| "world".into()),
             nav,
+            navigation: spec,
             obstacles,
             footprints,
             robot_radius: file.robot_radius,

@@ -15,7 +15,7 @@ use super::{
     best_effort, latched, relative_name, reliable, report, LoopStats, NodeArgs, RosClock, RosError,
 };
 use crate::control::navigator::{
-    ControlTrigger, GoalRefused, GoalRequest, Navigator, NavigatorParams,
+    ControlTrigger, GoalRefused, GoalRequest, NavState, Navigator, NavigatorParams,
 };
 use crate::control::Scenario;
 use crate::model::critical::CriticalKind;
@@ -290,8 +290,15 @@ impl NavigatorNode {
         match self.nav.finish_goal(planned) {
             Ok(crit) => {
                 let (saddles, warnings) = (crit.saddles().count(), crit.warnings.clone());
+                let certified = self.nav.scenario().map_or(String::new(), |sc| {
+                    let c = &sc.certificate;
+                    format!(
+                        "certified with κ {}, λ_s {:e} in {:.0} ms, ",
+                        c.kappa, c.lambda_s, c.ms
+                    )
+                });
                 let msg = format!(
-                    "goal ({:.3}, {:.3}, {:.3}): {saddles} saddle(s)",
+                    "goal ({:.3}, {:.3}, {:.3}): {certified}{saddles} saddle(s)",
                     goal[0], goal[1], goal[2]
                 );
                 report(&self.node, Level::Info, &msg);
@@ -610,6 +617,11 @@ fn publish_markers(out: &Outputs, nav: &Navigator, clock: &RosClock, frame: &str
             };
             markers.push(m);
         }
+        markers.push(certificate_text(
+            base("certificate", 0, Marker::TEXT_VIEW_FACING),
+            world,
+            sc.certificate.summary(),
+        ));
         let g = sc.goal;
         let mut m = base("goal", 0, Marker::ARROW);
         m.pose = Pose::planar(g.x, g.y, g.z);
@@ -617,5 +629,25 @@ fn publish_markers(out: &Outputs, nav: &Navigator, clock: &RosClock, frame: &str
         m.color = color(1.0, 0.8, 0.0, 1.0);
         markers.push(m);
     }
+    if let NavState::Refused(GoalRefused::Uncertified(u)) = nav.state() {
+        let text = format!("{}\n{}", u.certificate.summary(), nav.state());
+        let m = base("certificate", 0, Marker::TEXT_VIEW_FACING);
+        markers.push(certificate_text(m, world, text));
+    }
     let _ = out.markers.publish(MarkerArray { markers });
+}
+
+/// The certificate as text above the world's top left corner.
+fn certificate_text(mut m: Marker, world: &World, text: String) -> Marker {
+    let (lo, hi) = world.bounds();
+    m.pose = Pose::planar(lo.x, hi.y + 0.8, 0.0);
+    m.scale.z = 0.25;
+    m.color = ColorRGBA {
+        r: 1.0,
+        g: 1.0,
+        b: 1.0,
+        a: 1.0,
+    };
+    m.text = text;
+    m
 }
