@@ -7,6 +7,7 @@ mod common;
 use common::{free_poses, grid_world, scenario, world, SCALING};
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use nalgebra::{Point2, Vector3};
+use navfield::certificate::tune;
 use navfield::critical::critical_points;
 use navfield::navigation::NavigationFunction;
 use navfield::simulate::{simulate, SimOptions};
@@ -73,12 +74,22 @@ fn heavy(c: &mut Criterion) {
             critical_points(&w, &nf, goal.z)
         })
     });
+    // The per-goal certificate with its κ, λ_s search, as a goal gets it (budget 100 ms).
+    g.bench_function("certify", |b| b.iter(|| tune(&w, &goal).unwrap()));
     let sc = scenario(w);
     let starts = random_starts(&sc, 200, 1);
     g.measurement_time(Duration::from_secs(20));
     g.bench_function("sweep_200", |b| {
         b.iter(|| sweep(&sc, &starts, &SimOptions::default(), || {}))
     });
+    g.finish();
+
+    let mut g = c.benchmark_group("room");
+    g.sample_size(10).measurement_time(Duration::from_secs(5));
+    let w = world("room.yaml");
+    let goal = w.goal.unwrap();
+    // Budget 250 ms.
+    g.bench_function("certify", |b| b.iter(|| tune(&w, &goal).unwrap()));
     g.finish();
 
     let mut g = c.benchmark_group("case1");

@@ -607,10 +607,12 @@ pub fn surface_valleys(
                 let v = nf.vn(&p);
                 let near_saddle = saddles.iter().any(|s| (s - p).norm() < SADDLE_EXEMPTION);
                 match high {
-                    Some(h) if v < h - VALLEY_TOLERANCE && !near_saddle => {
-                        if deepest.is_none_or(|(_, d)| h - v > d) {
-                            deepest = Some((l, h - v));
-                        }
+                    Some(h)
+                        if v < h - VALLEY_TOLERANCE
+                            && !near_saddle
+                            && deepest.is_none_or(|(_, d)| h - v > d) =>
+                    {
+                        deepest = Some((l, h - v));
                     }
                     _ => {}
                 }
