@@ -751,11 +751,11 @@ mod tests {
         // λ_s = 1e6 is too small for four obstacles: r̂ leaves the model world.
         let c = certificate(ROOM, goal, Some((4.0, 1e6)));
         assert!(!check(&c, CheckName::ModelWorld).passed);
-        // With λ_s = 1e9 the room's Morse count is off by one at κ = 4: the saddle in the
-        // desk's valley lies closer to its surface than the search's thinnest layer.
-        let c = certificate(ROOM, goal, Some((4.0, 1e9)));
+        // κ = 8: so flat near the walls (‖∇V_n‖ ~ 1e-11) that the Morse count is off: a saddle
+        // there is not found (or is not Morse to rounding).
+        let c = certificate(ROOM, goal, Some((8.0, 1e8)));
         let m = check(&c, CheckName::MorseCount);
-        assert!(!m.passed && m.figure == -2.0, "{m:?}");
+        assert!(!m.passed && m.figure == -1.0, "{m:?}");
         // Goal (1, -2) of Case 2 has two spurious minima with κ = 2.
         let c = certificate(CASE2, [1.0, -2.0, 2.5], None);
         let m = check(&c, CheckName::Minima);

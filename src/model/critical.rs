@@ -207,7 +207,7 @@ const GRID: usize = 160;
 /// Newton iterations per seed.
 const NEWTON_ITERS: usize = 60;
 /// Distances of the seed layers from each obstacle surface, m.
-const LAYERS: [f64; 7] = [1e-4, 3e-4, 1e-3, 3e-3, 1e-2, 3e-2, 8e-2];
+const LAYERS: [f64; 4] = [1e-4, 1e-3, 1e-2, 5e-2];
 /// Seeds on each side of a flagged layer point.
 const SEED_SPREAD: usize = 1;
 /// Critical points with 1 − V_n below this are rounding on an obstacle surface, not points.
