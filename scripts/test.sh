@@ -41,6 +41,8 @@ phase cargo build --release --locked
 phase cargo test --release --locked --no-default-features --lib
 phase cargo test --release --locked
 phase cargo bench --locked --bench core -- --test  # each benchmark once: a smoke test, no timing
+# The random-world benchmark in quick mode: 3 worlds, 4 starts, continuous and 20 Hz.
+phase target/release/navfield bench-worlds --worlds 3 --starts 4 --rates 20
 
 if ! wait "$venv_pid"; then
   cat "$venv_log" >&2

@@ -12,7 +12,7 @@ use navfield::ros::watch::WatchArgs;
 use navfield::ros::{navigator_node, sim_robot_node};
 use navfield::{parse_pose, State};
 use node::NodeArgs;
-use offline::{ControlArgs, SimulateArgs, SweepArgs};
+use offline::{BenchWorldsArgs, ControlArgs, SimulateArgs, SweepArgs};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -82,6 +82,9 @@ enum Cmd {
     Latency(LatencyArgs),
     /// The command (u1, u2) for one pose at the start of a goal, as JSON.
     Control(ControlArgs),
+    /// Random star worlds: certify each for its goal, sweep every certified one continuous and
+    /// at each rate, and print a JSON summary.
+    BenchWorlds(BenchWorldsArgs),
 }
 
 impl Cmd {
@@ -89,7 +92,11 @@ impl Cmd {
     fn is_ros(&self) -> bool {
         !matches!(
             self,
-            Cmd::World { .. } | Cmd::Simulate(_) | Cmd::Sweep(_) | Cmd::Control(_)
+            Cmd::World { .. }
+                | Cmd::Simulate(_)
+                | Cmd::Sweep(_)
+                | Cmd::Control(_)
+                | Cmd::BenchWorlds(_)
         )
     }
 }
@@ -127,6 +134,7 @@ fn run(cli: Cli) -> Result<(), Failure> {
         Cmd::Simulate(a) => offline::simulate_one(&a),
         Cmd::Sweep(a) => offline::sweep_many(&a),
         Cmd::Control(a) => offline::control(&a),
+        Cmd::BenchWorlds(a) => offline::bench_worlds(&a),
         Cmd::Navigator { node } => {
             let args = node
                 .start("navigator", &navigator_node::specs())

@@ -9,6 +9,7 @@ use navfield::critical::CriticalPoint;
 use navfield::model::certificate::tune;
 use navfield::ode::Tolerances;
 use navfield::sampled::SampledDesign;
+use navfield::sim::worlds::BenchSpec;
 use navfield::simulate::{simulate, Mode, Sample, Scenario, SimOptions};
 use navfield::sweep::{random_starts, sweep, SweepSummary};
 use navfield::world::World;
@@ -326,4 +327,56 @@ fn write_csv(path: &Path, samples: &[Sample]) -> std::io::Result<()> {
         )?;
     }
     f.flush()
+}
+
+/// Arguments of `navfield bench-worlds`.
+#[derive(Args)]
+pub struct BenchWorldsArgs {
+    /// Random worlds (seeds --seed, --seed + 1, ...).
+    #[arg(long, default_value_t = 100)]
+    worlds: usize,
+    /// The first world's seed (each world's starts use its own seed).
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Random starts per world and mode.
+    #[arg(long, default_value_t = 50)]
+    starts: usize,
+    /// Sampled rates, Hz, as well as the continuous law (comma-separated; empty for none).
+    #[arg(long, value_delimiter = ',', default_value = "20,50")]
+    rates: Vec<f64>,
+    /// Time limit of each run, s.
+    #[arg(long, default_value_t = 400.0)]
+    t_max: f64,
+}
+
+/// `navfield bench-worlds`: certify random worlds for their goals and sweep the certified ones.
+pub fn bench_worlds(a: &BenchWorldsArgs) -> Result<(), Failure> {
+    if let Some(r) = a.rates.iter().find(|r| !(r.is_finite() && **r > 0.0)) {
+        return Err(bad(format!("--rates: {r} is not a rate > 0")));
+    }
+    if !(a.t_max.is_finite() && a.t_max > 0.0) {
+        return Err(bad(format!(
+            "--t-max = {}: must be finite and > 0",
+            a.t_max
+        )));
+    }
+    let spec = BenchSpec {
+        worlds: a.worlds,
+        seed: a.seed,
+        starts: a.starts,
+        rates: a.rates.clone(),
+        options: SimOptions {
+            t_max: a.t_max,
+            ..SimOptions::default()
+        },
+    };
+    let bar = ProgressBar::new(a.worlds as u64);
+    bar.set_style(
+        ProgressStyle::with_template("{bar:40} {pos}/{len} worlds {elapsed}")
+            .expect("valid template"),
+    );
+    let report = navfield::sim::worlds::bench_worlds(&spec, || bar.inc(1));
+    bar.finish_and_clear();
+    print_json(&report);
+    Ok(())
 }

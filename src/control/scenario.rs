@@ -5,7 +5,7 @@ use crate::control::config::ControllerConfig;
 use crate::control::escape::{EscapeParams, EscapePoint, SaddleEscape};
 use crate::control::law::{unwrap_goal_heading, ControlParams};
 use crate::control::sampled::{SampledController, SampledParams};
-use crate::model::certificate::{tune, Certificate, Uncertified};
+use crate::model::certificate::{tune, Certificate, Tuned, Uncertified};
 use crate::model::critical::CriticalReport;
 use crate::model::navigation_function::NavigationFunction;
 use crate::model::world::{World, WorldError};
@@ -85,7 +85,12 @@ impl Scenario {
     ) -> Result<Self, GoalError> {
         world.check_pose("goal", &goal)?;
         let t = tune(&world, &goal)?.certified().map_err(Box::new)?;
-        Ok(Scenario {
+        Ok(Self::from_tuned(world, goal, t, config))
+    }
+
+    /// The scenario of a goal already certified by [`tune`] (for `goal` in `world`).
+    pub fn from_tuned(world: World, goal: State, t: Tuned, config: ControllerConfig) -> Self {
+        Scenario {
             world,
             nf: t.nf,
             critical: t.critical,
@@ -94,7 +99,7 @@ impl Scenario {
             escape: config.escape,
             sampled: config.sampled,
             goal,
-        })
+        }
     }
 
     /// The paper's controller: [`from_config`](Self::from_config) with the law `control`, the

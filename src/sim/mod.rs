@@ -1,8 +1,9 @@
 //! Simulation without ROS: the integrator, closed loops (adaptive or sampled), random-start
-//! sweeps, and the simulated robot's physics.
+//! sweeps, random worlds and their benchmark, and the simulated robot's physics.
 
 pub mod ode;
 pub mod physics;
 pub mod robot;
 pub mod simulate;
 pub mod sweep;
+pub mod worlds;
