@@ -170,9 +170,11 @@ impl CheckName {
 
 /// The largest κ the per-goal search tries (steps of 1 from its start).
 pub const KAPPA_MAX: f64 = 8.0;
-/// The largest λ_s the per-goal search tries (powers of ten from its start): beyond it the s_i
-/// layers (eq 38) are thinner than the critical-point search resolves.
-pub const LAMBDA_S_MAX: f64 = 1e10;
+/// The largest λ_s the per-goal search tries (powers of ten from its start). s_i (eq 38) weighs
+/// λ_s against products of the other obstacles' O_j, which grow like the fourth power of the
+/// distance for quartics: random worlds with five or six obstacles keep r̂ in the model world
+/// only from 1e12-1e16 on.
+pub const LAMBDA_S_MAX: f64 = 1e20;
 
 /// V_n for one goal with the κ and λ_s chosen for it, its critical points and its certificate.
 #[derive(Debug, Clone)]
@@ -233,7 +235,8 @@ fn refusal(c: &Certificate) -> String {
 /// λ_s goes up from its start by powers of ten to [`LAMBDA_S_MAX`]; at each, κ goes up from its
 /// start by 1 to [`KAPPA_MAX`]; the first pair whose certificate passes is taken (smallest λ_s,
 /// then smallest κ). A λ_s whose map leaves the model world is passed over on the grid alone,
-/// and a κ whose goal is too flat on one Hessian, while larger ones remain. With
+/// and a κ whose goal is too flat on one Hessian, while larger ones remain; κ stops rising at a
+/// λ_s once the field is too flat away from the goal. With
 /// [`Tuning::Fixed`] only the file's pair is certified. When nothing passes, the certificate
 /// that failed fewest decisive checks (the first of them) is returned, not passed
 /// ([`Tuned::certified`] tells). `WorldError` only where V cannot be built for the goal.
@@ -292,8 +295,17 @@ pub fn tune(world: &World, goal: &State) -> Result<Tuned, WorldError> {
             if failures == 0 {
                 return Ok(finish(world, t, started, tried));
             }
+            // ‖∇V_n‖ away from the goal only falls as κ grows (V_n flattens towards 1): a
+            // field flat there at this κ is flatter at every larger one.
+            let flat =
+                t.certificate.checks.iter().any(|c| {
+                    c.name == CheckName::Flatness && !c.passed && c.figure < FLATNESS_BOUND
+                });
             if best.as_ref().is_none_or(|b| failures < b.0) {
                 best = Some((failures, t));
+            }
+            if flat {
+                break;
             }
         }
     }
