@@ -69,6 +69,11 @@ pub struct SweepSummary {
     pub wall_ms: f64,
 }
 
+/// The `f` quantile (0 to 1, nearest rank) of `sorted` (ascending); `None` if it is empty.
+pub fn nearest_rank(sorted: &[f64], f: f64) -> Option<f64> {
+    (!sorted.is_empty()).then(|| sorted[((sorted.len() - 1) as f64 * f).round() as usize])
+}
+
 /// Runs every start; `tick` is called after each run (for a progress bar).
 pub fn sweep(
     sc: &Scenario,
@@ -91,9 +96,7 @@ pub fn sweep(
         .filter_map(|r| r.time_to_goal_s)
         .collect();
     times.sort_by(f64::total_cmp);
-    let q = |f: f64| {
-        (!times.is_empty()).then(|| times[((times.len() - 1) as f64 * f).round() as usize])
-    };
+    let q = |f: f64| nearest_rank(&times, f);
     let worst = runs
         .iter()
         .enumerate()

@@ -13,7 +13,7 @@ use crate::model::navigation_function::NavigationFunction;
 use crate::model::world::{NavigationSpec, ShapeKind, ShapeSpec, World, WorldFile};
 use crate::sim::ode::Tolerances;
 use crate::sim::simulate::{Mode, SimOptions};
-use crate::sim::sweep::{random_pose, random_starts, sweep};
+use crate::sim::sweep::{nearest_rank, random_pose, random_starts, sweep};
 use crate::State;
 use nalgebra::Point2;
 use rand::{Rng, SeedableRng};
@@ -269,55 +269,63 @@ pub fn bench_worlds(spec: &BenchSpec, tick: impl Fn()) -> BenchReport {
         ms.push(t.certificate.ms);
         certified += 1;
         let sc = Scenario::from_tuned(world, goal, t, ControllerConfig::default());
-        let starts = random_starts(&sc, spec.starts, seed);
         for (mode, totals, times) in modes.iter_mut() {
-            let opts = SimOptions {
-                mode: *mode,
-                ..spec.options
-            };
-            let (s, runs) = sweep(&sc, &starts, &opts, || {});
-            totals.runs += s.runs;
-            totals.reached += s.reached;
-            totals.collisions += s.collisions;
-            times.extend(
-                runs.iter()
-                    .filter(|r| r.reached)
-                    .filter_map(|r| r.time_to_goal_s),
-            );
-            if s.reached < s.runs || s.collisions > 0 {
-                missed.push(MissedWorld {
-                    seed,
-                    mode: totals.mode.clone(),
-                    missed: [s.runs - s.reached, s.runs],
-                    worst_start: s.worst_start,
-                });
+            if let Some(m) = sweep_world(&sc, spec, seed, *mode, totals, times) {
+                missed.push(m);
             }
         }
         tick();
     }
-    let quantile = |v: &mut Vec<f64>, f: f64| -> Option<f64> {
-        v.sort_by(f64::total_cmp);
-        (!v.is_empty()).then(|| v[((v.len() - 1) as f64 * f).round() as usize])
-    };
     let modes = modes
         .into_iter()
         .map(|(_, mut totals, mut times)| {
-            totals.median_time_to_goal_s = quantile(&mut times, 0.5);
-            totals.p90_time_to_goal_s = quantile(&mut times, 0.9);
+            times.sort_by(f64::total_cmp);
+            totals.median_time_to_goal_s = nearest_rank(&times, 0.5);
+            totals.p90_time_to_goal_s = nearest_rank(&times, 0.9);
             totals
         })
         .collect();
+    ms.sort_by(f64::total_cmp);
     BenchReport {
         worlds: spec.worlds,
         certified,
         modes,
         certify_ms: [
-            quantile(&mut ms, 0.5).unwrap_or(f64::NAN),
-            ms.last().copied().unwrap_or(f64::NAN),
+            nearest_rank(&ms, 0.5).unwrap_or(f64::NAN),
+            nearest_rank(&ms, 1.0).unwrap_or(f64::NAN),
         ],
         failing,
         missed,
     }
+}
+
+/// The world's random starts (from its seed) in one mode, added to that mode's `totals` and
+/// arrival `times`; the world as missed if a start did not arrive or collided.
+fn sweep_world(
+    sc: &Scenario,
+    spec: &BenchSpec,
+    seed: u64,
+    mode: Mode,
+    totals: &mut ModeTotals,
+    times: &mut Vec<f64>,
+) -> Option<MissedWorld> {
+    let starts = random_starts(sc, spec.starts, seed);
+    let opts = SimOptions {
+        mode,
+        ..spec.options
+    };
+    let (s, runs) = sweep(sc, &starts, &opts, || {});
+    totals.runs += s.runs;
+    totals.reached += s.reached;
+    totals.collisions += s.collisions;
+    let arrived = runs.iter().filter(|r| r.reached);
+    times.extend(arrived.filter_map(|r| r.time_to_goal_s));
+    (s.reached < s.runs || s.collisions > 0).then(|| MissedWorld {
+        seed,
+        mode: totals.mode.clone(),
+        missed: [s.runs - s.reached, s.runs],
+        worst_start: s.worst_start,
+    })
 }
 
 #[cfg(test)]
