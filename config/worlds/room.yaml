@@ -34,8 +34,5 @@ obstacles:
     center: [3.2, -1.0]
     semi_axes: [1.5, 0.6]
     rotation: 0.5          # rad, counter-clockwise
-    # The desk is long (1.75 m x 0.85 m inflated): with the default disk (0.8 x 0.85 m) V_n has
-    # a valley along its ends for every kappa and lambda_s; 0.75 m certifies.
-    disk_radius: 0.75
 start: [-4.8, 0.0, 0.0]    # x [m], y [m], theta [rad]
 goal: [4.0, 2.0, 1.5707963267948966]
