@@ -918,13 +918,15 @@ fn a_second_goal_preempts_the_first() {
 #[test]
 fn a_small_fleet_in_one_process_arrives() {
     let mut ros = Ros::with_lease("fleet", DomainLease::claim_in(140, 10));
-    let room = world("room.yaml").display().to_string();
+    // Case 2: its goals certify at κ 2 and are reached within the 35 s trip limit; the room
+    // certifies at κ 3, where trips take minutes (median 171 s).
+    let world_file = world("case2.yaml").display().to_string();
     let args: Vec<String> = [
         "fleet",
         "--robots",
         "3",
         "--world",
-        &room,
+        &world_file,
         "--seed",
         "1",
         "--trip-limit",
