@@ -5,11 +5,11 @@ use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use navfield::control::scenario::GoalError;
 use navfield::control::ControllerConfig;
-use navfield::critical::CriticalPoint;
 use navfield::model::certificate::tune;
 use navfield::ode::Tolerances;
+use navfield::plot::WorldFigure;
 use navfield::sampled::SampledDesign;
-use navfield::sim::worlds::BenchSpec;
+use navfield::sim::worlds::{random_world, random_world_file, BenchReport, BenchSpec};
 use navfield::simulate::{simulate, Mode, Sample, Scenario, SimOptions};
 use navfield::sweep::{random_starts, sweep, SweepSummary};
 use navfield::world::World;
@@ -173,7 +173,7 @@ pub fn world(world: &Path, goal: Option<State>, plot: Option<&Path>) -> Result<(
     let g = goal_of(&w, goal)?;
     let t = tune(&w, &g).map_err(|e| bad(format!("{}: {e}", world.display())))?;
     if let Some(p) = plot {
-        plot::world_plot(p, &w, &t.nf, &t.critical.points, &[], w.start.as_ref(), &g)
+        plot::world_plot(p, &WorldFigure::tuned(&w, &t, &g))
             .map_err(|e| Failure(1, e.to_string()))?;
     }
     print_json(&json!({
@@ -294,22 +294,22 @@ pub fn plot_path(
         .ok_or_else(|| bad("--plot needs --goal or a goal in the world file"))?;
     let t = tune(&w, &g).map_err(bad)?;
     let start = path.first().map(|s| State::new(s.x, s.y, s.theta));
-    plot::world_plot(
-        p,
-        &w,
-        &t.nf,
-        &t.critical.points,
-        &[path],
-        start.as_ref(),
-        &g,
-    )
-    .map_err(|e| Failure(1, e.to_string()))
+    let fig = WorldFigure {
+        runs: &[path],
+        start: start.as_ref(),
+        ..WorldFigure::tuned(&w, &t, &g)
+    };
+    plot::world_plot(p, &fig).map_err(|e| Failure(1, e.to_string()))
 }
 
 fn plot_run(p: &Path, sc: &Scenario, samples: &[Sample], start: &State) -> Result<(), Failure> {
     let fail = |e: plot::PlotError| Failure(1, e.to_string());
-    let pts: &[CriticalPoint] = &sc.critical.points;
-    plot::world_plot(p, &sc.world, &sc.nf, pts, &[samples], Some(start), &sc.goal).map_err(fail)?;
+    let fig = WorldFigure {
+        runs: &[samples],
+        start: Some(start),
+        ..WorldFigure::scenario(sc)
+    };
+    plot::world_plot(p, &fig).map_err(fail)?;
     let stem = p.file_stem().and_then(|s| s.to_str()).unwrap_or("run");
     let time_path = p.with_file_name(format!("{stem}_time.png"));
     plot::time_plot(&time_path, samples).map_err(fail)
@@ -341,12 +341,21 @@ pub struct BenchWorldsArgs {
     /// Random starts per world and mode.
     #[arg(long, default_value_t = 50)]
     starts: usize,
-    /// Sampled rates, Hz, as well as the continuous law (comma-separated; empty for none).
-    #[arg(long, value_delimiter = ',', default_value = "20,50")]
+    /// Sampled rates, Hz, as well as the continuous law (comma-separated; `--rates` alone for none).
+    #[arg(long, value_delimiter = ',', num_args = 0.., default_value = "20,50")]
     rates: Vec<f64>,
     /// Time limit of each run, s.
     #[arg(long, default_value_t = 400.0)]
     t_max: f64,
+    /// Plot of the share of runs arrived over time per mode (PNG), and beside it one figure
+    /// per refused world (its failed checks marked) and per world and mode where a start did
+    /// not arrive (the worst start's path).
+    #[arg(long)]
+    plot: Option<PathBuf>,
+    /// Writes each world's file to this directory as `random_<seed>.yaml` (to run one again
+    /// with `navfield simulate` or `sweep`).
+    #[arg(long)]
+    save: Option<PathBuf>,
 }
 
 /// `navfield bench-worlds`: certify random worlds for their goals and sweep the certified ones.
@@ -359,6 +368,9 @@ pub fn bench_worlds(a: &BenchWorldsArgs) -> Result<(), Failure> {
             "--t-max = {}: must be finite and > 0",
             a.t_max
         )));
+    }
+    if let Some(dir) = &a.save {
+        save_worlds(dir, a.seed, a.worlds)?;
     }
     let spec = BenchSpec {
         worlds: a.worlds,
@@ -378,5 +390,77 @@ pub fn bench_worlds(a: &BenchWorldsArgs) -> Result<(), Failure> {
     let report = navfield::sim::worlds::bench_worlds(&spec, || bar.inc(1));
     bar.finish_and_clear();
     print_json(&report);
+    match &a.plot {
+        Some(p) => plot_bench(p, &spec, &report).map_err(|e| Failure(1, e.to_string())),
+        None => Ok(()),
+    }
+}
+
+/// `navfield bench-worlds --save`: the world files of seeds `seed..seed + n`.
+fn save_worlds(dir: &Path, seed: u64, n: usize) -> Result<(), Failure> {
+    let io = |p: &Path, e: std::io::Error| Failure(1, format!("--save: {}: {e}", p.display()));
+    std::fs::create_dir_all(dir).map_err(|e| io(dir, e))?;
+    for s in seed..seed + n as u64 {
+        let Some(file) = random_world_file(s) else {
+            continue;
+        };
+        let yaml = serde_yaml::to_string(&file).map_err(|e| Failure(1, e.to_string()))?;
+        let p = dir.join(format!("random_{s}.yaml"));
+        std::fs::write(&p, yaml).map_err(|e| io(&p, e))?;
+    }
+    Ok(())
+}
+
+/// The figures of `navfield bench-worlds --plot`.
+fn plot_bench(p: &Path, spec: &BenchSpec, report: &BenchReport) -> Result<(), plot::PlotError> {
+    let series: Vec<_> = report
+        .modes
+        .iter()
+        .map(|m| (m.mode.as_str(), &m.times_s[..], m.runs))
+        .collect();
+    let title = format!(
+        "{} of {} random worlds certified (seeds {}-{}), {} starts each",
+        report.certified,
+        report.worlds,
+        spec.seed,
+        spec.seed + spec.worlds as u64 - 1,
+        spec.starts
+    );
+    plot::arrival_plot(p, &title, &series, spec.options.t_max)?;
+    let stem = p.file_stem().and_then(|s| s.to_str()).unwrap_or("bench");
+    let beside = |name: String| p.with_file_name(format!("{stem}_{name}.png"));
+    let tuned = |seed| {
+        let w = random_world(seed)?;
+        let g = w.goal?;
+        tune(&w, &g).ok().map(|t| (w, g, t))
+    };
+    for f in &report.failing {
+        if let Some((w, g, t)) = tuned(f.seed) {
+            plot::world_plot(
+                &beside(format!("seed{}", f.seed)),
+                &WorldFigure::tuned(&w, &t, &g),
+            )?;
+        }
+    }
+    for m in &report.missed {
+        let (Some((w, g, t)), Some([x, y, th])) = (tuned(m.seed), m.worst_start) else {
+            continue;
+        };
+        let sc = Scenario::from_tuned(w, g, t, ControllerConfig::default());
+        let start = State::new(x, y, th);
+        let opts = SimOptions {
+            mode: m.run_mode,
+            record_dt: Some(0.05),
+            ..spec.options
+        };
+        let (_, samples) = simulate(&sc, &start, &opts);
+        let fig = WorldFigure {
+            runs: &[&samples],
+            start: Some(&start),
+            ..WorldFigure::scenario(&sc)
+        };
+        let mode = m.mode.replace(' ', "");
+        plot::world_plot(&beside(format!("seed{}_{mode}", m.seed)), &fig)?;
+    }
     Ok(())
 }

@@ -3,7 +3,7 @@
 use crate::model::obstacle::{Side, StarObstacle, Superellipse};
 use crate::State;
 use nalgebra::{Point2, UnitComplex, Vector2};
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
 use std::fmt;
 use std::path::{Path, PathBuf};
@@ -69,6 +69,15 @@ impl<'de> Deserialize<'de> for Setting {
     }
 }
 
+impl Serialize for Setting {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        match self {
+            Setting::Auto => s.serialize_str("auto"),
+            Setting::Value(v) => s.serialize_f64(*v),
+        }
+    }
+}
+
 impl Setting {
     /// The value, or `auto_start` for `auto`.
     pub fn or(self, auto_start: f64) -> f64 {
@@ -91,7 +100,7 @@ pub enum Tuning {
 }
 
 /// The `navigation` block of a world file.
-#[derive(Debug, Clone, Copy, PartialEq, Default, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct NavigationSpec {
     /// κ of eq 36 (`auto` if omitted).
@@ -101,7 +110,7 @@ pub struct NavigationSpec {
     #[serde(default)]
     pub lambda_s: Setting,
     /// k_w of eq 41 (0.1 if omitted).
-    #[serde(default)]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub k_w: Option<f64>,
     /// `raise` (default) or `fixed`.
     #[serde(default)]
@@ -109,7 +118,7 @@ pub struct NavigationSpec {
 }
 
 /// Kinds of shape a world file may name.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum ShapeKind {
     /// A circle: `radius`.
@@ -121,45 +130,45 @@ pub enum ShapeKind {
 }
 
 /// One shape as written in a world file.
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct ShapeSpec {
     /// The shape's name in messages (default O1, O2, ... and `boundary`).
-    #[serde(default)]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub name: Option<String>,
     /// Which kind of shape.
     pub shape: ShapeKind,
     /// Centre (x, y), m.
     pub center: [f64; 2],
     /// Circle only.
-    #[serde(default)]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub radius: Option<f64>,
     /// Ellipse and superellipse.
-    #[serde(default)]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub semi_axes: Option<[f64; 2]>,
     /// Superellipse only (>= 2; even for the boundary).
-    #[serde(default)]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub exponent: Option<f64>,
     /// Radians, counter-clockwise.
     #[serde(default)]
     pub rotation: f64,
     /// ρ_i; default 0.8 x the smallest inflated semi-axis (1.6 x the largest for the boundary).
-    #[serde(default)]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub disk_radius: Option<f64>,
     /// p_i; default the shape's centre.
-    #[serde(default)]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub disk_center: Option<[f64; 2]>,
     /// q_i; default the shape's centre.
-    #[serde(default)]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub star_center: Option<[f64; 2]>,
 }
 
-/// A world file as written.
-#[derive(Debug, Clone, Deserialize)]
+/// A world file as written (and as `navfield bench-worlds --save` writes one).
+#[derive(Debug, Clone, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct WorldFile {
     /// The world's name (default: the file's).
-    #[serde(default)]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub name: Option<String>,
     /// κ, λ_s and k_w of V (eqs 36-41), and how they are chosen per goal.
     #[serde(default)]
@@ -176,10 +185,10 @@ pub struct WorldFile {
     #[serde(default)]
     pub obstacles: Vec<ShapeSpec>,
     /// `[x, y, theta]`.
-    #[serde(default)]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub start: Option<[f64; 3]>,
     /// `[x, y, theta]`.
-    #[serde(default)]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub goal: Option<[f64; 3]>,
 }
 

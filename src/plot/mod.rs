@@ -1,6 +1,8 @@
 //! PNG figures in the manner of the paper: the world with contours of V_n and paths (Figs 4, 6),
 //! and time histories of a run (Fig 5).
 
+use crate::control::scenario::Scenario;
+use crate::model::certificate::{Certificate, Check, Tuned};
 use crate::model::critical::{CriticalKind as K, CriticalPoint};
 use crate::model::navigation_function::NavigationFunction;
 use crate::model::obstacle::Superellipse;
@@ -34,6 +36,7 @@ const WALL: RGBColor = RGBColor(150, 150, 150);
 const DASH: RGBColor = RGBColor(80, 80, 80);
 const SADDLE: RGBColor = RGBColor(214, 39, 40);
 const MINIMUM: RGBColor = RGBColor(200, 0, 200);
+const FAILED: RGBColor = RGBColor(230, 0, 0);
 
 fn run_color(k: usize) -> RGBColor {
     let c = RUNS[k % RUNS.len()];
@@ -123,19 +126,66 @@ fn finish(path: &Path, r: Res) -> Result<(), PlotError> {
     })
 }
 
-/// The world, contours of V_n, critical points, paths, start and goal, as a 900x900 PNG.
-pub fn world_plot(
-    path: &Path,
-    world: &World,
-    nf: &NavigationFunction,
-    critical: &[CriticalPoint],
-    runs: &[&[Sample]],
-    start: Option<&State>,
-    goal: &State,
-) -> Result<(), PlotError> {
-    png(path, SIZE, |root| {
-        draw_world(root, world, nf, critical, runs, start, goal)
-    })
+/// What [`world_plot`] draws: the world, contours of V_n, its critical points, the checks of a
+/// certificate that failed where they failed, paths, start and goal.
+#[derive(Clone, Copy)]
+pub struct WorldFigure<'a> {
+    /// The world.
+    pub world: &'a World,
+    /// V for the goal.
+    pub nf: &'a NavigationFunction,
+    /// Its critical points.
+    pub critical: &'a [CriticalPoint],
+    /// Its certificate: each failed check with a place is marked there.
+    pub certificate: Option<&'a Certificate>,
+    /// Paths.
+    pub runs: &'a [&'a [Sample]],
+    /// The start (with its heading).
+    pub start: Option<&'a State>,
+    /// The goal (with its heading).
+    pub goal: &'a State,
+}
+
+impl<'a> WorldFigure<'a> {
+    /// The world and V of a certification for `goal` (passed or not), without paths.
+    pub fn tuned(world: &'a World, t: &'a Tuned, goal: &'a State) -> Self {
+        WorldFigure {
+            world,
+            nf: &t.nf,
+            critical: &t.critical.points,
+            certificate: Some(&t.certificate),
+            runs: &[],
+            start: world.start.as_ref(),
+            goal,
+        }
+    }
+
+    /// A scenario's world and V, without paths.
+    pub fn scenario(sc: &'a Scenario) -> Self {
+        WorldFigure {
+            world: &sc.world,
+            nf: &sc.nf,
+            critical: &sc.critical.points,
+            certificate: Some(&sc.certificate),
+            runs: &[],
+            start: None,
+            goal: &sc.goal,
+        }
+    }
+
+    /// The checks to mark: failed, with a place.
+    fn failed(&self) -> impl Iterator<Item = (&'a Check, [f64; 2])> {
+        let checks = self.certificate.map_or(&[][..], |c| &c.checks[..]);
+        checks
+            .iter()
+            .filter(|c| !c.passed)
+            .filter_map(|c| c.at.map(|at| (c, at)))
+    }
+}
+
+/// A [`WorldFigure`] as a 900x900 PNG.
+pub fn world_plot(path: &Path, fig: &WorldFigure) -> Result<(), PlotError> {
+    png(path, SIZE, |root| draw_world(root, fig))
 }
 
 /// Time histories of one run: u1 and u2, θ and θ_d, and Ṽ (log scale), as a 900x900 PNG.
@@ -195,6 +245,7 @@ enum Mark {
     Saddle,
     Minimum,
     Other,
+    Failed,
     Start,
     Goal,
 }
@@ -220,6 +271,10 @@ fn mark(a: &Area, m: Mark, (x, y): (i32, i32)) -> Res {
         Mark::Saddle => a.draw(&Cross::new((x, y), 7, SADDLE.stroke_width(3)))?,
         Mark::Minimum => a.draw(&TriangleMarker::new((x, y), 9, MINIMUM.filled()))?,
         Mark::Other => a.draw(&Circle::new((x, y), 6, MINIMUM.stroke_width(2)))?,
+        Mark::Failed => {
+            a.draw(&Circle::new((x, y), 11, FAILED.stroke_width(3)))?;
+            a.draw(&Cross::new((x, y), 6, FAILED.stroke_width(3)))?;
+        }
         Mark::Start => {
             a.draw(&Circle::new((x, y), 7, RGBColor(0, 150, 0).filled()))?;
             a.draw(&Circle::new((x, y), 7, BLACK))?;
@@ -272,15 +327,8 @@ fn contours(world: &World, nf: &NavigationFunction) -> Vec<(HSLColor, Vec<Seg>)>
         .collect()
 }
 
-fn draw_world(
-    root: &Area,
-    world: &World,
-    nf: &NavigationFunction,
-    critical: &[CriticalPoint],
-    runs: &[&[Sample]],
-    start: Option<&State>,
-    goal: &State,
-) -> Res {
+fn draw_world(root: &Area, fig: &WorldFigure) -> Res {
+    let (world, critical, runs, goal) = (fig.world, fig.critical, fig.runs, fig.goal);
     root.fill(&WHITE)?;
     let (top, rest) = root.split_vertically(44);
     let (main, legend) = rest.split_vertically(SIZE.1 - 44 - 46);
@@ -325,7 +373,7 @@ fn draw_world(
         }
     }
 
-    for (color, segs) in contours(world, nf) {
+    for (color, segs) in contours(world, fig.nf) {
         chart.draw_series(segs.into_iter().map(|s| PathElement::new(s, color)))?;
     }
 
@@ -340,7 +388,7 @@ fn draw_world(
     // Start, goal, then critical points on top, in pixels.
     let px = |x: f64, y: f64| chart.backend_coord(&(x, y));
     let len = 0.05 * (hi - lo).max() / scale;
-    if let Some(s) = start {
+    if let Some(s) = fig.start {
         arrow(root, px(s.x, s.y), s.z, len)?;
         mark(root, Mark::Start, px(s.x, s.y))?;
     }
@@ -349,8 +397,29 @@ fn draw_world(
     for c in critical {
         mark_critical(root, c, px(c.x, c.y))?;
     }
+    for (c, at) in fig.failed() {
+        mark_failed(root, c, px(at[0], at[1]))?;
+    }
 
-    world_legend(&legend, critical, runs.len(), inflated, start.is_some())
+    world_legend(&legend, fig, inflated)
+}
+
+/// A failed check's mark at pixel `p`, with its name.
+fn mark_failed(root: &Area, c: &Check, p: (i32, i32)) -> Res {
+    let label = (FONT, 16).into_font().color(&FAILED);
+    let text = format!("{} failed", c.name);
+    let (w, h) = root.estimate_text_size(&text, &label)?;
+    // Right of the mark, or left of it where the figure ends.
+    let right = p.0 + 10 + w as i32 + 6 < root.dim_in_pixel().0 as i32;
+    let x = if right { p.0 + 10 } else { p.0 - 16 - w as i32 };
+    let y = p.1 + 8;
+    let bg = WHITE.mix(0.85).filled();
+    root.draw(&Rectangle::new(
+        [(x, y), (x + w as i32 + 6, y + h as i32 + 6)],
+        bg,
+    ))?;
+    root.draw(&Text::new(text, (x + 3, y + 3), label))?;
+    mark(root, Mark::Failed, p)
 }
 
 /// A critical point's mark at pixel `p` (a saddle with its θ_s).
@@ -375,13 +444,8 @@ fn mark_critical(root: &Area, c: &CriticalPoint, p: (i32, i32)) -> Res {
 
 /// The legend strip under the world chart: contours, obstacles, the kinds of critical points
 /// present, the runs, start and goal.
-fn world_legend(
-    legend: &Area,
-    critical: &[CriticalPoint],
-    runs: usize,
-    inflated: bool,
-    start: bool,
-) -> Res {
+fn world_legend(legend: &Area, fig: &WorldFigure, inflated: bool) -> Res {
+    let (critical, runs, start) = (fig.critical, fig.runs.len(), fig.start.is_some());
     let has = |k: &[K]| critical.iter().any(|c| k.contains(&c.kind));
     let contours = Mark::Line(level_color(0.5).stroke_width(2));
     let mut items: Vec<(String, Mark)> = vec![("V_n contours".into(), contours)];
@@ -392,6 +456,7 @@ fn world_legend(
         (has(&[K::Saddle]), "saddle", Mark::Saddle),
         (has(&[K::LocalMinimum]), "local min", Mark::Minimum),
         (other, "max/degenerate", Mark::Other),
+        (fig.failed().next().is_some(), "failed check", Mark::Failed),
     ] {
         if on {
             items.push((name.into(), m));
@@ -540,6 +605,58 @@ fn draw_time(root: &Area, samples: &[Sample]) -> Res {
     Ok(())
 }
 
+/// One mode's arrivals for [`arrival_plot`]: its name, the arrived runs' times to goal
+/// (ascending, s) and the runs made.
+pub type ArrivalSeries<'a> = (&'a str, &'a [f64], usize);
+
+/// The share of runs arrived by each time, one line per mode, up to `t_max`: a 900x600 PNG.
+pub fn arrival_plot(
+    path: &Path,
+    title: &str,
+    series: &[ArrivalSeries],
+    t_max: f64,
+) -> Result<(), PlotError> {
+    png(path, (900, 600), |root| {
+        draw_arrivals(root, title, series, t_max)
+    })
+}
+
+fn draw_arrivals(root: &Area, title: &str, series: &[ArrivalSeries], t_max: f64) -> Res {
+    root.fill(&WHITE)?;
+    let root = root.titled(title, (FONT, 22))?;
+    let mut c = ChartBuilder::on(&root)
+        .margin(16)
+        .x_label_area_size(45)
+        .y_label_area_size(70)
+        .build_cartesian_2d(0.0..t_max, 0.0..105.0)?;
+    c.configure_mesh()
+        .label_style((FONT, 15))
+        .axis_desc_style((FONT, 17))
+        .x_desc("time [s]")
+        .y_desc("runs arrived [%]")
+        .x_label_formatter(&tick)
+        .y_label_formatter(&tick)
+        .draw()?;
+    for (k, (name, times, runs)) in series.iter().enumerate() {
+        let pct = |i: usize| 100.0 * i as f64 / (*runs).max(1) as f64;
+        // A step up at each arrival, then level to t_max.
+        let steps = times
+            .iter()
+            .enumerate()
+            .flat_map(|(i, &t)| [(t, pct(i)), (t, pct(i + 1))]);
+        let pts: Vec<(f64, f64)> = std::iter::once((0.0, 0.0))
+            .chain(steps)
+            .chain([(t_max, pct(times.len()))])
+            .collect();
+        let style = run_color(k).stroke_width(3);
+        let label = format!("{name}: {} of {runs} arrived", times.len());
+        c.draw_series(LineSeries::new(pts, style))?
+            .label(label)
+            .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], style));
+    }
+    legend(&mut c, SeriesLabelPosition::LowerRight)
+}
+
 /// One design's sweep results by control rate: (rate Hz, arrivals %, median time to goal s).
 pub type RateSeries = (String, Vec<(f64, f64, f64)>);
 
@@ -655,16 +772,16 @@ mod tests {
         std::fs::create_dir_all(&d).unwrap();
         let (a, b) = (d.join("world.png"), d.join("time.png"));
         let start = State::new(-3.85, 0.0, 0.0);
-        world_plot(
-            &a,
-            &w,
-            &nf,
-            &critical,
-            &[&run],
-            Some(&start),
-            &State::zeros(),
-        )
-        .unwrap();
+        let fig = WorldFigure {
+            world: &w,
+            nf: &nf,
+            critical: &critical,
+            certificate: None,
+            runs: &[&run],
+            start: Some(&start),
+            goal: &State::zeros(),
+        };
+        world_plot(&a, &fig).unwrap();
         time_plot(&b, &run).unwrap();
         check_png(&a);
         check_png(&b);
@@ -672,10 +789,36 @@ mod tests {
     }
 
     #[test]
+    fn a_failed_check_is_marked_where_it_failed() {
+        let text = include_str!("../../tests/fixtures/certificate/room_hand_tuned.yaml");
+        let w = World::from_yaml(text).unwrap();
+        let g = w.goal.unwrap();
+        let t = crate::model::certificate::tune(&w, &g).unwrap();
+        let fig = WorldFigure::tuned(&w, &t, &g);
+        let failed: Vec<_> = fig.failed().map(|(c, at)| (c.name, at)).collect();
+        assert_eq!(failed.len(), 1, "{failed:?}");
+        assert_eq!(failed[0].0.to_string(), "surface_valleys");
+        assert!((failed[0].1[0] - 1.589).abs() < 0.01, "{failed:?}");
+        let p = std::env::temp_dir().join(format!("navfield-failed-{}.png", std::process::id()));
+        world_plot(&p, &fig).unwrap();
+        check_png(&p);
+        let _ = std::fs::remove_file(&p);
+    }
+
+    #[test]
     fn unwritable_path_is_an_error() {
         let (w, nf) = case1();
         let p = std::env::temp_dir().join("navfield-no-such-dir-7f3a/x/plot.png");
-        let e = world_plot(&p, &w, &nf, &[], &[], None, &State::zeros()).unwrap_err();
+        let fig = WorldFigure {
+            world: &w,
+            nf: &nf,
+            critical: &[],
+            certificate: None,
+            runs: &[],
+            start: None,
+            goal: &State::zeros(),
+        };
+        let e = world_plot(&p, &fig).unwrap_err();
         assert!(e.to_string().contains("plot.png"), "{e}");
         assert!(time_plot(&p, &[]).is_err());
     }

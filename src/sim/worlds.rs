@@ -33,11 +33,16 @@ const DRAWS: usize = 100;
 /// The random world of `seed`, with a goal in its free space; `None` if [`DRAWS`] draws found
 /// no valid one (not seen in practice).
 pub fn random_world(seed: u64) -> Option<World> {
+    World::from_spec(&random_world_file(seed)?).ok()
+}
+
+/// [`random_world`] as a world file (its YAML reproduces the world).
+pub fn random_world_file(seed: u64) -> Option<WorldFile> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     (0..DRAWS).find_map(|_| draw(&mut rng, seed))
 }
 
-fn draw(rng: &mut ChaCha8Rng, seed: u64) -> Option<World> {
+fn draw(rng: &mut ChaCha8Rng, seed: u64) -> Option<WorldFile> {
     let a = rng.random_range(4.0..7.0);
     let b = rng.random_range(3.0..5.0);
     let boundary = ShapeSpec {
@@ -72,7 +77,7 @@ fn draw(rng: &mut ChaCha8Rng, seed: u64) -> Option<World> {
         });
         file = placed?;
     }
-    let mut world = World::from_spec(&file).ok()?;
+    let world = World::from_spec(&file).ok()?;
     // A goal the navigation function can be built for (outside every model disk).
     let goal = (0..PLACEMENTS).find_map(|_| {
         let g = random_pose(&world, rng, |p| world.is_free(p))?;
@@ -80,8 +85,8 @@ fn draw(rng: &mut ChaCha8Rng, seed: u64) -> Option<World> {
             .ok()
             .map(|_| g)
     })?;
-    world.goal = Some(goal);
-    Some(world)
+    file.goal = Some([goal.x, goal.y, goal.z]);
+    Some(file)
 }
 
 fn obstacle(rng: &mut ChaCha8Rng, boundary: &ShapeSpec, i: usize) -> ShapeSpec {
@@ -172,6 +177,9 @@ pub struct ModeTotals {
     pub median_time_to_goal_s: Option<f64>,
     /// See `median_time_to_goal_s`.
     pub p90_time_to_goal_s: Option<f64>,
+    /// The arrived runs' times to goal, ascending, s.
+    #[serde(skip)]
+    pub times_s: Vec<f64>,
 }
 
 /// A world that was not certified for its goal.
@@ -200,6 +208,9 @@ pub struct MissedWorld {
     pub missed: [usize; 2],
     /// The worst start.
     pub worst_start: Option<[f64; 3]>,
+    /// The mode, to run the worst start again.
+    #[serde(skip)]
+    pub run_mode: Mode,
 }
 
 /// What `navfield bench-worlds` prints.
@@ -222,21 +233,20 @@ pub struct BenchReport {
 /// Draws `spec.worlds` worlds, certifies each for its goal, and sweeps each certified one
 /// continuous and at every rate; `tick` after each world.
 pub fn bench_worlds(spec: &BenchSpec, tick: impl Fn()) -> BenchReport {
-    let mut modes: Vec<(Mode, ModeTotals, Vec<f64>)> =
-        std::iter::once(Mode::Adaptive(Tolerances::default()))
-            .chain(spec.rates.iter().map(|&rate| Mode::Sampled { rate }))
-            .map(|m| {
-                let name = match m {
-                    Mode::Sampled { rate } => format!("{rate} Hz"),
-                    _ => "continuous".into(),
-                };
-                let totals = ModeTotals {
-                    mode: name,
-                    ..ModeTotals::default()
-                };
-                (m, totals, Vec::new())
-            })
-            .collect();
+    let mut modes: Vec<(Mode, ModeTotals)> = std::iter::once(Mode::Adaptive(Tolerances::default()))
+        .chain(spec.rates.iter().map(|&rate| Mode::Sampled { rate }))
+        .map(|m| {
+            let name = match m {
+                Mode::Sampled { rate } => format!("{rate} Hz"),
+                _ => "continuous".into(),
+            };
+            let totals = ModeTotals {
+                mode: name,
+                ..ModeTotals::default()
+            };
+            (m, totals)
+        })
+        .collect();
     let (mut certified, mut ms, mut failing, mut missed) = (0, Vec::new(), Vec::new(), Vec::new());
     for k in 0..spec.worlds {
         let seed = spec.seed + k as u64;
@@ -269,8 +279,9 @@ pub fn bench_worlds(spec: &BenchSpec, tick: impl Fn()) -> BenchReport {
         ms.push(t.certificate.ms);
         certified += 1;
         let sc = Scenario::from_tuned(world, goal, t, ControllerConfig::default());
-        for (mode, totals, times) in modes.iter_mut() {
-            if let Some(m) = sweep_world(&sc, spec, seed, *mode, totals, times) {
+        let starts = random_starts(&sc, spec.starts, seed);
+        for (mode, totals) in modes.iter_mut() {
+            if let Some(m) = sweep_world(&sc, &starts, spec, seed, *mode, totals) {
                 missed.push(m);
             }
         }
@@ -278,10 +289,10 @@ pub fn bench_worlds(spec: &BenchSpec, tick: impl Fn()) -> BenchReport {
     }
     let modes = modes
         .into_iter()
-        .map(|(_, mut totals, mut times)| {
-            times.sort_by(f64::total_cmp);
-            totals.median_time_to_goal_s = nearest_rank(&times, 0.5);
-            totals.p90_time_to_goal_s = nearest_rank(&times, 0.9);
+        .map(|(_, mut totals)| {
+            totals.times_s.sort_by(f64::total_cmp);
+            totals.median_time_to_goal_s = nearest_rank(&totals.times_s, 0.5);
+            totals.p90_time_to_goal_s = nearest_rank(&totals.times_s, 0.9);
             totals
         })
         .collect();
@@ -299,32 +310,34 @@ pub fn bench_worlds(spec: &BenchSpec, tick: impl Fn()) -> BenchReport {
     }
 }
 
-/// The world's random starts (from its seed) in one mode, added to that mode's `totals` and
-/// arrival `times`; the world as missed if a start did not arrive or collided.
+/// The world's `starts` in one mode, added to that mode's `totals`; the world as missed if a
+/// start did not arrive or collided.
 fn sweep_world(
     sc: &Scenario,
+    starts: &[State],
     spec: &BenchSpec,
     seed: u64,
     mode: Mode,
     totals: &mut ModeTotals,
-    times: &mut Vec<f64>,
 ) -> Option<MissedWorld> {
-    let starts = random_starts(sc, spec.starts, seed);
     let opts = SimOptions {
         mode,
         ..spec.options
     };
-    let (s, runs) = sweep(sc, &starts, &opts, || {});
+    let (s, runs) = sweep(sc, starts, &opts, || {});
     totals.runs += s.runs;
     totals.reached += s.reached;
     totals.collisions += s.collisions;
     let arrived = runs.iter().filter(|r| r.reached);
-    times.extend(arrived.filter_map(|r| r.time_to_goal_s));
+    totals
+        .times_s
+        .extend(arrived.filter_map(|r| r.time_to_goal_s));
     (s.reached < s.runs || s.collisions > 0).then(|| MissedWorld {
         seed,
         mode: totals.mode.clone(),
         missed: [s.runs - s.reached, s.runs],
         worst_start: s.worst_start,
+        run_mode: mode,
     })
 }
 
@@ -343,6 +356,13 @@ mod tests {
             let again = random_world(seed).unwrap();
             assert_eq!(again.goal, w.goal);
             assert_eq!(again.obstacles.len(), w.obstacles.len());
+            // Its YAML is the same world.
+            let yaml = serde_yaml::to_string(&random_world_file(seed).unwrap()).unwrap();
+            let read = World::from_yaml(&yaml).unwrap();
+            assert_eq!(read.goal, w.goal);
+            for (a, b) in read.obstacles.iter().zip(&w.obstacles) {
+                assert_eq!(a.shape, b.shape, "{yaml}");
+            }
         }
     }
 }
