@@ -65,12 +65,60 @@ fn case1_papers_start_escapes_and_arrives_where_the_held_paper_law_freezes() {
     for rate in [10.0, 20.0, 50.0, 100.0] {
         let (r, s) = run(&sc, start, rate, true);
         assert!(r.reached && !r.collided, "{rate} Hz: {r:?}");
-        assert_eq!(r.saddle_entries, 1, "{rate} Hz: {r:?}");
         assert_eq!(two_cycles(&s), 0, "{rate} Hz");
-        // It left the saddle along θ_s by at least the exit radius.
-        assert!(r.escape_intervals.len() == 1, "{rate} Hz: {r:?}");
+        // The start is on the saddle's stable manifold, where Ṽ falls ever more slowly: the
+        // watchdog's manoeuvres take the robot past the saddle before it reaches R_i.
+        assert!((1..=10).contains(&r.stall_escapes), "{rate} Hz: {r:?}");
         assert!(r.final_position_error_m < 0.01 && r.final_heading_error_rad < 0.01);
     }
+}
+
+#[test]
+fn a_start_inside_r_i_takes_the_papers_escape_in_the_sampled_loop() {
+    // 5 mm from Case 1's saddle at (-3.362, 0), inside R_i (τ = 1 cm).
+    let sc = scenario("case1.yaml", None, SampledDesign::Retimed);
+    for rate in [20.0, 50.0] {
+        let (r, _) = run(&sc, State::new(-3.357, 0.0, 0.0), rate, false);
+        assert!(r.reached && !r.collided, "{rate} Hz: {r:?}");
+        assert_eq!(r.saddle_entries, 1, "{rate} Hz: {r:?}");
+        // It left the saddle along θ_s by at least the exit radius.
+        assert_eq!(r.escape_intervals.len(), 1, "{rate} Hz: {r:?}");
+    }
+}
+
+/// Runs from `start` at 20 and 50 Hz: each arrives with no collision, with at least one and at
+/// most `most` stall manoeuvres.
+fn arrives_after_manoeuvres(sc: &Scenario, start: State, most: usize) {
+    for rate in [20.0, 50.0] {
+        let (r, _) = run(sc, start, rate, false);
+        assert!(r.reached && !r.collided, "{rate} Hz: {r:?}");
+        assert!((1..=most).contains(&r.stall_escapes), "{rate} Hz: {r:?}");
+    }
+}
+
+#[test]
+fn a_start_next_to_a_saddle_arrives_where_stall_escapes_turned_in_place() {
+    // Case 2, goal (-2.5, 2.5, -2): the start is next to the saddle at (4.67, -0.41). With stall
+    // escapes along -∇V_n (steps 2-4) the 50 Hz loop ran 34 of them in 300 s and ended 1.53 m
+    // from the goal at 400 s; the continuous law arrives after 152 s.
+    let sc = scenario(
+        "case2.yaml",
+        Some(State::new(-2.5, 2.5, -2.0)),
+        SampledDesign::Retimed,
+    );
+    arrives_after_manoeuvres(&sc, State::new(4.624, -0.556, 2.438), 20);
+}
+
+#[test]
+fn a_start_that_slides_into_a_narrow_valley_arrives() {
+    // No held arc of the law lowers Ṽ on the valley floor (curvature 0.9 across, ‖∇V_n‖ 4e-4
+    // along); stall escapes along -∇V_n ran 40 times and the robot ended 8.6 m from the goal.
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/fixtures/stall/valley_by_the_wall.yaml");
+    let w = navfield::world::World::from_file(&path).unwrap();
+    let g = w.goal.unwrap();
+    let sc = Scenario::from_config(w, g, ControllerConfig::default()).unwrap();
+    arrives_after_manoeuvres(&sc, State::new(-4.1319, 3.1881, -2.3137), 20);
 }
 
 #[test]
@@ -83,13 +131,15 @@ fn case2_start_arrives_at_20_and_50_hz() {
 }
 
 /// The windowed descent of Ṽ: within a step, each sample's Ṽ is at most the maximum of the
-/// previous `descent_window` seconds, and strictly below it unless the robot held still.
+/// previous `descent_window` seconds, and strictly below it unless the robot held still. A stall
+/// manoeuvre is not the law: the window starts again after it.
 fn check_windowed_descent(samples: &[Sample], rate: f64, p: &SampledParams) -> usize {
     let w = ((p.descent_window * rate).ceil() as usize).max(1);
     let mut checked = 0;
     let mut seg_start = 0;
     for k in 1..samples.len() {
-        if samples[k].step != samples[k - 1].step {
+        let manoeuvre = samples[k].manoeuvre || samples[k - 1].manoeuvre;
+        if samples[k].step != samples[k - 1].step || manoeuvre {
             seg_start = k;
             continue;
         }
@@ -126,8 +176,6 @@ fn v_tilde_falls_below_its_window_maximum_at_every_sample() {
         for rate in [20.0, 50.0] {
             let (r, s) = run(&sc, start, rate, true);
             assert!(r.reached, "{name} {rate} Hz: {r:?}");
-            // These runs need no stall escape, whose start clears the window.
-            assert_eq!(r.stall_escapes, 0, "{name} {rate} Hz");
             let n = check_windowed_descent(&s, rate, &sc.sampled);
             assert!(n > 100, "{name}: {n}");
         }

@@ -318,12 +318,21 @@ fn plot_run(p: &Path, sc: &Scenario, samples: &[Sample], start: &State) -> Resul
 fn write_csv(path: &Path, samples: &[Sample]) -> std::io::Result<()> {
     use std::io::Write;
     let mut f = std::io::BufWriter::new(std::fs::File::create(path)?);
-    writeln!(f, "t,x,y,theta,u1,u2,v_tilde,theta_d,step")?;
+    writeln!(f, "t,x,y,theta,u1,u2,v_tilde,theta_d,step,manoeuvre")?;
     for s in samples {
         writeln!(
             f,
-            "{},{},{},{},{},{},{},{},{}",
-            s.t, s.x, s.y, s.theta, s.u1, s.u2, s.v_tilde, s.theta_d, s.step
+            "{},{},{},{},{},{},{},{},{},{}",
+            s.t,
+            s.x,
+            s.y,
+            s.theta,
+            s.u1,
+            s.u2,
+            s.v_tilde,
+            s.theta_d,
+            s.step,
+            u8::from(s.manoeuvre)
         )?;
     }
     f.flush()

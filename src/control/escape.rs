@@ -32,16 +32,15 @@ impl Default for EscapeParams {
     }
 }
 
-/// A point the supervisor escapes from: a saddle S_i, or a stall of a sampled loop.
+/// A saddle S_i the supervisor escapes from.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct EscapePoint {
     /// The point's position (z_si1, z_si2), m.
     pub position: Point2<f64>,
-    /// What step 1 and step 3 compare V and Ṽ with: V(z_si) = V_n at a saddle, Ṽ where a
-    /// stall began.
+    /// What step 1 and step 3 compare V and Ṽ with: V(z_si) = V_n there.
     pub value: f64,
     /// The θ_d of step 3, rad, relative to the goal heading: θ_si - θ_goal wrapped into
-    /// (-π/2, π/2] by [`EscapePoint::new`] (a stall may set another direction of the same axis).
+    /// (-π/2, π/2] by [`EscapePoint::new`].
     pub theta_d: f64,
 }
 
@@ -69,15 +68,6 @@ impl EscapePoint {
     }
 }
 
-/// What steps 2-4 escape from.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum Target {
-    /// The saddle S_i, by its index in [`SaddleEscape::saddles`].
-    Saddle(usize),
-    /// Not a critical point: a stall of a sampled loop, escaped the same way once.
-    Stall(EscapePoint),
-}
-
 /// The step of the algorithm in Sect. 3.3; `t0` is as in the paper.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Step {
@@ -85,22 +75,22 @@ pub enum Step {
     Descend,
     /// Step 2: θ_d rises to θ_si (eq 56).
     TurnIn {
-        /// What the turn escapes from.
-        target: Target,
+        /// The saddle S_i, by its index in [`SaddleEscape::saddles`].
+        saddle: usize,
         /// t_0 of eq 56: when the step began, s on the supervisor's clock.
         t0: f64,
     },
     /// Step 3: θ_d = θ_si.
     Escape {
-        /// What the step escapes from.
-        target: Target,
+        /// The saddle S_i, by its index in [`SaddleEscape::saddles`].
+        saddle: usize,
         /// When the step began, s on the supervisor's clock.
         t0: f64,
     },
     /// Step 4: θ_d returns to 0 (eq 57).
     TurnOut {
-        /// What the turn escaped from.
-        target: Target,
+        /// The saddle S_i, by its index in [`SaddleEscape::saddles`].
+        saddle: usize,
         /// t_0 of eq 57: when the step began, s on the supervisor's clock.
         t0: f64,
     },
@@ -117,13 +107,13 @@ impl Step {
         }
     }
 
-    /// The target of steps 2-4.
-    pub fn target(&self) -> Option<Target> {
+    /// The saddle of steps 2-4.
+    pub fn saddle(&self) -> Option<usize> {
         match *self {
             Step::Descend => None,
-            Step::TurnIn { target, .. }
-            | Step::Escape { target, .. }
-            | Step::TurnOut { target, .. } => Some(target),
+            Step::TurnIn { saddle, .. }
+            | Step::Escape { saddle, .. }
+            | Step::TurnOut { saddle, .. } => Some(saddle),
         }
     }
 }
@@ -148,7 +138,7 @@ pub struct SaddleEscape {
     pub saddles: Vec<EscapePoint>,
     /// The current step.
     pub step: Step,
-    /// Extension for sampled loops: step 3 also waits until z is this far from its point
+    /// Extension for sampled loops: step 3 also waits until z is this far from its saddle
     /// (0: the paper's step 3).
     pub exit_radius: f64,
     /// The run's goal heading θ_g (unwrapped against its start): θ_d is relative to it.
@@ -167,22 +157,14 @@ impl SaddleEscape {
         }
     }
 
-    /// The point of `target`.
-    pub fn point(&self, target: Target) -> EscapePoint {
-        match target {
-            Target::Saddle(i) => self.saddles[i],
-            Target::Stall(p) => p,
-        }
-    }
-
     /// θ_d and dθ_d/dt at time `t` in the current step (eqs 56-57).
     pub fn theta_d(&self, t: f64) -> (f64, f64) {
         let tt = self.params.turn_time;
         match self.step {
             Step::Descend => (0.0, 0.0),
-            Step::Escape { target, .. } => (self.point(target).theta_d, 0.0),
-            Step::TurnIn { target, t0 } => {
-                let th = self.point(target).theta_d;
+            Step::Escape { saddle, .. } => (self.saddles[saddle].theta_d, 0.0),
+            Step::TurnIn { saddle, t0 } => {
+                let th = self.saddles[saddle].theta_d;
                 let a = PI * ((t - t0) / tt).clamp(0.0, 1.0);
                 let rate = if t - t0 < tt {
                     th / 2.0 * PI / tt * a.sin()
@@ -191,8 +173,8 @@ impl SaddleEscape {
                 };
                 (th / 2.0 * (1.0 - a.cos()), rate)
             }
-            Step::TurnOut { target, t0 } => {
-                let th = self.point(target).theta_d;
+            Step::TurnOut { saddle, t0 } => {
+                let th = self.saddles[saddle].theta_d;
                 let a = PI * ((t - t0) / tt).clamp(0.0, 1.0);
                 let rate = if t - t0 < tt {
                     -th / 2.0 * PI / tt * a.sin()
@@ -231,15 +213,15 @@ impl SaddleEscape {
                     .fold(f64::INFINITY, f64::min)
             }
             Step::TurnIn { t0, .. } | Step::TurnOut { t0, .. } => t0 + self.params.turn_time - t,
-            Step::Escape { target, .. } => {
-                let s = self.point(target);
+            Step::Escape { saddle, .. } => {
+                let s = self.saddles[saddle];
                 let v = nf.v(&Vector3::new(z.x, z.y, z.z - goal_heading - s.theta_d));
                 let away = self.exit_radius - (r - s.position).norm();
                 // Ṽ(z, θ_si) <= V(z_si) (and z has left the exit disk), or z ∈ R_j (j ≠ i)
                 self.saddles
                     .iter()
                     .enumerate()
-                    .filter(|(j, _)| target != Target::Saddle(*j))
+                    .filter(|(j, _)| saddle != *j)
                     .map(|(_, sj)| (r - sj.position).norm() - tau)
                     .fold((v - s.value).max(away), f64::min)
             }
@@ -269,13 +251,10 @@ impl SaddleEscape {
                             (r - s.position).norm() < self.params.tau && v > s.value
                         })
                         .unwrap_or(0);
-                    Step::TurnIn {
-                        target: Target::Saddle(i),
-                        t0: t,
-                    }
+                    Step::TurnIn { saddle: i, t0: t }
                 }
-                Step::TurnIn { target, .. } => Step::Escape { target, t0: t },
-                Step::Escape { target, .. } => Step::TurnOut { target, t0: t },
+                Step::TurnIn { saddle, .. } => Step::Escape { saddle, t0: t },
+                Step::Escape { saddle, .. } => Step::TurnOut { saddle, t0: t },
                 Step::TurnOut { .. } => Step::Descend,
             };
             on(Transition {
@@ -284,35 +263,6 @@ impl SaddleEscape {
                 to: self.step,
             });
         }
-    }
-
-    /// Starts steps 2-4 at time `t` for `target`.
-    pub fn begin_escape(&mut self, t: f64, target: Target, mut on: impl FnMut(Transition)) {
-        let from = self.step;
-        self.step = Step::TurnIn { target, t0: t };
-        on(Transition {
-            t,
-            from,
-            to: self.step,
-        });
-    }
-
-    /// Ends step 3 at time `t` (to step 4), as if its exit condition held.
-    pub fn end_escape(&mut self, t: f64, mut on: impl FnMut(Transition)) {
-        if let Step::Escape { target, .. } = self.step {
-            let from = self.step;
-            self.step = Step::TurnOut { target, t0: t };
-            on(Transition {
-                t,
-                from,
-                to: self.step,
-            });
-        }
-    }
-
-    /// Whether steps 2-4 are escaping a stall (not a saddle).
-    pub fn escaping_stall(&self) -> bool {
-        matches!(self.step.target(), Some(Target::Stall(_)))
     }
 
     /// One sample of the loop as a node runs it: steps 1-4 at `t`, then the command of eq 54.
@@ -363,18 +313,12 @@ mod tests {
             vec![EscapePoint::new(Point2::origin(), 0.5, PI / 2.0, 0.0)],
             0.0,
         );
-        e.step = Step::TurnIn {
-            target: Target::Saddle(0),
-            t0: 1.0,
-        };
+        e.step = Step::TurnIn { saddle: 0, t0: 1.0 };
         assert_eq!(e.theta_d(1.0), (0.0, 0.0));
         let (th, rate) = e.theta_d(2.5);
         assert!((th - PI / 4.0).abs() < 1e-12 && (rate - PI / 4.0 * PI / 3.0).abs() < 1e-12);
         assert!((e.theta_d(4.0).0 - PI / 2.0).abs() < 1e-12);
-        e.step = Step::TurnOut {
-            target: Target::Saddle(0),
-            t0: 0.0,
-        };
+        e.step = Step::TurnOut { saddle: 0, t0: 0.0 };
         assert!((e.theta_d(0.0).0 - PI / 2.0).abs() < 1e-12);
         assert!(e.theta_d(3.0).0.abs() < 1e-12);
     }

@@ -5,6 +5,7 @@
 pub mod config;
 pub mod escape;
 mod law;
+pub mod manoeuvre;
 pub mod navigator;
 pub mod sampled;
 pub mod scenario;

@@ -131,7 +131,7 @@ pub enum NavState {
     Navigating,
     /// Steps 2-4 of Sect. 3.3 at a saddle S_i.
     EscapingSaddle,
-    /// The sampled controller's watchdog found no descent and is turning away (steps 2-4).
+    /// The sampled controller's watchdog found no descent and runs a stall manoeuvre.
     EscapingStall,
     /// The goal was reached within the tolerances; the robot stops.
     Succeeded,
@@ -628,8 +628,8 @@ impl Navigator {
         let sc = &g.sc;
         let cmd = g.ctl.sample(sc, &z, h, |_| {});
         self.state = match g.ctl.supervisor.step {
+            _ if cmd.manoeuvre => NavState::EscapingStall,
             Step::Descend => NavState::Navigating,
-            _ if g.ctl.supervisor.escaping_stall() => NavState::EscapingStall,
             _ => NavState::EscapingSaddle,
         };
         Tick {

@@ -14,21 +14,21 @@
 //!   heading already points down the saddle, and β̂ ~ 1/g is what a held command cannot
 //!   follow. In step 3 it runs at speed k_L (a retiming: the path is the α-term's) and lasts
 //!   until z has also left a disk of radius `exit_radius` around S_i.
-//! - **Stall watchdog.** Where no held arc lowers Ṽ (near the set H of Sect. 2.2, where the
-//!   continuous law turns faster than any sample), s collapses. After `stall_time` s of
-//!   s < `stall_scale` in step 1, the supervisor runs steps 2-4 at the stall point (θ_s along
-//!   -∇V_n, or the saddle's own if z is within `exit_radius` of one, above its value); that
-//!   step 3 ends (after at least T of eqs 56-57) once Ṽ falls by less than the fraction
-//!   `stall_progress` in `stall_time` s.
-//!   Such slow progress within `exit_radius` of a saddle, above its value, also starts the
-//!   saddle's escape (R_i of eq 52 is only τ wide).
+//! - **Stall watchdog.** Where no held arc lowers Ṽ (a narrow valley of V_n, or near the set H
+//!   of Sect. 2.2, where the continuous law turns faster than any sample), s collapses. After
+//!   `stall_time` s of s < `stall_scale` in step 1, or of Ṽ falling by less than the fraction
+//!   `stall_progress` of itself, the controller runs a [`Manoeuvre`] (turn in place, drive
+//!   straight, turn in place) planned so that Ṽ at its end is below Ṽ at the stall, and below
+//!   the value of a saddle within `exit_radius` (R_i of eq 52 is only τ wide), if it lowers Ṽ
+//!   faster than the law did.
 //! - **Acceleration limits** (optional) lower s further, so the held command changes by at
 //!   most a·h per sample: the path is kept, only its timing changes. Where no s' ≤ s keeps the
 //!   limits (the law's direction turned too far between samples), the path and free space win:
 //!   s' exceeds them least, and the sample is counted. The descent check applies before limiting.
 
-use crate::control::escape::{EscapePoint, SaddleEscape, Step, Target, Transition};
-use crate::control::law::{wrap_angle, ControlParams};
+use crate::control::escape::{EscapePoint, SaddleEscape, Step, Transition};
+use crate::control::law::ControlParams;
+use crate::control::manoeuvre::{Limits, Manoeuvre};
 use crate::control::scenario::{Scenario, Tolerance};
 use crate::model::unicycle::arc;
 use crate::model::world::World;
@@ -59,14 +59,17 @@ pub struct SampledParams {
     pub max_halvings: u32,
     /// Ṽ after each held arc must be below its maximum over this past window, s.
     pub descent_window: f64,
-    /// Step 3 lasts until z is at least this far from S_i, m.
+    /// Step 3 lasts until z is at least this far from S_i, m; a stall this close to a saddle
+    /// must end below its value.
     pub exit_radius: f64,
     /// A sample with retiming factor s below this is slow (counts towards a stall).
     pub stall_scale: f64,
-    /// In a stall's step 3, Ṽ must fall by this fraction of itself every `stall_time` s.
+    /// In step 1, Ṽ must fall by this fraction of itself every `stall_time` s.
     pub stall_progress: f64,
     /// The watchdog's window, s.
     pub stall_time: f64,
+    /// Longest straight piece of a stall's [`Manoeuvre`], m.
+    pub manoeuvre_reach: f64,
     /// Largest |Δv| per second between held commands, m/s² (0: none).
     pub max_linear_accel: f64,
     /// Largest |Δω| per second between held commands, rad/s² (0: none).
@@ -82,8 +85,9 @@ impl Default for SampledParams {
             descent_window: 0.5,
             exit_radius: 0.2,
             stall_scale: 1.0 / 64.0,
-            stall_progress: 1e-4,
+            stall_progress: 1e-3,
             stall_time: 1.0,
+            manoeuvre_reach: 0.5,
             max_linear_accel: 0.0,
             max_angular_accel: 0.0,
         }
@@ -120,6 +124,8 @@ pub struct SampledCommand {
     pub scale: f64,
     /// The state after holding `u` for h, by the model.
     pub next: State,
+    /// Whether `u` is a piece of a stall [`Manoeuvre`], not the law's.
+    pub manoeuvre: bool,
 }
 
 /// The sampled loop's controller: the supervisor on its own (retimed) clock, and the watchdog.
@@ -134,8 +140,10 @@ pub struct SampledController {
     recent: VecDeque<f64>,
     /// Consecutive slow samples (s < `stall_scale`) in step 1.
     slow: usize,
-    /// Stall escapes started so far.
+    /// Stall manoeuvres started so far.
     pub stalls: usize,
+    /// The stall manoeuvre under way.
+    manoeuvre: Option<Manoeuvre>,
     /// The command held last.
     last_u: Vector2<f64>,
     /// Samples where the acceleration limits could not be kept on the law's path.
@@ -155,6 +163,7 @@ impl SampledController {
             recent: VecDeque::new(),
             slow: 0,
             stalls: 0,
+            manoeuvre: None,
             last_u: Vector2::zeros(),
             accel_exceeded: 0,
         }
@@ -180,6 +189,9 @@ impl SampledController {
         mut on: impl FnMut(Transition),
     ) -> SampledCommand {
         let (control, nf, world) = (&sc.control, &sc.nf, &sc.world);
+        if let Some(cmd) = self.manoeuvre_sample(sc, z, h) {
+            return cmd;
+        }
         let t = self.clock;
         let before = std::mem::discriminant(&self.supervisor.step);
         self.supervisor.advance(t, z, nf, &mut on);
@@ -195,6 +207,7 @@ impl SampledController {
                 v: law.v,
                 scale: 1.0,
                 next: arc(z, &law.u, h),
+                manoeuvre: false,
             };
         }
         let alpha_only = ControlParams {
@@ -219,6 +232,7 @@ impl SampledController {
             v: law.v,
             scale: 0.0,
             next: arc(z, &ff, h),
+            manoeuvre: false,
         };
         let mut s = 1.0;
         for _ in 0..=self.params.max_halvings {
@@ -237,6 +251,7 @@ impl SampledController {
                         v: law.v,
                         scale: s,
                         next,
+                        manoeuvre: false,
                     };
                     break;
                 }
@@ -248,12 +263,55 @@ impl SampledController {
         }
         self.last_u = cmd.u;
         self.clock += h;
-        if self.stalled(z, cmd.scale, law.v, t, h) {
+        if let Some(fell) = self.stalled(cmd.scale, law.v, h) {
             self.recent.clear();
             self.slow = 0;
-            self.on_stall(sc, z, law.v, &mut on);
+            self.on_stall(sc, z, law.v, fell / self.params.stall_time);
         }
         cmd
+    }
+
+    /// Whether a stall manoeuvre is under way.
+    pub fn manoeuvring(&self) -> bool {
+        self.manoeuvre.is_some()
+    }
+
+    /// The next command of the stall manoeuvre under way, if any; at its end (or if its next
+    /// arc is not free) the law takes over again.
+    fn manoeuvre_sample(&mut self, sc: &Scenario, z: &State, h: f64) -> Option<SampledCommand> {
+        let m = self.manoeuvre.as_mut()?;
+        let accel = [self.params.max_linear_accel, self.params.max_angular_accel];
+        let limits = Limits {
+            speed: [sc.control.k_l; 2],
+            accel,
+        };
+        match m.command(z, h, &self.last_u, &limits) {
+            Some(u) if arc_is_free(&sc.world, z, &u, h) => {
+                let over = |i: usize| {
+                    accel[i] > 0.0 && (u[i] - self.last_u[i]).abs() > accel[i] * h + 1e-12
+                };
+                if over(0) || over(1) {
+                    self.accel_exceeded += 1;
+                }
+                let e = z.z - self.supervisor.goal_heading;
+                let v = sc.nf.v(&nalgebra::Vector3::new(z.x, z.y, e));
+                self.last_u = u;
+                self.clock += h;
+                Some(SampledCommand {
+                    u,
+                    v,
+                    scale: 1.0,
+                    next: arc(z, &u, h),
+                    manoeuvre: true,
+                })
+            }
+            _ => {
+                self.manoeuvre = None;
+                self.recent.clear();
+                self.slow = 0;
+                None
+            }
+        }
     }
 
     /// Samples in a window of `secs` at period `h`.
@@ -303,27 +361,22 @@ impl SampledController {
         }
     }
 
-    /// The stall watchdog, after a sample at `z` (time `t`) with retiming factor `scale` and
-    /// Ṽ = `v`: in step 1, too many slow samples, or no progress next to a saddle; in a stall
-    /// escape's step 3, no progress after at least T (eqs 56-57) to get going.
-    fn stalled(&mut self, z: &State, scale: f64, v: f64, t: f64, h: f64) -> bool {
-        let n = Self::window(self.params.stall_time, h);
-        let no_progress =
-            self.recent.len() > n && self.recent[0] - v <= self.params.stall_progress * v;
-        match self.supervisor.step {
-            Step::Descend => {
-                self.slow = if scale < self.params.stall_scale {
-                    self.slow + 1
-                } else {
-                    0
-                };
-                self.slow >= n || (no_progress && self.saddle_near(z, v).is_some())
-            }
-            Step::Escape { t0, .. } if self.supervisor.escaping_stall() => {
-                no_progress && t - t0 >= self.supervisor.params.turn_time
-            }
-            _ => false,
+    /// The stall watchdog, after a sample with retiming factor `scale` and Ṽ = `v`: in step 1,
+    /// too many slow samples, or Ṽ falling by less than `stall_progress` of itself in
+    /// `stall_time`. Then how far Ṽ fell in that window (0 if it is not yet full).
+    fn stalled(&mut self, scale: f64, v: f64, h: f64) -> Option<f64> {
+        if self.supervisor.step != Step::Descend {
+            return None;
         }
+        let n = Self::window(self.params.stall_time, h);
+        let fell = (self.recent.len() > n).then(|| self.recent[0] - v);
+        let no_progress = fell.is_some_and(|f| f <= self.params.stall_progress * v);
+        self.slow = if scale < self.params.stall_scale {
+            self.slow + 1
+        } else {
+            0
+        };
+        (self.slow >= n || no_progress).then(|| fell.unwrap_or(0.0).max(0.0))
     }
 
     /// The largest s' <= `s` with s'·`feedback` + `ff` within the acceleration limits of the
@@ -373,40 +426,20 @@ impl SampledController {
             .find(|s| (r - s.position).norm() < self.params.exit_radius && v > s.value)
     }
 
-    /// The watchdog's recovery: step 1 starts steps 2-4 at `z` (for the saddle there, if any);
-    /// step 3 moves on to step 4 (its descent along θ_s is used up).
-    fn on_stall(&mut self, sc: &Scenario, z: &State, v: f64, on: impl FnMut(Transition)) {
-        // With the escape off no step 2-4 would ever end (its switch function is infinite).
-        if !self.supervisor.params.enabled {
+    /// The watchdog's recovery in step 1, where the law lowered Ṽ = `v` at `rate` per second: a
+    /// [`Manoeuvre`] from `z` that ends below Ṽ (and below the value of a saddle within
+    /// `exit_radius`) and lowers it faster. With the escape off, none: the paper's law alone.
+    fn on_stall(&mut self, sc: &Scenario, z: &State, v: f64, rate: f64) {
+        if !self.supervisor.params.enabled || self.supervisor.step != Step::Descend {
             return;
         }
-        let goal_heading = self.supervisor.goal_heading;
-        match self.supervisor.step {
-            Step::Descend => {}
-            Step::Escape { .. } => return self.supervisor.end_escape(self.clock, on),
-            _ => return,
+        let bound = self.saddle_near(z, v).map_or(v, |s| s.value.min(v));
+        let (nf, world, gh) = (&sc.nf, &sc.world, self.supervisor.goal_heading);
+        let plan = Manoeuvre::plan(nf, world, &self.params, sc.control.k_l, z, gh, bound);
+        if let Some(m) = plan.filter(|m| m.v_start - m.v_end > rate * m.duration) {
+            self.stalls += 1;
+            self.manoeuvre = Some(m);
         }
-        let r = Point2::new(z.x, z.y);
-        let point = match self.saddle_near(z, v) {
-            Some(s) => s,
-            None => {
-                let (_, grad) = sc.nf.vn_gradient(&r);
-                // Down the gradient; a heading axis, so either way along it.
-                let theta_s = if grad.norm() > 0.0 {
-                    (-grad.y).atan2(-grad.x)
-                } else {
-                    z.z
-                };
-                let mut t = EscapePoint::new(r, v, theta_s, goal_heading);
-                // The axis direction nearest the current heading.
-                let e = wrap_angle(z.z - goal_heading);
-                t.theta_d = e + wrap_angle(2.0 * (t.theta_d - e)) / 2.0;
-                t
-            }
-        };
-        self.stalls += 1;
-        self.supervisor
-            .begin_escape(self.clock, Target::Stall(point), on);
     }
 
     /// The closed loop predicted from `z` by this controller (continued on a copy): poses
@@ -480,12 +513,8 @@ mod tests {
             let sc = case2(SampledDesign::Retimed, escape);
             let mut ctl = sc.sampled_controller(sc.goal_heading(z.z));
             let v = sc.nf.v(&nalgebra::Vector3::new(z.x, z.y, 0.0));
-            ctl.on_stall(&sc, &z, v, |_| {});
-            assert_eq!(
-                ctl.supervisor.step != Step::Descend,
-                escaping,
-                "escape {escape}"
-            );
+            ctl.on_stall(&sc, &z, v, 0.0);
+            assert_eq!(ctl.manoeuvring(), escaping, "escape {escape}");
             assert_eq!(ctl.stalls, usize::from(escaping));
         }
     }

@@ -765,6 +765,7 @@ mod tests {
                     theta_d: 0.0,
                     step,
                     scale: 1.0,
+                    manoeuvre: false,
                 }
             })
             .collect();

@@ -172,6 +172,7 @@ impl Watch {
                 theta_d: 0.0,
                 step: 1,
                 scale: 1.0,
+                manoeuvre: false,
             });
         }
         if self.progress > 0.0 && self.last_print.elapsed().as_secs_f64() >= self.progress {

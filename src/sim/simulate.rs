@@ -1,6 +1,6 @@
 //! Closed-loop runs without ROS: adaptive (reference) and sampled with the command held.
 
-use crate::control::escape::{SaddleEscape, Step, Target, Transition};
+use crate::control::escape::{SaddleEscape, Step, Transition};
 use crate::control::sampled::{arc_checkpoints, SampledController, ARC_CHECKS};
 pub use crate::control::Scenario;
 use crate::control::{Feedback, Tolerance};
@@ -82,6 +82,8 @@ pub struct Sample {
     pub step: u8,
     /// The sampled controller's retiming factor s (1 in continuous time).
     pub scale: f64,
+    /// Whether the command is a piece of the sampled controller's stall manoeuvre.
+    pub manoeuvre: bool,
 }
 
 /// What `navfield simulate` prints.
@@ -108,7 +110,7 @@ pub struct RunSummary {
     /// Visited states where Ṽ rose by more than [`V_TILDE_ROUNDOFF`] (relative) over the
     /// previous one; eq 55 says it never rises.
     pub v_tilde_increases: usize,
-    /// Stall escapes started by the sampled controller's watchdog.
+    /// Stall manoeuvres started by the sampled controller's watchdog.
     pub stall_escapes: usize,
     /// Largest |u1| commanded, m/s.
     pub max_abs_u1: f64,
@@ -142,6 +144,7 @@ struct Recorder<'a> {
     last_v: Option<f64>,
     escape_open: Option<f64>,
     scale: f64,
+    manoeuvre: bool,
 }
 
 impl<'a> Recorder<'a> {
@@ -174,6 +177,7 @@ impl<'a> Recorder<'a> {
             last_v: None,
             escape_open: None,
             scale: 1.0,
+            manoeuvre: false,
         }
     }
 
@@ -191,10 +195,9 @@ impl<'a> Recorder<'a> {
     }
 
     fn transition(&mut self, tr: Transition) {
-        let saddle = matches!(tr.to.target(), Some(Target::Saddle(_)));
         match (tr.from, tr.to) {
-            (Step::Descend, Step::TurnIn { .. }) if saddle => self.s.saddle_entries += 1,
-            (_, Step::Escape { .. }) if saddle => self.escape_open = Some(tr.t),
+            (Step::Descend, Step::TurnIn { .. }) => self.s.saddle_entries += 1,
+            (_, Step::Escape { .. }) => self.escape_open = Some(tr.t),
             (Step::Escape { .. }, _) => {
                 if let Some(t0) = self.escape_open.take() {
                     self.s.escape_intervals.push([t0, tr.t]);
@@ -242,6 +245,7 @@ impl<'a> Recorder<'a> {
                 theta_d: th_d,
                 step: sup.step.number(),
                 scale: self.scale,
+                manoeuvre: self.manoeuvre,
             });
         }
         if self.s.time_to_goal_s.is_none() && self.within(z) {
@@ -313,6 +317,7 @@ fn run_sampled(
         rec.s.stall_escapes = ctl.stalls;
         rec.s.accel_exceeded = ctl.accel_exceeded;
         rec.scale = cmd.scale;
+        rec.manoeuvre = cmd.manoeuvre;
         for (k, a) in rec.s.max_accel.iter_mut().enumerate() {
             *a = a.max((cmd.u[k] - last_u[k]).abs() / dt);
         }
