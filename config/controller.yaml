@@ -20,7 +20,7 @@ sampled:               # the loop as a node runs it: command held for 1/rate s (
   descent_window: 0.5  # s: Ṽ after each arc below its maximum over this window
   exit_radius: 0.2     # m: step 3 also lasts until this far from the saddle
   stall_scale: 0.015625    # s below this is a slow sample
-  stall_progress: 1.0e-3   # a stall is Ṽ falling by less than this fraction of itself ...
+  stall_progress: 1.0e-2   # a stall is Ṽ falling by less than this fraction of itself ...
   stall_time: 1.0      # ... in this many seconds; also how long slow samples make a stall
   manoeuvre_reach: 0.5 # m: longest straight piece of a stall manoeuvre (turn, drive, turn)
   max_linear_accel: 0.0    # m/s²: largest |Δv| per second between held commands (0: no limit)

@@ -5,7 +5,7 @@ name: room
 navigation:
   kappa: auto         # chosen per goal with lambda_s: the smallest pair whose certificate passes
   lambda_s: auto
-  k_w: 0.1
+  k_w: 1.0           # heading weight: the default 0.1 left the heading reversed for minutes near the goal (median 171 s against 132 s, seed 777)
 robot_radius: 0.2     # m
 inflation_margin: 0.05  # m, extra clearance on top of the robot radius
 boundary:

@@ -64,7 +64,8 @@ pub struct SampledParams {
     pub exit_radius: f64,
     /// A sample with retiming factor s below this is slow (counts towards a stall).
     pub stall_scale: f64,
-    /// In step 1, Ṽ must fall by this fraction of itself every `stall_time` s.
+    /// In step 1, Ṽ must fall by this fraction of itself every `stall_time` s (at 1 % per second
+    /// it takes 100 s per factor e, and reaching a 1 cm tolerance takes about ten such factors).
     pub stall_progress: f64,
     /// The watchdog's window, s.
     pub stall_time: f64,
@@ -85,7 +86,7 @@ impl Default for SampledParams {
             descent_window: 0.5,
             exit_radius: 0.2,
             stall_scale: 1.0 / 64.0,
-            stall_progress: 1e-3,
+            stall_progress: 1e-2,
             stall_time: 1.0,
             manoeuvre_reach: 0.5,
             max_linear_accel: 0.0,
