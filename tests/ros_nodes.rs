@@ -919,7 +919,7 @@ fn a_second_goal_preempts_the_first() {
 fn a_small_fleet_in_one_process_arrives() {
     let mut ros = Ros::with_lease("fleet", DomainLease::claim_in(140, 10));
     // Case 2: its goals certify at κ 2 and are reached within the 35 s trip limit; the room
-    // certifies at κ 3, where trips take minutes (median 171 s).
+    // certifies at κ 3, where trips take minutes (median 132 s continuous).
     let world_file = world("case2.yaml").display().to_string();
     let args: Vec<String> = [
         "fleet",
