@@ -8,6 +8,7 @@ use common::{free_poses, grid_world, scenario, world, SCALING};
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use nalgebra::{Point2, Vector3};
 use navfield::certificate::tune;
+use navfield::control::manoeuvre::Manoeuvre;
 use navfield::critical::critical_points;
 use navfield::navigation::NavigationFunction;
 use navfield::simulate::{simulate, SimOptions};
@@ -90,6 +91,30 @@ fn heavy(c: &mut Criterion) {
     let goal = w.goal.unwrap();
     // Budget 250 ms.
     g.bench_function("certify", |b| b.iter(|| tune(&w, &goal).unwrap()));
+    g.finish();
+
+    // A stall manoeuvre's plan runs inside one control cycle (20 ms at 50 Hz).
+    let mut g = c.benchmark_group("room");
+    let sc = scenario(w);
+    let poses = free_poses(&sc.world, 64);
+    per_pose(
+        &mut g,
+        BenchmarkId::from_parameter("manoeuvre_plan"),
+        &poses,
+        |q| {
+            let z = State::new(q.x, q.y, q.z + sc.goal.z);
+            let p = &sc.sampled;
+            Manoeuvre::plan(
+                &sc.nf,
+                &sc.world,
+                p,
+                sc.control.k_l,
+                &z,
+                sc.goal.z,
+                f64::INFINITY,
+            )
+        },
+    );
     g.finish();
 
     let mut g = c.benchmark_group("case1");
