@@ -139,6 +139,9 @@ pub struct SampledController {
     pub clock: f64,
     /// Ṽ at the latest samples of the current step, newest last.
     recent: VecDeque<f64>,
+    /// How far the held arcs of the latest samples of step 1 lower Ṽ by the model, newest
+    /// last: the watchdog's measure of progress (the law's own, whether or not the base follows).
+    planned: VecDeque<f64>,
     /// Consecutive slow samples (s < `stall_scale`) in step 1.
     slow: usize,
     /// Stall manoeuvres started so far.
@@ -162,6 +165,7 @@ impl SampledController {
             supervisor,
             clock: 0.0,
             recent: VecDeque::new(),
+            planned: VecDeque::new(),
             slow: 0,
             stalls: 0,
             manoeuvre: None,
@@ -198,6 +202,7 @@ impl SampledController {
         self.supervisor.advance(t, z, nf, &mut on);
         if std::mem::discriminant(&self.supervisor.step) != before {
             self.recent.clear();
+            self.planned.clear();
         }
         if self.params.design == SampledDesign::Paper {
             let law = self.supervisor.command(control, nf, t, z);
@@ -264,8 +269,11 @@ impl SampledController {
         }
         self.last_u = cmd.u;
         self.clock += h;
-        if let Some(fell) = self.stalled(cmd.scale, law.v, h) {
+        let e = cmd.next.z - self.supervisor.goal_heading;
+        let drop = law.v - nf.v(&nalgebra::Vector3::new(cmd.next.x, cmd.next.y, e));
+        if let Some(fell) = self.stalled(cmd.scale, law.v, drop, h) {
             self.recent.clear();
+            self.planned.clear();
             self.slow = 0;
             self.on_stall(sc, z, law.v, fell / self.params.stall_time);
         }
@@ -309,6 +317,7 @@ impl SampledController {
             _ => {
                 self.manoeuvre = None;
                 self.recent.clear();
+                self.planned.clear();
                 self.slow = 0;
                 None
             }
@@ -362,15 +371,20 @@ impl SampledController {
         }
     }
 
-    /// The stall watchdog, after a sample with retiming factor `scale` and Ṽ = `v`: in step 1,
-    /// too many slow samples, or Ṽ falling by less than `stall_progress` of itself in
-    /// `stall_time`. Then how far Ṽ fell in that window (0 if it is not yet full).
-    fn stalled(&mut self, scale: f64, v: f64, h: f64) -> Option<f64> {
+    /// The stall watchdog, after a sample with retiming factor `scale`, Ṽ = `v` and a held arc
+    /// that lowers Ṽ by `drop` (by the model): in step 1, too many slow samples, or the arcs of
+    /// the last `stall_time` lowering Ṽ by less than `stall_progress` of itself. Then how far
+    /// they lowered it (0 if the window is not yet full).
+    fn stalled(&mut self, scale: f64, v: f64, drop: f64, h: f64) -> Option<f64> {
         if self.supervisor.step != Step::Descend {
             return None;
         }
         let n = Self::window(self.params.stall_time, h);
-        let fell = (self.recent.len() > n).then(|| self.recent[0] - v);
+        let fell = (self.planned.len() >= n).then(|| self.planned.iter().sum::<f64>());
+        self.planned.push_back(drop);
+        while self.planned.len() > n {
+            self.planned.pop_front();
+        }
         let no_progress = fell.is_some_and(|f| f <= self.params.stall_progress * v);
         self.slow = if scale < self.params.stall_scale {
             self.slow + 1

@@ -582,7 +582,9 @@ def test_stale_odometry_stops_the_robot_and_good_odometry_resumes(fault, nodes, 
         fake.hold(pose, settle=0.3)
     drive_to(robot)
     peer.spin_for(1.5)
-    assert robot.state_now() == "navigating", robot.states()
+    # A fake robot does not move: where the retimed law holds only short arcs, the watchdog
+    # starts a stall manoeuvre after 1 s. Either way the goal is being driven.
+    assert robot.state_now() in ("navigating", "escaping_stall"), robot.states()
     assert speed(robot.cmd.last) > 0.05, f"cmd_vel {robot.cmd.last}"
 
     n_state, n_cmd = len(robot.state), len(robot.cmd)
@@ -602,7 +604,8 @@ def test_stale_odometry_stops_the_robot_and_good_odometry_resumes(fault, nodes, 
         assert robot.state_now() == "stale_odom"
         n = len(robot.state)
         fake.hold(pose)
-        robot.wait_state("navigating", 5, since=n)
+        # Driving again, in the law or in the stall manoeuvre it was in.
+        robot.wait_state(lambda s: s in ("navigating", "escaping_stall"), 5, since=n)
         return
 
     # The robot is where it stopped; a new sim there brings odometry back.
