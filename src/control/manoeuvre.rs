@@ -56,7 +56,7 @@ pub struct Manoeuvre {
 }
 
 /// Ṽ at position `r` and continuous heading `theta`, for goal heading `goal_heading` (eq 40).
-fn v_tilde(nf: &NavigationFunction, r: &Point2<f64>, theta: f64, goal_heading: f64) -> f64 {
+pub fn v_tilde(nf: &NavigationFunction, r: &Point2<f64>, theta: f64, goal_heading: f64) -> f64 {
     nf.v(&Vector3::new(r.x, r.y, theta - goal_heading))
 }
 

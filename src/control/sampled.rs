@@ -28,7 +28,7 @@
 
 use crate::control::escape::{EscapePoint, SaddleEscape, Step, Transition};
 use crate::control::law::ControlParams;
-use crate::control::manoeuvre::{Limits, Manoeuvre};
+use crate::control::manoeuvre::{v_tilde, Limits, Manoeuvre};
 use crate::control::scenario::{Scenario, Tolerance};
 use crate::model::unicycle::arc;
 use crate::model::world::World;
@@ -269,8 +269,8 @@ impl SampledController {
         }
         self.last_u = cmd.u;
         self.clock += h;
-        let e = cmd.next.z - self.supervisor.goal_heading;
-        let drop = law.v - nf.v(&nalgebra::Vector3::new(cmd.next.x, cmd.next.y, e));
+        let next = Point2::new(cmd.next.x, cmd.next.y);
+        let drop = law.v - v_tilde(nf, &next, cmd.next.z, self.supervisor.goal_heading);
         if let Some(fell) = self.stalled(cmd.scale, law.v, drop, h) {
             self.recent.clear();
             self.planned.clear();
@@ -302,8 +302,8 @@ impl SampledController {
                 if over(0) || over(1) {
                     self.accel_exceeded += 1;
                 }
-                let e = z.z - self.supervisor.goal_heading;
-                let v = sc.nf.v(&nalgebra::Vector3::new(z.x, z.y, e));
+                let r = Point2::new(z.x, z.y);
+                let v = v_tilde(&sc.nf, &r, z.z, self.supervisor.goal_heading);
                 self.last_u = u;
                 self.clock += h;
                 Some(SampledCommand {
