@@ -15,6 +15,7 @@ use navfield::sweep::{random_starts, sweep, SweepSummary};
 use navfield::world::World;
 use navfield::{parse_pose, plot, State};
 use serde_json::json;
+use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 
 #[derive(Args)]
@@ -396,7 +397,16 @@ pub fn bench_worlds(a: &BenchWorldsArgs) -> Result<(), Failure> {
         ProgressStyle::with_template("{bar:40} {pos}/{len} worlds {elapsed}")
             .expect("valid template"),
     );
-    let report = navfield::sim::worlds::bench_worlds(&spec, || bar.inc(1));
+    // On a terminal a bar; otherwise (a log file) one JSON line per world on stderr, so that a
+    // long run shows its progress and what it found so far.
+    let terminal = std::io::stderr().is_terminal();
+    let report = navfield::sim::worlds::bench_worlds(&spec, |w| {
+        if terminal {
+            bar.inc(1);
+        } else if let Ok(line) = serde_json::to_string(w) {
+            eprintln!("{line}");
+        }
+    });
     bar.finish_and_clear();
     print_json(&report);
     match &a.plot {

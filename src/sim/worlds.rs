@@ -230,9 +230,22 @@ pub struct BenchReport {
     pub missed: Vec<MissedWorld>,
 }
 
+/// One world's outcome, reported as soon as it is done (a long run's progress).
+#[derive(Debug, Clone, Serialize)]
+pub struct WorldProgress {
+    /// Its seed.
+    pub seed: u64,
+    /// Whether it was certified for its goal (`None`: not drawn, it had no valid layout).
+    pub certified: Option<bool>,
+    /// Its certification time, ms.
+    pub certify_ms: Option<f64>,
+    /// Per mode: `[reached, runs]`, in the report's mode order.
+    pub reached: Vec<[usize; 2]>,
+}
+
 /// Draws `spec.worlds` worlds, certifies each for its goal, and sweeps each certified one
-/// continuous and at every rate; `tick` after each world.
-pub fn bench_worlds(spec: &BenchSpec, tick: impl Fn()) -> BenchReport {
+/// continuous and at every rate; `tick` after each world with its outcome.
+pub fn bench_worlds(spec: &BenchSpec, mut tick: impl FnMut(&WorldProgress)) -> BenchReport {
     let mut modes: Vec<(Mode, ModeTotals)> = std::iter::once(Mode::Adaptive(Tolerances::default()))
         .chain(spec.rates.iter().map(|&rate| Mode::Sampled { rate }))
         .map(|m| {
@@ -250,7 +263,14 @@ pub fn bench_worlds(spec: &BenchSpec, tick: impl Fn()) -> BenchReport {
     let (mut certified, mut ms, mut failing, mut missed) = (0, Vec::new(), Vec::new(), Vec::new());
     for k in 0..spec.worlds {
         let seed = spec.seed + k as u64;
+        let mut progress = WorldProgress {
+            seed,
+            certified: None,
+            certify_ms: None,
+            reached: Vec::new(),
+        };
         let Some(world) = random_world(seed) else {
+            tick(&progress);
             continue;
         };
         let goal = world.goal.unwrap_or(State::new(0.0, 0.0, 0.0));
@@ -265,27 +285,34 @@ pub fn bench_worlds(spec: &BenchSpec, tick: impl Fn()) -> BenchReport {
         let t = match tuned {
             Err(e) => {
                 failing.push(fail(None, e.to_string()));
-                tick();
+                progress.certified = Some(false);
+                tick(&progress);
                 continue;
             }
             Ok(Err(u)) => {
                 ms.push(u.certificate.ms);
                 failing.push(fail(u.certificate.failure().map(|c| c.name), u.to_string()));
-                tick();
+                (progress.certified, progress.certify_ms) = (Some(false), Some(u.certificate.ms));
+                tick(&progress);
                 continue;
             }
             Ok(Ok(t)) => t,
         };
         ms.push(t.certificate.ms);
+        (progress.certified, progress.certify_ms) = (Some(true), Some(t.certificate.ms));
         certified += 1;
         let sc = Scenario::from_tuned(world, goal, t, ControllerConfig::default());
         let starts = random_starts(&sc, spec.starts, seed);
         for (mode, totals) in modes.iter_mut() {
+            let before = [totals.reached, totals.runs];
             if let Some(m) = sweep_world(&sc, &starts, spec, seed, *mode, totals) {
                 missed.push(m);
             }
+            progress
+                .reached
+                .push([totals.reached - before[0], totals.runs - before[1]]);
         }
-        tick();
+        tick(&progress);
     }
     let modes = modes
         .into_iter()
