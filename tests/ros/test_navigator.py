@@ -245,6 +245,7 @@ def test_goal_by_ros2_topic_pub_is_taken(nodes, peer, ros_env):
             proc.wait(5)
     out = proc.stdout.read() if proc.stdout else ""
     assert proc.returncode == 0, f"scripts/ros2 topic pub --once exited {proc.returncode}:\n{out}"
+    print(f"scripts/ros2 topic pub --once printed:\n{out}")  # shown if what follows fails
 
     robot.wait_state(lambda s: s != "idle", 15)
     robot.wait_state("navigating", 15)

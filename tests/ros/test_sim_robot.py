@@ -4,6 +4,7 @@ initialpose, ~/reset, contact with obstacles, and TwistStamped commands."""
 from __future__ import annotations
 
 import math
+import time
 
 import pytest
 from geometry_msgs.msg import PoseWithCovarianceStamped, Twist, TwistStamped
@@ -14,6 +15,7 @@ from std_srvs.srv import Empty
 
 from conftest import (
     CASE1,
+    Peer,
     Robot,
     pose_of_odom,
     qos_latched,
@@ -206,6 +208,42 @@ def test_initialpose_teleports_and_reset_returns(nodes, peer):
     # publish_clock is read-only.
     res = peer.wait_future(client.set_parameters([Parameter("publish_clock", value=True)]), 10, "set")
     assert not res.results[0].successful and "read-only" in res.results[0].reason
+
+
+def test_a_sample_sent_as_soon_as_a_new_publisher_matches_arrives_at_once(nodes, peer, domain_id):
+    """A one-shot publisher (`ros2 topic pub --once`, a goal from a script) publishes as soon as
+    its participant has matched the node's reader, which can be before the node has matched the
+    new writer: the node discards that sample. Fast DDS sends it again only when asked, and
+    a preemptive ACKNACK only brings its next periodic heartbeat, 3 s later, by which time a
+    one-shot publisher is gone. The patched rustdds (patches/rustdds/) asks for the discarded
+    samples when the writer matches. Each try here is a fresh DDS participant that publishes
+    an initialpose the moment its writer matches, and must see it taken within 1 s."""
+    nodes.sim_robot(None)
+    peer.discover(nodes.running_nodes())
+    robot = Robot(peer, navigator=False)
+    robot.wait_ready()
+    slow = []
+    for k in range(6):
+        z = (0.5 * k - 1.0, 0.25 * k, 0.1 * k)
+        sender = Peer(domain_id, name=f"one_shot_{k}")
+        try:
+            ip = sender.publisher(PoseWithCovarianceStamped, "/initialpose", qos_reliable(5))
+            sender.wait_for_subscribers(ip, what="(the sim's initialpose subscription)")
+            ip.publish(initialpose(*z))
+            t0 = time.monotonic()
+
+            def arrived():
+                sender.spin_once(0.0)
+                p = robot.pose()
+                return p is not None and math.dist(p[:2], z[:2]) < 1e-9
+
+            if not peer.spin_until(arrived, 1.0):
+                peer.spin_until(arrived, 4.0)
+                slow.append((k, round(time.monotonic() - t0, 2), robot.pose()))
+        finally:
+            sender.close()
+    assert not slow, (f"initialpose sent by a new participant at match taken late or never "
+                      f"(try, s, pose): {slow}")
 
 
 @pytest.mark.time_limit(60)
