@@ -23,5 +23,8 @@ sampled:               # the loop as a node runs it: command held for 1/rate s (
   stall_progress: 1.0e-2   # a stall is Ṽ falling by less than this fraction of itself ...
   stall_time: 1.0      # ... in this many seconds; also how long slow samples make a stall
   manoeuvre_reach: 0.5 # m: longest straight piece of a stall manoeuvre (turn, drive, turn)
-  max_linear_accel: 0.0    # m/s²: largest |Δv| per second between held commands (0: no limit)
-  max_angular_accel: 0.0   # rad/s²: largest |Δω| per second between held commands (0: no limit)
+limits:                # the base's limits, kept by scaling each command as a whole (the path is kept)
+  max_linear_speed: 0.0    # m/s: largest |v| (0: none; k_l bounds ‖(v, ω)‖)
+  max_angular_speed: 0.0   # rad/s: largest |ω| (0: none)
+  max_linear_accel: 2.5    # m/s²: largest |Δv| per second between commands (0: none); Nav2's default
+  max_angular_accel: 3.2   # rad/s²: largest |Δω| per second between commands (0: none); Nav2's default

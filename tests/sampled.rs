@@ -1,7 +1,7 @@
 //! The sampled-data controller (src/sampled.rs): what the paper's held law fails at, and what
 //! the retimed design guarantees instead.
 
-use navfield::control::ControllerConfig;
+use navfield::control::{ControllerConfig, Limits};
 use navfield::critical::Warning;
 use navfield::params::{ParamError, Value};
 use navfield::sampled::{SampledDesign, SampledParams};
@@ -266,32 +266,118 @@ fn a_goal_with_spurious_minima_gets_a_larger_kappa() {
     assert_eq!(sc.nf.params().kappa, 2.0);
 }
 
-#[test]
-fn acceleration_limits_hold_except_where_counted_and_keep_arrival() {
-    let limits = SampledParams {
-        max_linear_accel: 1.0,
-        max_angular_accel: 2.0,
-        ..SampledParams::default()
+fn with_limits(name: &str, limits: Limits) -> Scenario {
+    let w = world(name);
+    let g = w.goal.unwrap();
+    let cfg = ControllerConfig {
+        limits,
+        ..ControllerConfig::default()
     };
-    let sc = with_sampled("case2.yaml", None, limits);
-    let (r, s) = run(&sc, State::new(3.5, 3.5, 0.0), 20.0, true);
-    assert!(r.reached && !r.collided, "{r:?}");
-    let exceeded = s
-        .windows(2)
+    Scenario::from_config(w, g, cfg).unwrap()
+}
+
+/// A small base's limits (TurtleBot3 Burger: 0.22 m/s, 2.84 rad/s; Nav2's accelerations).
+const SMALL_BASE: Limits = Limits {
+    max_linear_speed: 0.22,
+    max_angular_speed: 2.84,
+    max_linear_accel: 2.5,
+    max_angular_accel: 3.2,
+};
+
+/// Samples whose command breaks an acceleration limit after the one before.
+fn accel_breaks(s: &[Sample], l: &Limits, rate: f64) -> usize {
+    let [a, b] = l.accel().map(|a| if a > 0.0 { a } else { f64::INFINITY });
+    s.windows(2)
         .filter(|w| {
-            (w[1].u1 - w[0].u1).abs() * 20.0 > 1.0 + 1e-9
-                || (w[1].u2 - w[0].u2).abs() * 20.0 > 2.0 + 1e-9
+            (w[1].u1 - w[0].u1).abs() * rate > a + 1e-9
+                || (w[1].u2 - w[0].u2).abs() * rate > b + 1e-9
         })
-        .count();
-    assert!(
-        exceeded <= r.accel_exceeded,
-        "{exceeded} vs {}",
-        r.accel_exceeded
-    );
-    assert!(r.accel_exceeded * 10 < r.steps, "{r:?}");
-    let free = scenario("case2.yaml", None, SampledDesign::Retimed);
+        .count()
+}
+
+#[test]
+fn limits_hold_sample_by_sample_except_where_counted_and_keep_arrival() {
+    for (what, limits) in [
+        ("Nav2's default accelerations", Limits::default()),
+        ("a small base", SMALL_BASE),
+    ] {
+        let sc = with_limits("case2.yaml", limits);
+        for rate in [20.0, 50.0] {
+            let (r, s) = run(&sc, State::new(3.5, 3.5, 0.0), rate, true);
+            assert!(r.reached && !r.collided, "{what}, {rate} Hz: {r:?}");
+            // Speeds always.
+            let [v, w] = limits.speed().map(|l| if l > 0.0 { l } else { f64::INFINITY });
+            let fast = s.iter().filter(|q| q.u1.abs() > v + 1e-9 || q.u2.abs() > w + 1e-9);
+            assert_eq!(fast.count(), 0, "{what}, {rate} Hz");
+            // Accelerations except where counted, and those are few.
+            let breaks = accel_breaks(&s, &limits, rate);
+            assert!(breaks <= r.accel_exceeded, "{what}, {rate} Hz: {breaks} vs {r:?}");
+            assert!(r.accel_exceeded * 10 < r.steps, "{what}, {rate} Hz: {r:?}");
+        }
+    }
+    // Without limits the law asks for more than either.
+    let free = with_limits("case2.yaml", Limits::NONE);
     let (f, _) = run(&free, State::new(3.5, 3.5, 0.0), 20.0, false);
-    assert!(f.max_accel[0] > 1.0, "{f:?}");
+    assert!(f.max_accel[0] > 2.5 && f.max_accel[1] > 3.2, "{f:?}");
+}
+
+/// The largest distance from a position of `a` to the polyline of positions `b`, m.
+fn distance_to_path(a: &[Sample], b: &[Sample]) -> f64 {
+    let seg = |p: (f64, f64), q: &Sample, r: &Sample| {
+        let (dx, dy) = (r.x - q.x, r.y - q.y);
+        let l2 = dx * dx + dy * dy;
+        let t = if l2 > 0.0 {
+            (((p.0 - q.x) * dx + (p.1 - q.y) * dy) / l2).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        (p.0 - q.x - t * dx).hypot(p.1 - q.y - t * dy)
+    };
+    a.iter()
+        .map(|p| {
+            b.windows(2)
+                .map(|w| seg((p.x, p.y), &w[0], &w[1]))
+                .fold(f64::INFINITY, f64::min)
+        })
+        .fold(0.0, f64::max)
+}
+
+#[test]
+fn speed_limits_change_the_timing_not_the_path() {
+    // Case 2's start descends in step 1 (no saddle escape) until, near the goal, the watchdog
+    // takes over; up to there the path is the law's.
+    let start = State::new(3.5, 3.5, 0.0);
+    let free = with_limits("case2.yaml", Limits::NONE);
+    let slow = with_limits(
+        "case2.yaml",
+        Limits {
+            max_linear_accel: 0.0,
+            max_angular_accel: 0.0,
+            ..SMALL_BASE
+        },
+    );
+    let (rf, f) = run(&free, start, 50.0, true);
+    let (rs, s) = run(&slow, start, 50.0, true);
+    assert!(rf.reached && rs.reached, "{rf:?} {rs:?}");
+    let law = |x: &[Sample]| -> Vec<Sample> {
+        x.iter()
+            .take_while(|q| q.step == 1 && !q.manoeuvre)
+            .cloned()
+            .collect()
+    };
+    let (f, s) = (law(&f), law(&s));
+    // The limits were in force: the free law drives faster than 0.22 m/s.
+    assert!(f.iter().any(|q| q.u1.abs() > 0.3));
+    assert!(s.iter().all(|q| q.u1.abs() <= 0.22 + 1e-12));
+    // Most of the way to the goal (Ṽ from its start to below a fifth of it) ...
+    let (v0, v1) = (s[0].v_tilde, s.last().unwrap().v_tilde);
+    assert!(v1 < 0.2 * v0, "{v0} -> {v1}");
+    // ... and later (the same arcs, slower) ...
+    let at = |x: &[Sample]| x.iter().find(|q| q.v_tilde < 0.5 * v0).unwrap().t;
+    assert!(at(&s) > at(&f), "{} s vs {} s", at(&s), at(&f));
+    // ... on the free law's path, to the millimetre.
+    let d = distance_to_path(&s, &f);
+    assert!(d < 1e-3, "the limited path is {d} m from the free one");
 }
 
 #[test]
@@ -312,12 +398,18 @@ fn bad_sampled_parameters_are_named() {
     });
     assert_eq!(name, "sampled.max_command_change");
     assert!(matches!(value, Value::Double(v) if v.is_nan()));
-    let (name, value) = bad(SampledParams {
-        max_linear_accel: -1.0,
-        ..SampledParams::default()
-    });
-    assert_eq!(
-        (name.as_str(), value),
-        ("sampled.max_linear_accel", Value::Double(-1.0))
-    );
+    let cfg = ControllerConfig {
+        limits: Limits {
+            max_linear_accel: -1.0,
+            ..Limits::default()
+        },
+        ..ControllerConfig::default()
+    };
+    match cfg.validate().unwrap_err() {
+        ParamError::Rule { name, value, .. } => assert_eq!(
+            (name.as_str(), value),
+            ("limits.max_linear_accel", Value::Double(-1.0))
+        ),
+        other => panic!("{other:?}"),
+    }
 }

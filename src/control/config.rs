@@ -4,6 +4,7 @@
 
 use crate::control::escape::EscapeParams;
 use crate::control::law::{ControlParams, Saturation};
+use crate::control::limits::Limits;
 use crate::control::sampled::{SampledDesign, SampledParams};
 use crate::params::{enum_param_type, Param, ParamError, Parameters, Rule};
 use serde::{Deserialize, Serialize};
@@ -21,6 +22,9 @@ pub struct ControllerConfig {
     pub escape: EscapeParams,
     /// The sampled-data controller (section `sampled`).
     pub sampled: SampledParams,
+    /// The base's speed and acceleration limits, kept by the sampled controller (section
+    /// `limits`).
+    pub limits: Limits,
 }
 
 /// Why a controller parameter file was not taken.
@@ -62,6 +66,7 @@ impl Parameters for ControllerConfig {
             |p: Param<EscapeParams>| p.lift(|c: &ControllerConfig| &c.escape, |c| &mut c.escape);
         let sampled =
             |p: Param<SampledParams>| p.lift(|c: &ControllerConfig| &c.sampled, |c| &mut c.sampled);
+        let limits = |p: Param<Limits>| p.lift(|c: &ControllerConfig| &c.limits, |c| &mut c.limits);
         use Rule::{NonNegative, OneOf, Positive};
         // A table: one parameter a line.
         #[rustfmt::skip]
@@ -85,8 +90,10 @@ impl Parameters for ControllerConfig {
             sampled(Param::new("stall_progress", NonNegative, false, "a stall is Ṽ falling by less than this fraction of itself in stall_time", |s: &SampledParams| &s.stall_progress, |s| &mut s.stall_progress).at("sampled.stall_progress").file_only()),
             sampled(Param::new("stall_time", Positive, false, "the stall watchdog's window, s", |s: &SampledParams| &s.stall_time, |s| &mut s.stall_time).at("sampled.stall_time").file_only()),
             sampled(Param::new("manoeuvre_reach", Positive, false, "longest straight piece of a stall manoeuvre, m", |s: &SampledParams| &s.manoeuvre_reach, |s| &mut s.manoeuvre_reach).at("sampled.manoeuvre_reach").file_only()),
-            sampled(Param::new("max_linear_accel", NonNegative, false, "largest |Δv| per second between held commands, m/s² (0: no limit)", |s: &SampledParams| &s.max_linear_accel, |s| &mut s.max_linear_accel).at("sampled.max_linear_accel").file_only()),
-            sampled(Param::new("max_angular_accel", NonNegative, false, "largest |Δω| per second between held commands, rad/s² (0: no limit)", |s: &SampledParams| &s.max_angular_accel, |s| &mut s.max_angular_accel).at("sampled.max_angular_accel").file_only()),
+            limits(Param::new("max_linear_speed", NonNegative, false, "largest |v| of a command, m/s (0: none; k_l bounds ‖(v, ω)‖); the command is scaled as a whole, so the path is kept", |l: &Limits| &l.max_linear_speed, |l| &mut l.max_linear_speed).at("limits.max_linear_speed")),
+            limits(Param::new("max_angular_speed", NonNegative, false, "largest |ω| of a command, rad/s (0: none); the command is scaled as a whole", |l: &Limits| &l.max_angular_speed, |l| &mut l.max_angular_speed).at("limits.max_angular_speed")),
+            limits(Param::new("max_linear_accel", NonNegative, false, "largest |Δv| per second between commands, m/s² (0: none; default Nav2's 2.5)", |l: &Limits| &l.max_linear_accel, |l| &mut l.max_linear_accel).at("limits.max_linear_accel")),
+            limits(Param::new("max_angular_accel", NonNegative, false, "largest |Δω| per second between commands, rad/s² (0: none; default Nav2's 3.2)", |l: &Limits| &l.max_angular_accel, |l| &mut l.max_angular_accel).at("limits.max_angular_accel")),
         ];
         params
     }

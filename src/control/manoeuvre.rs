@@ -10,11 +10,12 @@
 //! lowers it to second order. Its duration is bounded: the first turn is at most π/2 (the
 //! robot drives forwards or backwards, whichever needs less turning), the last at most
 //! [`LAST_TURN`], the drive at most [`SampledParams::manoeuvre_reach`], at the speed bound k_L
-//! of eq 51.
+//! of eq 51 or the base's speed limits ([`Limits::top_speed`]), whichever is lower.
 //!
 //! Each sample steers towards the piece's target from the pose it is given (odometry), so a
 //! manoeuvre tolerates small errors; Ṽ may rise during it, only its end is planned lower.
 
+use crate::control::limits::Limits;
 use crate::control::sampled::SampledParams;
 use crate::model::navigation_function::NavigationFunction;
 use crate::model::world::World;
@@ -51,7 +52,8 @@ pub struct Manoeuvre {
     pub v_start: f64,
     /// Ṽ planned at its end.
     pub v_end: f64,
-    /// How long it takes at speed `k_l`, s (each sample's rounding aside).
+    /// How long it takes at the top speeds, s (each sample's rounding and the acceleration
+    /// ramps aside).
     pub duration: f64,
 }
 
@@ -73,12 +75,13 @@ fn free_reach(world: &World, r: &Point2<f64>, dir: &Vector2<f64>, reach: f64) ->
 
 impl Manoeuvre {
     /// The manoeuvre from `z` whose end has the least Ṽ, if that is below `bound` (Ṽ at `z`, or a
-    /// nearby saddle's value if lower); `None` if no searched manoeuvre gets there.
+    /// nearby saddle's value if lower); `None` if no searched manoeuvre gets there. Its
+    /// duration is at the top speeds `speed` (v, ω) ([`Limits::top_speed`]).
     pub fn plan(
         nf: &NavigationFunction,
         world: &World,
         params: &SampledParams,
-        k_l: f64,
+        speed: [f64; 2],
         z: &State,
         goal_heading: f64,
         bound: f64,
@@ -112,8 +115,8 @@ impl Manoeuvre {
                     let v = v_tilde(nf, &end, last, goal_heading);
                     if v < bound && best.is_none_or(|(b, _, _)| v < b) {
                         let pieces = [Piece::Turn(heading), Piece::Drive(end), Piece::Turn(last)];
-                        let length = turn.abs() + d + (last - heading).abs();
-                        best = Some((v, pieces, length / k_l));
+                        let turning = turn.abs() + (last - heading).abs();
+                        best = Some((v, pieces, turning / speed[1] + d / speed[0]));
                     }
                 }
             }
@@ -127,13 +130,15 @@ impl Manoeuvre {
     }
 
     /// The command to hold for `h` s from `z`, or `None` when the manoeuvre is done. Each axis
-    /// moves at most `limits.speed`, and where `limits.accel` is set (> 0), changes from `last`
-    /// by at most that per second and slows down in time to stop at the piece's end.
+    /// moves at most at its top speed `speed` (v, ω), and where `limits` has an acceleration
+    /// limit, changes from `last` by at most that per second and slows down in time to stop at
+    /// the piece's end.
     pub fn command(
         &mut self,
         z: &State,
         h: f64,
         last: &Vector2<f64>,
+        speed: [f64; 2],
         limits: &Limits,
     ) -> Option<Vector2<f64>> {
         // The speed on axis `i` towards what remains of a piece, without overshooting it. With
@@ -141,7 +146,7 @@ impl Manoeuvre {
         // v from which slowing by a·h per sample stops within `rem` (a·h²·m(m+1)/2 = rem for
         // v = m·a·h).
         let speed = |i: usize, rem: f64| {
-            let (a, mut cap) = (limits.accel[i], limits.speed[i]);
+            let (a, mut cap) = (limits.accel()[i], speed[i]);
             if a > 0.0 {
                 let ah = a * h;
                 let brake = ah * ((0.25 + 2.0 * rem.abs() / (ah * h)).sqrt() - 0.5);
@@ -170,15 +175,6 @@ impl Manoeuvre {
     }
 }
 
-/// What a manoeuvre's commands keep: per axis (v, ω), the speed and the acceleration (0: none).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Limits {
-    /// Largest |v| (m/s) and |ω| (rad/s).
-    pub speed: [f64; 2],
-    /// Largest change of v (m/s²) and ω (rad/s²) per second; 0 for none.
-    pub accel: [f64; 2],
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -198,16 +194,12 @@ mod tests {
         // Heading across the gradient (on H, roughly), and one along it.
         for z in [State::new(3.5, 3.5, 0.8), State::new(-3.0, 2.0, -2.0)] {
             let bound = v_tilde(&nf, &Point2::new(z.x, z.y), z.z, 0.0);
-            let m = Manoeuvre::plan(&nf, &w, &params, 1.0, &z, 0.0, bound).expect("a manoeuvre");
+            let m = Manoeuvre::plan(&nf, &w, &params, [1.0; 2], &z, 0.0, bound).expect("a manoeuvre");
             assert!(m.v_end < m.v_start, "{m:?}");
             for rate in [20.0, 50.0, 7.0] {
                 let (mut m, mut q, h) = (m.clone(), z, 1.0 / rate);
                 let mut samples = 0;
-                let limits = Limits {
-                    speed: [1.0; 2],
-                    accel: [0.0; 2],
-                };
-                while let Some(u) = m.command(&q, h, &Vector2::zeros(), &limits) {
+                while let Some(u) = m.command(&q, h, &Vector2::zeros(), [1.0; 2], &Limits::NONE) {
                     assert!(u.x.abs() <= 1.0 && u.y.abs() <= 1.0, "{u:?}");
                     assert!(w.is_free(&Point2::new(q.x, q.y)));
                     q = arc(&q, &u, h);
@@ -233,7 +225,7 @@ mod tests {
     fn no_manoeuvre_beats_a_bound_below_every_reachable_value() {
         let (w, nf) = case2();
         let z = State::new(3.5, 3.5, 0.8);
-        let m = Manoeuvre::plan(&nf, &w, &SampledParams::default(), 1.0, &z, 0.0, -1.0);
+        let m = Manoeuvre::plan(&nf, &w, &SampledParams::default(), [1.0; 2], &z, 0.0, -1.0);
         assert_eq!(m, None);
     }
 }

@@ -5,11 +5,13 @@
 pub mod config;
 pub mod escape;
 mod law;
+pub mod limits;
 pub mod manoeuvre;
 pub mod navigator;
 pub mod sampled;
 pub mod scenario;
 
 pub use config::ControllerConfig;
+pub use limits::Limits;
 pub use law::{feedback, unwrap_goal_heading, wrap_angle, ControlParams, Feedback, Saturation};
 pub use scenario::{Scenario, Tolerance};

@@ -382,7 +382,7 @@ impl Navigator {
                 let t = g.ctl.clock;
                 let mut sup = g.ctl.supervisor.clone();
                 sup.params = p.controller.escape;
-                g.ctl = SampledController::new(p.controller.sampled, sup);
+                g.ctl = SampledController::new(p.controller.sampled, p.controller.limits, sup);
                 g.ctl.clock = t;
                 g.sc = Arc::new(g.sc.with_config(p.controller));
             }
@@ -809,7 +809,11 @@ mod tests {
 
     #[test]
     fn no_success_while_the_held_command_carries_the_robot_out_of_the_tolerances() {
-        let mut n = nav();
+        // A base without acceleration limits, so that the first command can turn fast.
+        let mut p = NavigatorParams::default();
+        p.controller.limits = crate::control::Limits::NONE;
+        let w = World::from_yaml(include_str!("../../config/worlds/case2.yaml")).unwrap();
+        let mut n = Navigator::new(w, p);
         n.on_goal("odom", 0.0, 0.0, 0.0).unwrap();
         n.on_odom(0.0, 0.3, 0.0, 0.0).unwrap();
         let u = n.tick(0.0).u;

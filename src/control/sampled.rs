@@ -21,14 +21,16 @@
 //!   straight, turn in place) planned so that Ṽ at its end is below Ṽ at the stall, and below
 //!   the value of a saddle within `exit_radius` (R_i of eq 52 is only τ wide), if it lowers Ṽ
 //!   faster than the law did.
-//! - **Acceleration limits** (optional) lower s further, so the held command changes by at
-//!   most a·h per sample: the path is kept, only its timing changes. Where no s' ≤ s keeps the
-//!   limits (the law's direction turned too far between samples), the path and free space win:
-//!   s' exceeds them least, and the sample is counted. The descent check applies before limiting.
+//! - **The base's limits** ([`Limits`]: per-axis speed and acceleration) lower s further, so
+//!   |v| and |ω| stay within the speed limits and the held command changes by at most a·h per
+//!   sample: the path is kept, only its timing changes. Where no s' ≤ s keeps the limits (the
+//!   law's direction turned too far between samples), the path and free space win: s' exceeds
+//!   them least, and the sample is counted. The descent check applies before limiting.
 
 use crate::control::escape::{EscapePoint, SaddleEscape, Step, Transition};
 use crate::control::law::ControlParams;
-use crate::control::manoeuvre::{v_tilde, Limits, Manoeuvre};
+use crate::control::limits::Limits;
+use crate::control::manoeuvre::{v_tilde, Manoeuvre};
 use crate::control::scenario::{Scenario, Tolerance};
 use crate::model::unicycle::arc;
 use crate::model::world::World;
@@ -71,10 +73,6 @@ pub struct SampledParams {
     pub stall_time: f64,
     /// Longest straight piece of a stall's [`Manoeuvre`], m.
     pub manoeuvre_reach: f64,
-    /// Largest |Δv| per second between held commands, m/s² (0: none).
-    pub max_linear_accel: f64,
-    /// Largest |Δω| per second between held commands, rad/s² (0: none).
-    pub max_angular_accel: f64,
 }
 
 impl Default for SampledParams {
@@ -89,8 +87,6 @@ impl Default for SampledParams {
             stall_progress: 1e-2,
             stall_time: 1.0,
             manoeuvre_reach: 0.5,
-            max_linear_accel: 0.0,
-            max_angular_accel: 0.0,
         }
     }
 }
@@ -133,6 +129,8 @@ pub struct SampledCommand {
 #[derive(Debug, Clone)]
 pub struct SampledController {
     params: SampledParams,
+    /// The base's speed and acceleration limits, kept by retiming.
+    limits: Limits,
     /// The saddle-escape supervisor of Sect. 3.3, run on [`clock`](Self::clock).
     pub supervisor: SaddleEscape,
     /// The supervisor's time: advances by h per sample.
@@ -150,18 +148,20 @@ pub struct SampledController {
     manoeuvre: Option<Manoeuvre>,
     /// The command held last.
     last_u: Vector2<f64>,
-    /// Samples where the acceleration limits could not be kept on the law's path.
+    /// Samples where the limits could not be kept on the law's path (or a manoeuvre's).
     pub accel_exceeded: usize,
 }
 
 impl SampledController {
-    /// The controller around `supervisor` (whose step 3 gets `exit_radius` in the retimed design).
-    pub fn new(params: SampledParams, mut supervisor: SaddleEscape) -> Self {
+    /// The controller around `supervisor` (whose step 3 gets `exit_radius` in the retimed
+    /// design), keeping `limits` (in the retimed design).
+    pub fn new(params: SampledParams, limits: Limits, mut supervisor: SaddleEscape) -> Self {
         if params.design == SampledDesign::Retimed {
             supervisor.exit_radius = params.exit_radius;
         }
         SampledController {
             params,
+            limits,
             supervisor,
             clock: 0.0,
             recent: VecDeque::new(),
@@ -177,6 +177,11 @@ impl SampledController {
     /// The parameters it was built with.
     pub fn params(&self) -> &SampledParams {
         &self.params
+    }
+
+    /// The limits it keeps.
+    pub fn limits(&self) -> &Limits {
+        &self.limits
     }
 
     /// The command being held: the last one [`sample`](Self::sample) returned in the retimed
@@ -265,7 +270,7 @@ impl SampledController {
             s *= 0.5;
         }
         if cmd.scale > 0.0 {
-            self.limit_acceleration(world, z, &mut cmd, (&feedback, &ff), h);
+            self.keep_limits(world, z, &mut cmd, (&feedback, &ff), h);
         }
         self.last_u = cmd.u;
         self.clock += h;
@@ -289,17 +294,10 @@ impl SampledController {
     /// arc is not free) the law takes over again.
     fn manoeuvre_sample(&mut self, sc: &Scenario, z: &State, h: f64) -> Option<SampledCommand> {
         let m = self.manoeuvre.as_mut()?;
-        let accel = [self.params.max_linear_accel, self.params.max_angular_accel];
-        let limits = Limits {
-            speed: [sc.control.k_l; 2],
-            accel,
-        };
-        match m.command(z, h, &self.last_u, &limits) {
+        let speed = self.limits.top_speed(sc.control.k_l);
+        match m.command(z, h, &self.last_u, speed, &self.limits) {
             Some(u) if arc_is_free(&sc.world, z, &u, h) => {
-                let over = |i: usize| {
-                    accel[i] > 0.0 && (u[i] - self.last_u[i]).abs() > accel[i] * h + 1e-12
-                };
-                if over(0) || over(1) {
+                if !self.limits.kept(&u, &self.last_u, h) {
                     self.accel_exceeded += 1;
                 }
                 let r = Point2::new(z.x, z.y);
@@ -346,9 +344,9 @@ impl SampledController {
             .fold(f64::MIN, f64::max)
     }
 
-    /// Lowers `cmd`'s retiming factor to keep the acceleration limits (if any), where the
-    /// slower arc is free too; counts the samples no factor keeps within them.
-    fn limit_acceleration(
+    /// Lowers `cmd`'s retiming factor to keep the limits (if any), where the slower arc is
+    /// free too; counts the samples no factor keeps within them.
+    fn keep_limits(
         &mut self,
         world: &World,
         z: &State,
@@ -356,10 +354,12 @@ impl SampledController {
         (feedback, ff): (&Vector2<f64>, &Vector2<f64>),
         h: f64,
     ) {
-        if self.params.max_linear_accel <= 0.0 && self.params.max_angular_accel <= 0.0 {
+        if !self.limits.any() {
             return;
         }
-        let (s, within) = self.accel_limited(feedback, ff, cmd.scale, h);
+        let (s, within) = self
+            .limits
+            .retime(feedback, ff, &self.last_u, cmd.scale, h);
         if !within {
             self.accel_exceeded += 1;
         }
@@ -394,43 +394,6 @@ impl SampledController {
         (self.slow >= n || no_progress).then(|| fell.unwrap_or(0.0).max(0.0))
     }
 
-    /// The largest s' <= `s` with s'·`feedback` + `ff` within the acceleration limits of the
-    /// last command; if there is none, the s' in [0, s] that exceeds them least (false).
-    fn accel_limited(
-        &self,
-        feedback: &Vector2<f64>,
-        ff: &Vector2<f64>,
-        s: f64,
-        h: f64,
-    ) -> (f64, bool) {
-        let limits = [self.params.max_linear_accel, self.params.max_angular_accel];
-        let active = |i: &usize| limits[*i] > 0.0;
-        let excess = |x: f64| {
-            (0..2)
-                .filter(active)
-                .map(|i| (feedback[i] * x + ff[i] - self.last_u[i]).abs() - limits[i] * h)
-                .fold(f64::NEG_INFINITY, f64::max)
-        };
-        let (mut lo, mut hi) = (0.0, s);
-        let mut ends = vec![0.0, s];
-        for i in (0..2).filter(active).filter(|&i| feedback[i] != 0.0) {
-            let d = limits[i] * h;
-            let c = ff[i] - self.last_u[i];
-            let (a, b) = ((-d - c) / feedback[i], (d - c) / feedback[i]);
-            lo = f64::max(lo, a.min(b));
-            hi = f64::min(hi, a.max(b));
-            ends.extend([a.clamp(0.0, s), b.clamp(0.0, s)]);
-        }
-        if lo <= hi && excess(hi) <= 1e-12 {
-            return (hi, true);
-        }
-        let best = ends
-            .into_iter()
-            .min_by(|a, b| excess(*a).total_cmp(&excess(*b)).then(b.total_cmp(a)))
-            .unwrap_or(s);
-        (best, false)
-    }
-
     /// A saddle within `exit_radius` of `z` whose value Ṽ = `v` exceeds.
     fn saddle_near(&self, z: &State, v: f64) -> Option<EscapePoint> {
         let r = Point2::new(z.x, z.y);
@@ -450,7 +413,8 @@ impl SampledController {
         }
         let bound = self.saddle_near(z, v).map_or(v, |s| s.value.min(v));
         let (nf, world, gh) = (&sc.nf, &sc.world, self.supervisor.goal_heading);
-        let plan = Manoeuvre::plan(nf, world, &self.params, sc.control.k_l, z, gh, bound);
+        let speed = self.limits.top_speed(sc.control.k_l);
+        let plan = Manoeuvre::plan(nf, world, &self.params, speed, z, gh, bound);
         if let Some(m) = plan.filter(|m| m.v_start - m.v_end > rate * m.duration) {
             self.stalls += 1;
             self.manoeuvre = Some(m);

@@ -4,6 +4,7 @@
 use crate::control::config::ControllerConfig;
 use crate::control::escape::{EscapeParams, EscapePoint, SaddleEscape};
 use crate::control::law::{unwrap_goal_heading, ControlParams};
+use crate::control::limits::Limits;
 use crate::control::sampled::{SampledController, SampledParams};
 use crate::model::certificate::{tune, Certificate, Tuned, Uncertified};
 use crate::model::critical::CriticalReport;
@@ -71,6 +72,8 @@ pub struct Scenario {
     pub escape: EscapeParams,
     /// How the sampled loop chooses its commands.
     pub sampled: SampledParams,
+    /// The base's speed and acceleration limits, which the sampled loop keeps.
+    pub limits: Limits,
     /// Goal pose as given; its heading is unwrapped against each run's start.
     pub goal: State,
 }
@@ -98,6 +101,7 @@ impl Scenario {
             control: config.control,
             escape: config.escape,
             sampled: config.sampled,
+            limits: config.limits,
             goal,
         }
     }
@@ -124,6 +128,7 @@ impl Scenario {
             control: self.control,
             escape: self.escape,
             sampled: self.sampled,
+            limits: self.limits,
         }
     }
 
@@ -134,6 +139,7 @@ impl Scenario {
             control: config.control,
             escape: config.escape,
             sampled: config.sampled,
+            limits: config.limits,
             ..self.clone()
         }
     }
@@ -160,7 +166,7 @@ impl Scenario {
 
     /// The sampled-loop controller for a run whose goal heading is `goal_heading`.
     pub fn sampled_controller(&self, goal_heading: f64) -> SampledController {
-        SampledController::new(self.sampled, self.supervisor(goal_heading))
+        SampledController::new(self.sampled, self.limits, self.supervisor(goal_heading))
     }
 
     /// The command for one pose at the start of a goal: the continuous law (eq 54), or the

@@ -305,7 +305,7 @@ fn run_sampled(
 ) -> (f64, State, usize) {
     let (mut t, mut steps) = (0.0, 0);
     let dt = 1.0 / rate;
-    let mut ctl = SampledController::new(sc.sampled, sup);
+    let mut ctl = SampledController::new(sc.sampled, sc.limits, sup);
     let mut last_u: Vector2<f64> = Vector2::zeros();
     loop {
         let cmd = ctl.sample(sc, &z, dt, |tr| rec.transition(Transition { t, ..tr }));
