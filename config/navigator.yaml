@@ -26,5 +26,9 @@ navigator:
     turn_time: 3.0             # T, eqs 56-57, s
     sampled_design: retimed    # retimed (held arcs that follow the continuous path) | paper (eq 54 held)
     max_command_change: 1.0    # ρ: the law's command may change by ρ‖u‖ over one held arc
+    max_linear_speed: 0.0      # m/s: largest |v| of a command (0: none; k_l bounds ‖(v, ω)‖); commands are scaled as a whole
+    max_angular_speed: 0.0     # rad/s: largest |ω| (0: none)
+    max_linear_accel: 2.5      # m/s²: largest |Δv| per second between commands (0: none); Nav2's default
+    max_angular_accel: 3.2     # rad/s²: largest |Δω| per second (0: none); Nav2's default
     plan_rate: 2.0             # Hz of ~/plan
     plan_horizon: 30.0         # s ahead in ~/plan

@@ -1,14 +1,22 @@
 # Parameters of the simulated robot: `navfield sim-robot --params-file config/sim_robot.yaml`.
 # ROS 2 parameter-file format: `/**` applies to any node name; a section named after the
 # node (`sim_robot:` or `/robot1/sim_robot:`) overrides it. Every value below is the default.
-# (read-only) = read once at start-up; `ros2 param set` refuses it.
+# (read-only) = read once at start-up; `ros2 param set` refuses it. `--robot FILE` (config/robots/)
+# sets the base's keys below this file's.
 /**:
   ros__parameters:
     world_file: ""            # (read-only) world YAML, e.g. config/worlds/case1.yaml; "" = free space, no obstacles
     physics_rate: 200.0       # (read-only) Hz of ROS time: physics substeps, and the tick rate in wall time
     odom_rate: 50.0           # (read-only) Hz of ROS time: odom (and /tf) messages; at most physics_rate
-    max_linear_speed: 2.0     # m/s: |linear.x| of cmd_vel is clamped to this
-    max_angular_speed: 4.0    # rad/s: |angular.z| of cmd_vel is clamped to this
+    max_linear_speed: 2.0     # m/s: the base clamps |linear.x| of cmd_vel to this (0: no limit)
+    max_angular_speed: 4.0    # rad/s: the base clamps |angular.z| to this (0: no limit)
+    max_linear_accel: 0.0     # m/s²: the wheels' |dv/dt| limit (0: none)
+    max_angular_accel: 0.0    # rad/s²: the wheels' |dω/dt| limit (0: none)
+    actuator_time_constant: 0.0  # s: first-order lag from the command to the wheel velocity
+    command_latency: 0.0      # s: from a cmd_vel arriving to the base acting on it
+    odom_noise_xy: 0.0        # m: standard deviation of each odom message's x and y (contact uses the true pose)
+    odom_noise_yaw: 0.0       # rad: standard deviation of each odom message's yaw
+    odom_drop_rate: 0.0       # probability that an odom message (and its /tf) is not sent
     cmd_vel_timeout: 1.0      # s of ROS time: the robot stops when no cmd_vel arrived for this long
     stamped_cmd_vel: false    # (read-only) cmd_vel as geometry_msgs/TwistStamped (Nav2 from Kilted) instead of Twist
     initial_pose: []          # [x, y, yaw] (m, m, rad) in odom_frame, also the target of ~/reset; [] = the world's start, else [0, 0, 0]

@@ -6,6 +6,8 @@
 #   scripts/demo.sh                                  # Case 2 of the paper, goal (0, 0, 0)
 #   WORLD=config/worlds/case1.yaml START=-3.85,0.3,0 scripts/demo.sh
 #   GOAL=-0.5,2.5,1.0 SPEED=8 scripts/demo.sh        # another goal, 8x faster than real time
+#   ROBOT=config/robots/small_base.yaml TOLERANCE=0.05 scripts/demo.sh
+#                                  # a real base (limits, lag, noisy odometry), 5 cm / 0.05 rad
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -17,6 +19,10 @@ START="${START:-}"                                    # default: the world file'
 SPEED="${SPEED:-4}"                                   # simulated seconds per wall second
 OUT="${OUT:-out/demo}"
 TIMEOUT="${TIMEOUT:-300}"
+ROBOT="${ROBOT:-}"                                    # a robot profile for both nodes
+TOLERANCE="${TOLERANCE:-0.01}"                        # the navigator's goal tolerances, m and rad
+robot=()
+if [ -n "$ROBOT" ]; then robot=(--robot "$ROBOT"); fi
 
 cargo build --release --locked --quiet
 bin=target/release/navfield
@@ -35,6 +41,8 @@ cat > "$OUT/navigator.yaml" <<YAML
 /**:
   ros__parameters:
     use_sim_time: true
+    xy_goal_tolerance: ${TOLERANCE}
+    yaw_goal_tolerance: ${TOLERANCE}
 YAML
 
 pids=()
@@ -44,9 +52,9 @@ cleanup() {
 }
 trap cleanup EXIT
 
-"$bin" sim-robot --world "$WORLD" --params-file "$OUT/sim_robot.yaml" >"$OUT/sim_robot.log" 2>&1 &
+"$bin" sim-robot --world "$WORLD" "${robot[@]}" --params-file "$OUT/sim_robot.yaml" >"$OUT/sim_robot.log" 2>&1 &
 pids+=($!)
-"$bin" navigator --world "$WORLD" --params-file "$OUT/navigator.yaml" >"$OUT/navigator.log" 2>&1 &
+"$bin" navigator --world "$WORLD" "${robot[@]}" --params-file "$OUT/navigator.yaml" >"$OUT/navigator.log" 2>&1 &
 pids+=($!)
 
 IFS=, read -r gx gy gth <<<"$GOAL"

@@ -306,19 +306,29 @@ fn limits_hold_sample_by_sample_except_where_counted_and_keep_arrival() {
             let (r, s) = run(&sc, State::new(3.5, 3.5, 0.0), rate, true);
             assert!(r.reached && !r.collided, "{what}, {rate} Hz: {r:?}");
             // Speeds always.
-            let [v, w] = limits.speed().map(|l| if l > 0.0 { l } else { f64::INFINITY });
-            let fast = s.iter().filter(|q| q.u1.abs() > v + 1e-9 || q.u2.abs() > w + 1e-9);
+            let [v, w] = limits
+                .speed()
+                .map(|l| if l > 0.0 { l } else { f64::INFINITY });
+            let fast = s
+                .iter()
+                .filter(|q| q.u1.abs() > v + 1e-9 || q.u2.abs() > w + 1e-9);
             assert_eq!(fast.count(), 0, "{what}, {rate} Hz");
             // Accelerations except where counted, and those are few.
             let breaks = accel_breaks(&s, &limits, rate);
-            assert!(breaks <= r.accel_exceeded, "{what}, {rate} Hz: {breaks} vs {r:?}");
+            assert!(
+                breaks <= r.accel_exceeded,
+                "{what}, {rate} Hz: {breaks} vs {r:?}"
+            );
             assert!(r.accel_exceeded * 10 < r.steps, "{what}, {rate} Hz: {r:?}");
         }
     }
     // Without limits the law asks for more than either.
     let free = with_limits("case2.yaml", Limits::NONE);
     let (f, _) = run(&free, State::new(3.5, 3.5, 0.0), 20.0, false);
-    assert!(f.max_accel[0] > 2.5 && f.max_accel[1] > 3.2, "{f:?}");
+    assert!(
+        f.max_commanded_linear_accel > 2.5 && f.max_commanded_angular_accel > 3.2,
+        "{f:?}"
+    );
 }
 
 /// The largest distance from a position of `a` to the polyline of positions `b`, m.

@@ -10,6 +10,11 @@ pub struct NodeArgs {
     /// ROS 2 parameter file (`node_name: ros__parameters:`; `/**` matches any node).
     #[arg(long)]
     params_file: Option<PathBuf>,
+    /// Robot profile (config/robots/*.yaml): sets the node's parameters it has (the
+    /// navigator's speed and acceleration limits; all of the simulated robot's base), which a
+    /// parameter file or -p can still override.
+    #[arg(long)]
+    robot: Option<PathBuf>,
     /// World file (overrides the parameter world_file).
     #[arg(long)]
     world: Option<PathBuf>,
@@ -49,6 +54,7 @@ impl NodeArgs {
         };
         Ok(navfield::ros::NodeArgs {
             params_file,
+            robot: self.robot,
             world: self.world,
             namespace,
             node_name,

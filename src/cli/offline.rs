@@ -9,6 +9,7 @@ use navfield::model::certificate::tune;
 use navfield::ode::Tolerances;
 use navfield::plot::WorldFigure;
 use navfield::sampled::SampledDesign;
+use navfield::sim::base::RobotProfile;
 use navfield::sim::worlds::{random_world, random_world_file, BenchReport, BenchSpec};
 use navfield::simulate::{simulate, Mode, Sample, Scenario, SimOptions};
 use navfield::sweep::{random_starts, sweep, SweepSummary};
@@ -49,6 +50,19 @@ pub struct CommonArgs {
     /// Heading tolerance of "reached", rad.
     #[arg(long, default_value_t = 0.01)]
     yaw_tolerance: f64,
+    /// Robot profile (YAML; see config/robots/): with --rate, the base follows the commands
+    /// through its latency, limits and lag, and the controller sees noisy odometry (seeded by
+    /// --odom-seed and the start); the navigator's limits default to the profile's.
+    #[arg(long, value_parser = parse_profile)]
+    robot: Option<RobotProfile>,
+    /// Seed of the odometry's errors with --robot.
+    #[arg(long, default_value_t = 0)]
+    odom_seed: u64,
+}
+
+/// `--robot FILE`: the profile, or the error that names the file and the field.
+fn parse_profile(path: &str) -> Result<RobotProfile, String> {
+    RobotProfile::from_file(Path::new(path)).map_err(|e| e.to_string())
 }
 
 #[derive(Args)]
@@ -111,6 +125,13 @@ fn scenario(c: &CommonArgs) -> Result<Scenario, Failure> {
         Some(p) => ControllerConfig::from_file(p).map_err(bad)?,
         None => ControllerConfig::default(),
     };
+    // The navigator keeps the robot's limits unless the parameter file sets its own.
+    if let Some(robot) = &c.robot {
+        let own = c.params.as_ref().is_some_and(|p| sets_limits(p));
+        if !own {
+            cfg.limits = robot.limits();
+        }
+    }
     if c.no_saddle_escape {
         cfg.escape.enabled = false;
     }
@@ -148,6 +169,14 @@ fn scenario(c: &CommonArgs) -> Result<Scenario, Failure> {
     })
 }
 
+/// Whether the controller parameter file at `p` has a `limits` section.
+fn sets_limits(p: &Path) -> bool {
+    std::fs::read_to_string(p)
+        .ok()
+        .and_then(|t| serde_yaml::from_str::<serde_yaml::Value>(&t).ok())
+        .is_some_and(|v| v.get("limits").is_some())
+}
+
 pub fn options(c: &CommonArgs, record: bool) -> SimOptions {
     SimOptions {
         mode: match c.rate {
@@ -158,6 +187,8 @@ pub fn options(c: &CommonArgs, record: bool) -> SimOptions {
         xy_tolerance: c.xy_tolerance,
         yaw_tolerance: c.yaw_tolerance,
         record_dt: record.then_some(0.01),
+        robot: c.robot.unwrap_or_default(),
+        seed: c.odom_seed,
     }
 }
 

@@ -64,8 +64,7 @@ impl Limits {
 
     /// The largest speed on each axis under the norm bound `k_l` (eq 51) and the speed limits.
     pub fn top_speed(&self, k_l: f64) -> [f64; 2] {
-        self.speed()
-            .map(|l| if l > 0.0 { l.min(k_l) } else { k_l })
+        self.speed().map(|l| if l > 0.0 { l.min(k_l) } else { k_l })
     }
 
     /// Whether any limit is set.

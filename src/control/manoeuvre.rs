@@ -55,7 +55,15 @@ pub struct Manoeuvre {
     /// How long it takes at the top speeds, s (each sample's rounding and the acceleration
     /// ramps aside).
     pub duration: f64,
+    /// Time spent on it so far, s.
+    pub elapsed: f64,
+    /// The sign of what remained of the current piece when it began.
+    piece_sign: Option<f64>,
 }
+
+/// A manoeuvre is given up after this many times its planned duration (plus a second): with
+/// noisy odometry or a base that lags, a piece may take longer, but never without bound.
+pub const OVERTIME: f64 = 2.0;
 
 /// Ṽ at position `r` and continuous heading `theta`, for goal heading `goal_heading` (eq 40).
 pub fn v_tilde(nf: &NavigationFunction, r: &Point2<f64>, theta: f64, goal_heading: f64) -> f64 {
@@ -126,10 +134,13 @@ impl Manoeuvre {
             v_start,
             v_end,
             duration,
+            elapsed: 0.0,
+            piece_sign: None,
         })
     }
 
-    /// The command to hold for `h` s from `z`, or `None` when the manoeuvre is done. Each axis
+    /// The command to hold for `h` s from `z`, or `None` when the manoeuvre is done (or has
+    /// taken [`OVERTIME`] times its duration plus a second). Each axis
     /// moves at most at its top speed `speed` (v, ω), and where `limits` has an acceleration
     /// limit, changes from `last` by at most that per second and slows down in time to stop at
     /// the piece's end.
@@ -154,22 +165,28 @@ impl Manoeuvre {
             }
             rem.signum() * (rem.abs() / h).min(cap)
         };
+        if self.elapsed > OVERTIME * self.duration + 1.0 {
+            return None;
+        }
+        self.elapsed += h;
+        // A piece is done when what remains of it is below DONE, or has changed sign since it
+        // began (passed: with noisy odometry it is never exactly zero).
         while let Some(&piece) = self.pieces.first() {
-            match piece {
-                Piece::Turn(theta) => {
-                    let rem = theta - z.z;
-                    if rem.abs() > DONE {
-                        return Some(Vector2::new(0.0, speed(1, rem)));
-                    }
-                }
-                Piece::Drive(p) => {
-                    let rem = (p - Point2::new(z.x, z.y)).dot(&Vector2::new(z.z.cos(), z.z.sin()));
-                    if rem.abs() > DONE {
-                        return Some(Vector2::new(speed(0, rem), 0.0));
-                    }
-                }
+            let (axis, rem) = match piece {
+                Piece::Turn(theta) => (1, theta - z.z),
+                Piece::Drive(p) => (
+                    0,
+                    (p - Point2::new(z.x, z.y)).dot(&Vector2::new(z.z.cos(), z.z.sin())),
+                ),
+            };
+            let sign = *self.piece_sign.get_or_insert(rem.signum());
+            if rem.abs() > DONE && rem.signum() == sign {
+                let mut u = Vector2::zeros();
+                u[axis] = speed(axis, rem);
+                return Some(u);
             }
             self.pieces.remove(0);
+            self.piece_sign = None;
         }
         None
     }
@@ -194,7 +211,8 @@ mod tests {
         // Heading across the gradient (on H, roughly), and one along it.
         for z in [State::new(3.5, 3.5, 0.8), State::new(-3.0, 2.0, -2.0)] {
             let bound = v_tilde(&nf, &Point2::new(z.x, z.y), z.z, 0.0);
-            let m = Manoeuvre::plan(&nf, &w, &params, [1.0; 2], &z, 0.0, bound).expect("a manoeuvre");
+            let m =
+                Manoeuvre::plan(&nf, &w, &params, [1.0; 2], &z, 0.0, bound).expect("a manoeuvre");
             assert!(m.v_end < m.v_start, "{m:?}");
             for rate in [20.0, 50.0, 7.0] {
                 let (mut m, mut q, h) = (m.clone(), z, 1.0 / rate);

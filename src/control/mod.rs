@@ -12,6 +12,6 @@ pub mod sampled;
 pub mod scenario;
 
 pub use config::ControllerConfig;
-pub use limits::Limits;
 pub use law::{feedback, unwrap_goal_heading, wrap_angle, ControlParams, Feedback, Saturation};
+pub use limits::Limits;
 pub use scenario::{Scenario, Tolerance};

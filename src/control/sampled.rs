@@ -271,6 +271,9 @@ impl SampledController {
         }
         if cmd.scale > 0.0 {
             self.keep_limits(world, z, &mut cmd, (&feedback, &ff), h);
+        } else if !self.limits.kept(&cmd.u, &self.last_u, h) {
+            // No held arc qualifies: holding still wins over the acceleration limits.
+            self.accel_exceeded += 1;
         }
         self.last_u = cmd.u;
         self.clock += h;
@@ -357,9 +360,7 @@ impl SampledController {
         if !self.limits.any() {
             return;
         }
-        let (s, within) = self
-            .limits
-            .retime(feedback, ff, &self.last_u, cmd.scale, h);
+        let (s, within) = self.limits.retime(feedback, ff, &self.last_u, cmd.scale, h);
         if !within {
             self.accel_exceeded += 1;
         }

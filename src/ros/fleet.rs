@@ -213,7 +213,7 @@ fn missions(world: &World, a: &FleetArgs) -> Result<Vec<Mission>, RosError> {
         t_max: a.trip_limit,
         xy_tolerance: 0.01,
         yaw_tolerance: 0.01,
-        record_dt: None,
+        ..SimOptions::default()
     };
     let mut out: Vec<Mission> = Vec::new();
     let mut drawn = 0usize;
@@ -574,6 +574,7 @@ fn configure_pair(
     }
     let nav = navigator_node::configure(&NodeArgs {
         params_file: a.navigator_params.clone(),
+        robot: None,
         world: Some(a.world.clone()),
         namespace: ns.into(),
         node_name: "navigator".into(),
@@ -581,6 +582,7 @@ fn configure_pair(
     })?;
     let sim = sim_robot_node::configure(&NodeArgs {
         params_file: a.sim_robot_params.clone(),
+        robot: None,
         world: Some(a.world.clone()),
         namespace: ns.into(),
         node_name: "sim_robot".into(),

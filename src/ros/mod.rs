@@ -208,6 +208,9 @@ pub fn context() -> Result<Context, RosError> {
 pub struct NodeArgs {
     /// A ROS 2 parameter file (`/**:` / `<node>:` then `ros__parameters:`).
     pub params_file: Option<std::path::PathBuf>,
+    /// A robot profile (`config/robots/*.yaml`): the values of the node's parameters it has
+    /// (the navigator's limits; all of the sim robot's base), below the parameter file's.
+    pub robot: Option<std::path::PathBuf>,
     /// A world file; overrides the parameter `world_file`.
     pub world: Option<std::path::PathBuf>,
     /// The node's namespace (`""` = `/`).

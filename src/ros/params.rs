@@ -2,6 +2,7 @@
 
 use super::RosError;
 use crate::params::{Param, ParamError, Parameters, Value};
+use crate::sim::base::RobotProfile;
 use ros2_client::parameters::{NumericRange, ParameterDescriptor};
 use ros2_client::{NodeOptions, ParameterValue};
 use serde_yaml::Value as Yaml;
@@ -57,18 +58,22 @@ impl ParamSpec {
     }
 }
 
-/// A node's parameters at start-up: `T`'s defaults, then the parameter file's sections for
-/// the node `fqn`, then `--world` (as `world_file`), then the `-p` overrides, each value
-/// checked by its definition. Also returns the values given (for `use_sim_time`).
+/// A node's parameters at start-up: `T`'s defaults, then the robot profile's values of the
+/// parameters `T` has (`--robot`), then the parameter file's sections for the node `fqn`,
+/// then `--world` (as `world_file`), then the `-p` overrides, each value checked by its
+/// definition. Also returns the values given (for `use_sim_time`).
 pub fn node_values<T: Parameters>(
     args: &super::NodeArgs,
     fqn: &str,
 ) -> Result<(T, Vec<(String, ParameterValue)>), RosError> {
     let specs = specs_of::<T>();
-    let mut values = match &args.params_file {
-        Some(p) => load_file(p, fqn, &specs)?,
+    let mut values = match &args.robot {
+        Some(p) => robot_values(p, &specs)?,
         None => Vec::new(),
     };
+    if let Some(p) = &args.params_file {
+        values.extend(load_file(p, fqn, &specs)?);
+    }
     if let Some(w) = &args.world {
         values.retain(|(n, _)| n != "world_file");
         values.push((
@@ -80,6 +85,19 @@ pub fn node_values<T: Parameters>(
     let mut t = T::default();
     apply(&mut t, &values)?;
     Ok((t, values))
+}
+
+/// The values of a robot profile (`config/robots/*.yaml`) for the parameters among `specs`.
+fn robot_values(
+    path: &Path,
+    specs: &[ParamSpec],
+) -> Result<Vec<(String, ParameterValue)>, RosError> {
+    let profile = RobotProfile::from_file(path).map_err(|e| RosError::ParamsFile(e.to_string()))?;
+    Ok(RobotProfile::params()
+        .into_iter()
+        .filter(|p| specs.iter().any(|s| s.name == p.name))
+        .map(|p| (p.name.to_string(), to_ros(&p.get(&profile))))
+        .collect())
 }
 
 /// Whether the values given set `use_sim_time`.

@@ -39,6 +39,7 @@
 //! latest due sample is sent.
 
 use crate::model::world::World;
+use crate::params::Parameters;
 use crate::params::{ParamError, Value};
 use crate::ros::msg::builtin_interfaces::Time;
 use crate::ros::msg::geometry_msgs::{
@@ -56,6 +57,7 @@ use crate::ros::{
     best_effort, context, latched, namespace, private_topic, publisher, relative_name, reliable,
     report, shutdown_signal, subscription, NodeArgs, RosClock, RosError,
 };
+use crate::sim::base::RobotProfile;
 use crate::sim::physics::{nanos, secs, Event, Physics};
 use crate::sim::robot::{show_pose, SimRobot, SimRobotConfig};
 use crate::throttle::Throttle;
@@ -346,9 +348,9 @@ impl SimRobotNode {
             }
             let c = &self.config;
             match name.as_str() {
-                "max_linear_speed" | "max_angular_speed" => self
-                    .phys
-                    .set_limits(c.robot.max_linear_speed, c.robot.max_angular_speed),
+                n if RobotProfile::params().iter().any(|p| p.name == n) => {
+                    self.phys.set_profile(c.robot.profile)
+                }
                 "cmd_vel_timeout" => {
                     self.phys.robot.params.cmd_vel_timeout = c.robot.cmd_vel_timeout
                 }
@@ -597,12 +599,14 @@ impl SimRobotNode {
             publish_tf: config.publish_tf,
             collided: false,
         };
-        let phys = Physics::new(
+        let mut phys = Physics::new(
             robot,
             config.physics_rate,
             config.odom_rate,
             skip_stale_odom,
         );
+        // The odometry's errors repeat from run to run, and differ between robots.
+        phys.seed_odometry(name_seed(&node.fully_qualified_name()));
         let mut n = SimRobotNode {
             node,
             pubs,
@@ -714,4 +718,11 @@ mod tests {
             assert_eq!(*got, s.default, "{}", s.name);
         }
     }
+}
+
+/// A seed from a node's full name (FNV-1a): fixed for a name, different between robots.
+fn name_seed(name: &str) -> u64 {
+    name.bytes().fold(0xcbf2_9ce4_8422_2325, |h, b| {
+        (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3)
+    })
 }

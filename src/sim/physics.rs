@@ -2,6 +2,7 @@
 //! is due and where a held command times out, so the pose follows the closed-form arcs of the
 //! commands exactly and odometry stamps fall on their grid.
 
+use crate::sim::base::{Odometry, RobotProfile};
 use crate::sim::robot::{Contact, RobotError, SimRobot};
 use crate::State;
 use nalgebra::Vector2;
@@ -26,7 +27,8 @@ pub enum Event {
     Odom {
         /// The sample's stamp, ns since the origin, on the grid k / `odom_rate`.
         t: i64,
-        /// The pose at `t` (m, m, rad; heading continuous).
+        /// The pose at `t` as the odometry measures it (m, m, rad; heading continuous): the
+        /// true pose with the profile's noise.
         pose: State,
         /// (v, ω) in force at `t`, m/s and rad/s.
         velocity: Vector2<f64>,
@@ -56,6 +58,8 @@ pub struct Physics {
     skip_stale_odom: bool,
     /// Arrival time (ns) and raw value of the command in force, for its timeout and re-clamping.
     cmd: Option<(i64, f64, f64)>,
+    /// The odometry's noise and drops.
+    odometry: Odometry,
 }
 
 impl Physics {
@@ -63,7 +67,9 @@ impl Physics {
     /// `odom_rate` Hz; with `skip_stale_odom`, one [`advance`](Self::advance) sends only the
     /// latest odometry sample that falls into it.
     pub fn new(robot: SimRobot, physics_rate: f64, odom_rate: f64, skip_stale_odom: bool) -> Self {
+        let odometry = Odometry::new(robot.params.profile, 0);
         Physics {
+            odometry,
             robot,
             t: 0,
             h: nanos(1.0 / physics_rate).max(1),
@@ -93,11 +99,13 @@ impl Physics {
         }
         loop {
             if self.odom_time(self.odom_k) == self.t {
-                out.push(Event::Odom {
-                    t: self.t,
-                    pose: self.robot.pose(),
-                    velocity: self.robot.velocity(secs(self.t)),
-                });
+                if let Some(pose) = self.odometry.measure(&self.robot.pose()) {
+                    out.push(Event::Odom {
+                        t: self.t,
+                        pose,
+                        velocity: self.robot.velocity(secs(self.t)),
+                    });
+                }
                 self.odom_k += 1;
             }
             if self.t >= to {
@@ -128,13 +136,15 @@ impl Physics {
         Ok(())
     }
 
-    /// New speed limits; the command in force is clamped again.
-    pub fn set_limits(&mut self, max_linear: f64, max_angular: f64) {
-        self.robot.params.max_linear_speed = max_linear;
-        self.robot.params.max_angular_speed = max_angular;
-        if let Some((at, v, w)) = self.cmd {
-            let _ = self.robot.command(secs(at), v, w);
-        }
+    /// A new base profile (limits, lag, latency); the command in force is clamped again.
+    pub fn set_profile(&mut self, profile: RobotProfile) {
+        self.robot.set_profile(profile);
+        self.odometry.set_profile(profile);
+    }
+
+    /// Draws the odometry's errors from `seed` from now on (runs repeat; robots differ).
+    pub fn seed_odometry(&mut self, seed: u64) {
+        self.odometry = Odometry::new(self.robot.params.profile, seed);
     }
 
     /// Puts the robot at `pose` (m, m, rad): the command in force and any contact are dropped.
@@ -235,9 +245,14 @@ mod tests {
     fn lowered_limits_clamp_the_command_in_force() {
         let mut p = phys(200.0, 50.0, false);
         p.command(1.5, 3.0).unwrap();
-        p.set_limits(1.0, 1.0);
+        let limits = |v, w| RobotProfile {
+            max_linear_speed: v,
+            max_angular_speed: w,
+            ..RobotProfile::default()
+        };
+        p.set_profile(limits(1.0, 1.0));
         assert_eq!(p.robot.velocity(0.0), Vector2::new(1.0, 1.0));
-        p.set_limits(2.0, 4.0);
+        p.set_profile(limits(2.0, 4.0));
         assert_eq!(p.robot.velocity(0.0), Vector2::new(1.5, 3.0));
     }
 

@@ -5,6 +5,7 @@ use crate::model::obstacle::{Side, Superellipse};
 use crate::model::unicycle::arc;
 use crate::model::world::World;
 use crate::params::{Param, Parameters, Rule, RuleBroken, Value};
+use crate::sim::base::{Base, RobotProfile};
 use crate::State;
 use nalgebra::{Point2, Vector2};
 
@@ -40,13 +41,11 @@ pub enum RobotError {
     },
 }
 
-/// Limits and timing of the simulated robot.
+/// The simulated robot's base and its command timeout.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RobotParams {
-    /// |v| limit, m/s.
-    pub max_linear_speed: f64,
-    /// |ω| limit, rad/s.
-    pub max_angular_speed: f64,
+    /// The base: speed and acceleration limits, lag, latency, odometry noise and drops.
+    pub profile: RobotProfile,
     /// A command older than this (s) is replaced by zero.
     pub cmd_vel_timeout: f64,
 }
@@ -54,8 +53,7 @@ pub struct RobotParams {
 impl Default for RobotParams {
     fn default() -> Self {
         RobotParams {
-            max_linear_speed: 2.0,
-            max_angular_speed: 4.0,
+            profile: RobotProfile::default(),
             cmd_vel_timeout: 1.0,
         }
     }
@@ -134,14 +132,15 @@ impl Parameters for SimRobotConfig {
         use Rule::{Any, Check, Positive};
         type S = SimRobotConfig;
         let robot = |p: Param<RobotParams>| p.lift(|s: &S| &s.robot, |s| &mut s.robot);
+        let profile = |p: Param<RobotProfile>| {
+            robot(p.lift(|r: &RobotParams| &r.profile, |r| &mut r.profile))
+        };
         // A table: one parameter a line.
         #[rustfmt::skip]
         let params = vec![
             Param::new("world_file", Any, true, "World YAML file (see config/worlds/); its obstacles stop the robot on contact and its `start` is the default initial pose. Empty: no obstacles. The --world option overrides it.", |s: &S| &s.world_file, |s| &mut s.world_file),
             Param::new("physics_rate", Positive, true, "Physics substeps per second of ROS time (Hz); also the tick rate in wall time.", |s: &S| &s.physics_rate, |s| &mut s.physics_rate),
             Param::new("odom_rate", Positive, true, "Odometry (and TF) messages per second of ROS time (Hz); at most physics_rate.", |s: &S| &s.odom_rate, |s| &mut s.odom_rate),
-            robot(Param::new("max_linear_speed", Positive, false, "|linear.x| limit of cmd_vel (m/s); faster commands are clamped.", |r: &RobotParams| &r.max_linear_speed, |r| &mut r.max_linear_speed)),
-            robot(Param::new("max_angular_speed", Positive, false, "|angular.z| limit of cmd_vel (rad/s); faster commands are clamped.", |r: &RobotParams| &r.max_angular_speed, |r| &mut r.max_angular_speed)),
             robot(Param::new("cmd_vel_timeout", Positive, false, "The robot stops when no cmd_vel has arrived for this long (s of ROS time).", |r: &RobotParams| &r.cmd_vel_timeout, |r| &mut r.cmd_vel_timeout)),
             Param::new("stamped_cmd_vel", Any, true, "Subscribe cmd_vel as geometry_msgs/TwistStamped (Nav2 from Kilted) instead of geometry_msgs/Twist.", |s: &S| &s.stamped_cmd_vel, |s| &mut s.stamped_cmd_vel),
             Param::new("initial_pose", Check(pose_or_empty), false, "Start pose [x, y, yaw] (m, m, rad) in odom_frame, also where ~/reset returns to; [] = the world file's start, else [0, 0, 0]. Changing it moves the robot only at the next reset.", |s: &S| &s.initial_pose, |s| &mut s.initial_pose),
@@ -151,6 +150,9 @@ impl Parameters for SimRobotConfig {
             Param::new("publish_clock", Any, true, "Own a simulated time starting at 0 and publish it on /clock (rosgraph_msgs/Clock); other nodes then need use_sim_time. The sim robot itself ignores use_sim_time.", |s: &S| &s.publish_clock, |s| &mut s.publish_clock),
             Param::new("speed_factor", Positive, true, "With publish_clock: simulated seconds per wall-clock second (> 0).", |s: &S| &s.speed_factor, |s| &mut s.speed_factor),
         ];
+        // The base's profile (config/robots/*.yaml), one parameter per key.
+        let mut params = params;
+        params.extend(RobotProfile::params().into_iter().map(profile));
         params
     }
 }
@@ -190,11 +192,15 @@ struct Footprint {
 /// The simulated robot.
 #[derive(Debug, Clone)]
 pub struct SimRobot {
-    /// Speed limits and the command timeout.
+    /// The base's profile and the command timeout.
     pub params: RobotParams,
     z: State,
-    /// The command in force and when it arrived.
+    /// The last command and when it arrived (for its timeout).
     cmd: Option<(f64, Vector2<f64>)>,
+    /// Whether the base has stopped the last command for its timeout.
+    timed_out: bool,
+    /// The drive: latency, clamping, acceleration limits, lag.
+    base: Base,
     contact: Option<Contact>,
     footprints: Vec<Footprint>,
 }
@@ -226,6 +232,8 @@ impl SimRobot {
             params,
             z: pose,
             cmd: None,
+            timed_out: false,
+            base: Base::new(params.profile),
             contact: None,
             footprints,
         }
@@ -241,34 +249,61 @@ impl SimRobot {
         self.contact.as_ref()
     }
 
-    /// Takes a command at time `now`, clamped to the limits; non-finite commands are refused.
+    /// Takes a command at time `now`; the base acts on it after its latency, clamped to its
+    /// speed limits. Non-finite commands are refused.
     pub fn command(&mut self, now: f64, v: f64, w: f64) -> Result<(), RobotError> {
         if !(v.is_finite() && w.is_finite()) {
             return Err(RobotError::CommandNotFinite { v, w });
         }
-        let u = Vector2::new(
-            v.clamp(-self.params.max_linear_speed, self.params.max_linear_speed),
-            w.clamp(
-                -self.params.max_angular_speed,
-                self.params.max_angular_speed,
-            ),
-        );
+        let u = Vector2::new(v, w);
         self.cmd = Some((now, u));
+        self.timed_out = false;
+        self.base.command(now, u);
         Ok(())
     }
 
-    /// The velocity in force at `now` (zero after a timeout or a contact).
+    /// A new profile (limits, lag, latency): the command in force is clamped again.
+    pub fn set_profile(&mut self, profile: RobotProfile) {
+        self.params.profile = profile;
+        self.base.set_profile(profile);
+    }
+
+    fn expired(&self, now: f64) -> bool {
+        self.cmd
+            .is_none_or(|(t, _)| now - t > self.params.cmd_vel_timeout)
+    }
+
+    /// The velocity of the base at `now`: the clamped command in force if the wheels follow
+    /// at once (zero after a timeout or a contact), else the wheels' own velocity.
     pub fn velocity(&self, now: f64) -> Vector2<f64> {
-        match self.cmd {
-            Some((t, u)) if self.contact.is_none() && now - t <= self.params.cmd_vel_timeout => u,
-            _ => Vector2::zeros(),
+        if self.contact.is_some() {
+            Vector2::zeros()
+        } else if self.base.follows_at_once() {
+            if self.expired(now) {
+                Vector2::zeros()
+            } else {
+                self.base.target_at(now)
+            }
+        } else {
+            self.base.velocity()
         }
     }
 
-    /// Moves for `dt` s on the exact arc of the command in force at `now` (in sub-arcs of at
-    /// most 5 mm); returns a new contact if one happened.
+    /// Moves for `dt` s from `now - dt/2` (`now` is the substep's midpoint) at the base's
+    /// velocity, on its exact arc (in sub-arcs of at most 5 mm); returns a new contact if one
+    /// happened.
     pub fn step(&mut self, now: f64, dt: f64) -> Option<Contact> {
-        let u = self.velocity(now);
+        if self.contact.is_some() {
+            return None;
+        }
+        if !self.timed_out && self.expired(now) {
+            self.timed_out = true;
+            let at = self
+                .cmd
+                .map_or(now, |(t, _)| t + self.params.cmd_vel_timeout);
+            self.base.stop(at);
+        }
+        let u = self.base.step(now - 0.5 * dt, dt);
         if u == Vector2::zeros() {
             return None;
         }
@@ -282,6 +317,7 @@ impl SimRobot {
                     pose: self.z,
                 };
                 self.contact = Some(c.clone());
+                self.base.halt();
                 return Some(c);
             }
             self.z = next;
@@ -324,6 +360,8 @@ impl SimRobot {
     pub fn teleport(&mut self, pose: State) {
         self.z = pose;
         self.cmd = None;
+        self.timed_out = false;
+        self.base.halt();
         self.contact = None;
     }
 }

@@ -5,6 +5,7 @@ use crate::control::sampled::{arc_checkpoints, SampledController, ARC_CHECKS};
 pub use crate::control::Scenario;
 use crate::control::{Feedback, Tolerance};
 use crate::model::unicycle::{arc, velocity};
+use crate::sim::base::{Base, Odometry, RobotProfile};
 use crate::sim::ode::{locate_crossing, Dopri5, Tolerances};
 use crate::State;
 use nalgebra::{Point2, Vector2};
@@ -35,6 +36,11 @@ pub struct SimOptions {
     pub yaw_tolerance: f64,
     /// Keep a sample at most this often (s); 0 keeps every step, `None` keeps none.
     pub record_dt: Option<f64>,
+    /// The base the sampled loop drives and its odometry ([`RobotProfile`]); the ideal one
+    /// (the default) follows every command at once and exactly, with exact odometry.
+    pub robot: RobotProfile,
+    /// The odometry's errors are drawn from this and the start.
+    pub seed: u64,
 }
 
 impl SimOptions {
@@ -55,6 +61,8 @@ impl Default for SimOptions {
             xy_tolerance: 0.01,
             yaw_tolerance: 0.01,
             record_dt: None,
+            robot: RobotProfile::default(),
+            seed: 0,
         }
     }
 }
@@ -116,10 +124,11 @@ pub struct RunSummary {
     pub max_abs_u1: f64,
     /// Largest |u2| commanded, rad/s.
     pub max_abs_u2: f64,
-    /// Largest |Δu1|/h (m/s²) and |Δu2|/h (rad/s²) between held commands (sampled runs; 0
-    /// otherwise).
-    pub max_accel: [f64; 2],
-    /// Samples where the acceleration limits (if set) could not be kept on the path.
+    /// Largest |Δu1|/h between held commands, m/s² (sampled runs; 0 otherwise).
+    pub max_commanded_linear_accel: f64,
+    /// Largest |Δu2|/h between held commands, rad/s² (sampled runs; 0 otherwise).
+    pub max_commanded_angular_accel: f64,
+    /// Samples where the limits could not be kept on the path.
     pub accel_exceeded: usize,
     /// Time the run stopped, s: settled within a tenth of the tolerances, collided, `t_max`,
     /// or a failed integration.
@@ -145,6 +154,8 @@ struct Recorder<'a> {
     escape_open: Option<f64>,
     scale: f64,
     manoeuvre: bool,
+    /// When the controller declared success (runs with a non-ideal robot).
+    declared: Option<f64>,
 }
 
 impl<'a> Recorder<'a> {
@@ -168,7 +179,8 @@ impl<'a> Recorder<'a> {
                 stall_escapes: 0,
                 max_abs_u1: 0.0,
                 max_abs_u2: 0.0,
-                max_accel: [0.0; 2],
+                max_commanded_linear_accel: 0.0,
+                max_commanded_angular_accel: 0.0,
                 accel_exceeded: 0,
                 t_end: 0.0,
                 steps: 0,
@@ -178,7 +190,13 @@ impl<'a> Recorder<'a> {
             escape_open: None,
             scale: 1.0,
             manoeuvre: false,
+            declared: None,
         }
+    }
+
+    /// Whether the run drives a non-ideal robot (sampled runs only).
+    fn plant(&self) -> bool {
+        matches!(self.opts.mode, Mode::Sampled { .. }) && !self.opts.robot.is_ideal()
     }
 
     fn errors(&self, z: &State) -> (f64, f64) {
@@ -187,6 +205,12 @@ impl<'a> Recorder<'a> {
 
     fn within(&self, z: &State) -> bool {
         self.opts.tolerance().contains(self.errors(z))
+    }
+
+    /// The controller declared success at `t`: the time to goal is that time (the true pose is
+    /// judged at the end).
+    fn declared(&mut self, t: f64) {
+        self.declared = Some(t);
     }
 
     /// Settled well inside the tolerances: the run can stop.
@@ -248,7 +272,7 @@ impl<'a> Recorder<'a> {
                 manoeuvre: self.manoeuvre,
             });
         }
-        if self.s.time_to_goal_s.is_none() && self.within(z) {
+        if self.s.time_to_goal_s.is_none() && self.within(z) && !self.plant() {
             self.s.time_to_goal_s = Some(t);
         }
         if clearance <= 0.0 {
@@ -271,6 +295,11 @@ impl<'a> Recorder<'a> {
         let (p, h) = self.errors(z);
         self.s.final_position_error_m = p;
         self.s.final_heading_error_rad = h;
+        if self.plant() {
+            // Arrived when the controller declared success with the true pose within the
+            // tolerances.
+            self.s.time_to_goal_s = self.declared.filter(|_| self.within(z));
+        }
         self.s.reached = !self.s.collided && self.within(z) && self.s.time_to_goal_s.is_some();
         self.s.t_end = t;
         self.s.steps = steps;
@@ -293,8 +322,14 @@ pub fn simulate(sc: &Scenario, start: &State, opts: &SimOptions) -> (RunSummary,
     rec.finish(t, &z, steps, started)
 }
 
-/// The sampled-data loop: a command held for 1/`rate` s on its exact arc; returns the last
-/// time, state and the number of samples.
+/// The sampled-data loop: a command held for 1/`rate` s; returns the last time, the true
+/// state and the number of samples. With the ideal robot the command is followed on its exact
+/// arc and the run stops settled within a tenth of the tolerances. With another
+/// [`RobotProfile`] the base follows it through its latency, limits and lag (in substeps of at
+/// most 5 ms), the controller sees the odometry (noisy; a lost message leaves the command held
+/// one more period), and the run stops when the odometry is within the tolerances less three
+/// standard deviations of its noise (at most halved), as a navigator with those tolerances
+/// declares success: `reached` then judges the true pose there against the tolerances.
 fn run_sampled(
     sc: &Scenario,
     opts: &SimOptions,
@@ -307,37 +342,77 @@ fn run_sampled(
     let dt = 1.0 / rate;
     let mut ctl = SampledController::new(sc.sampled, sc.limits, sup);
     let mut last_u: Vector2<f64> = Vector2::zeros();
+    let plant = !opts.robot.is_ideal();
+    let mut base = Base::new(opts.robot);
+    let seed = [z.x, z.y, z.z]
+        .iter()
+        .fold(opts.seed, |h, c| h.rotate_left(17) ^ c.to_bits());
+    let mut odometry = Odometry::new(opts.robot, seed);
+    let mut fb = Feedback::default();
+    let substeps = (dt / 0.005).ceil().max(1.0) as usize;
+    let tol = opts.tolerance();
+    let declare = Tolerance {
+        xy: (tol.xy - 3.0 * opts.robot.odom_noise_xy).max(0.5 * tol.xy),
+        yaw: (tol.yaw - 3.0 * opts.robot.odom_noise_yaw).max(0.5 * tol.yaw),
+    };
     loop {
-        let cmd = ctl.sample(sc, &z, dt, |tr| rec.transition(Transition { t, ..tr }));
-        let fb = Feedback {
-            u: cmd.u,
-            v: cmd.v,
-            ..Default::default()
-        };
+        let seen = if plant { odometry.measure(&z) } else { Some(z) };
+        match seen {
+            // The odometry is within the tolerances: the controller declares success.
+            Some(q) if plant && steps > 0 && declare.contains(rec.errors(&q)) => {
+                rec.declared(t);
+                break;
+            }
+            Some(q) => {
+                let cmd = ctl.sample(sc, &q, dt, |tr| rec.transition(Transition { t, ..tr }));
+                fb = Feedback {
+                    u: cmd.u,
+                    v: cmd.v,
+                    ..Default::default()
+                };
+                rec.scale = cmd.scale;
+                rec.manoeuvre = cmd.manoeuvre;
+                base.command(t, cmd.u);
+            }
+            // Lost: the command stays held.
+            None => {}
+        }
         rec.s.stall_escapes = ctl.stalls;
         rec.s.accel_exceeded = ctl.accel_exceeded;
-        rec.scale = cmd.scale;
-        rec.manoeuvre = cmd.manoeuvre;
-        for (k, a) in rec.s.max_accel.iter_mut().enumerate() {
-            *a = a.max((cmd.u[k] - last_u[k]).abs() / dt);
-        }
-        last_u = cmd.u;
+        let s = &mut rec.s;
+        s.max_commanded_linear_accel = s
+            .max_commanded_linear_accel
+            .max((fb.u.x - last_u.x).abs() / dt);
+        s.max_commanded_angular_accel = s
+            .max_commanded_angular_accel
+            .max((fb.u.y - last_u.y).abs() / dt);
+        last_u = fb.u;
         if !rec.visit(t, &z, &ctl.supervisor, ctl.clock, &fb, steps == 0) {
             break;
         }
-        if t >= opts.t_max - 0.5 * dt || rec.settled(&z) {
+        if t >= opts.t_max - 0.5 * dt || (!plant && rec.settled(&z)) {
             break;
         }
-        // Clearance along the arc, not only at its ends (the end is visited next).
-        for p in arc_checkpoints(&z, &fb.u, dt).take(ARC_CHECKS - 1) {
-            let c = sc.world.clearance(&p);
-            rec.s.min_obstacle_value = rec.s.min_obstacle_value.min(c);
+        if plant {
+            // The base's motion, its clearance at every substep.
+            let h = dt / substeps as f64;
+            for k in 0..substeps {
+                z = base.advance(&z, t + k as f64 * h, h);
+                let c = sc.world.clearance(&Point2::new(z.x, z.y));
+                rec.s.min_obstacle_value = rec.s.min_obstacle_value.min(c);
+            }
+        } else {
+            // Clearance along the arc, not only at its ends (the end is visited next).
+            for p in arc_checkpoints(&z, &fb.u, dt).take(ARC_CHECKS - 1) {
+                let c = sc.world.clearance(&p);
+                rec.s.min_obstacle_value = rec.s.min_obstacle_value.min(c);
+            }
+            z = arc(&z, &fb.u, dt);
         }
         if rec.s.min_obstacle_value <= 0.0 {
             rec.s.collided = true;
             break;
         }
-        z = arc(&z, &fb.u, dt);
         steps += 1;
         t = steps as f64 * dt;
     }

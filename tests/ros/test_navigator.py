@@ -294,10 +294,13 @@ def _case2_poses() -> list[tuple[float, float, float]]:
 
 
 @pytest.mark.time_limit(150)
-def test_cmd_vel_equals_navfield_control_for_the_same_pose(nodes, peer):
+def test_cmd_vel_equals_navfield_control_for_the_same_pose(nodes, peer, tmp_path):
+    # Without acceleration limits on either side: limited from rest, the first command would
+    # depend on the hold time the node measures (its odometry period), not on the pose alone.
     poses = _case2_poses()
-    expected = {p: navfield_control(CASE2, GOAL0, p) for p in poses}
-    nodes.navigator(CASE2)
+    free = _controller_file(tmp_path)
+    expected = {p: navfield_control(CASE2, GOAL0, p, free) for p in poses}
+    nodes.navigator(CASE2, **NO_ACCEL_LIMITS)
     peer.discover(nodes.running_nodes())
     robot = Robot(peer, odom=False, cmd=True, sim=False)
     pot = peer.record(Float64, "/navigator/potential", qos_reliable(2000))
@@ -337,9 +340,14 @@ def test_cmd_vel_equals_navfield_control_for_the_same_pose(nodes, peer):
 # ------------------------------------------------------------------------------------------
 # 3. Parameters through rclpy's parameter client.
 
+# The navigator's acceleration limits off (parameters), as _controller_file has them offline.
+NO_ACCEL_LIMITS = {"max_linear_accel": 0.0, "max_angular_accel": 0.0}
+
+
 def _controller_file(tmp_path, **control) -> "Path":
-    p = tmp_path / "controller.yaml"
-    p.write_text(yaml.safe_dump({"control": control}))
+    """An offline controller file with `control` values and no acceleration limits."""
+    p = tmp_path / f"controller_{len(list(tmp_path.glob('controller_*.yaml')))}.yaml"
+    p.write_text(yaml.safe_dump({"control": control, "limits": dict(NO_ACCEL_LIMITS)}))
     return p
 
 
@@ -356,9 +364,11 @@ def _value(pv):
 @pytest.mark.time_limit(90)
 def test_parameters_list_get_set_refuse(nodes, peer, tmp_path):
     pose = (3.5, 3.5, 0.0)
-    want_1 = navfield_control(CASE2, GOAL0, pose)
+    # Without acceleration limits: the latest command is then the law's at the pose, whatever
+    # came before it.
+    want_1 = navfield_control(CASE2, GOAL0, pose, _controller_file(tmp_path))
     want_05 = navfield_control(CASE2, GOAL0, pose, _controller_file(tmp_path, k_l=0.5))
-    nodes.navigator(CASE2)
+    nodes.navigator(CASE2, **NO_ACCEL_LIMITS)
     peer.discover(nodes.running_nodes())
     robot = Robot(peer, odom=False, cmd=True, sim=False)
     fake = FakeRobot(peer)
@@ -437,13 +447,13 @@ READ_ONLY = {"world_file", "world_frame", "control_rate", "control_trigger", "st
 
 
 def navigator_parameters(nodes, peer):
-    """A Case 2 navigator's parameter client, once its services answer, and its 23 parameter names."""
+    """A Case 2 navigator's parameter client, once its services answer, and its 27 parameter names."""
     nodes.navigator(CASE2)
     peer.discover(nodes.running_nodes())
     client = AsyncParameterClient(peer.node, "/navigator")
     peer.wait_for(client.services_are_ready, 20, "the navigator's parameter services are not there")
     names = peer.wait_future(client.list_parameters(), 10, "list_parameters").result.names
-    assert len(names) == 23, names
+    assert len(names) == 27, names
     return client, names
 
 
@@ -470,12 +480,12 @@ def test_parameters_are_described(nodes, peer):
 
 
 @pytest.mark.xfail(strict=True, reason="navigator: parameter-service replies above ~1.7 kB never reach an rclpy "
-                   "client (DescribeParameters of all 23 names, GetParameters of 40); see the suite's report")
+                   "client (DescribeParameters of all 27 names, GetParameters of 40); see the suite's report")
 @pytest.mark.time_limit(60)
 def test_describe_all_navigator_parameters(nodes, peer):
     """What `rqt_reconfigure` and `ros2 param dump` ask for: every parameter's descriptor in one request."""
     client, names = navigator_parameters(nodes, peer)
-    r = peer.wait_future(client.describe_parameters(names), 5, "describe_parameters for all 23 parameters")
+    r = peer.wait_future(client.describe_parameters(names), 5, "describe_parameters for all 27 parameters")
     assert [d.name for d in r.descriptors] == names
 
 

@@ -246,6 +246,33 @@ def test_a_sample_sent_as_soon_as_a_new_publisher_matches_arrives_at_once(nodes,
                       f"(try, s, pose): {slow}")
 
 
+def test_a_robot_profile_gives_noisy_odometry_and_a_base_that_ramps_and_clamps(nodes, peer):
+    """`--robot config/robots/small_base.yaml`: odometry at rest scatters by the profile's
+    2 mm; a command of 1 m/s is clamped to 0.22 m/s and reached through the 2.5 m/s² ramp
+    and the 50 ms lag, not at once (the statistics of the plant itself: src/sim/base.rs)."""
+    from conftest import REPO
+    nodes.sim_robot(None, "--robot", str(REPO / "config" / "robots" / "small_base.yaml"))
+    peer.discover(nodes.running_nodes())
+    robot = Robot(peer, navigator=False)
+    cmd = peer.publisher(Twist, "/cmd_vel", qos_reliable(10))
+    robot.wait_ready()
+    peer.wait_for_subscribers(cmd)
+    n0 = len(robot.odom.msgs)
+    peer.wait_for(lambda: len(robot.odom.msgs) >= n0 + 150, 10, "150 odometry messages at rest")
+    xs = [m.pose.pose.position.x for m in robot.odom.msgs[n0:]]
+    mean = sum(xs) / len(xs)
+    sd = math.sqrt(sum((x - mean) ** 2 for x in xs) / len(xs))
+    assert 0.0015 < sd < 0.0027, f"odometry x at rest scatters by {sd} m, the profile says 0.002"
+    n1 = len(robot.odom.msgs)
+    drive(peer, cmd, lambda: twist(1.0, 0.0), 1.0)
+    v = [m.twist.twist.linear.x for m in robot.odom.msgs[n1:]]
+    assert max(v) <= 0.22 + 1e-9, f"faster than the clamp: {max(v)}"
+    assert max(v) > 0.2, f"never near the clamp: {v}"
+    # The first messages after the command: still ramping (2.5 m/s² reaches 0.22 in 88 ms).
+    moving = [x for x in v if x > 0.0]
+    assert moving and moving[0] < 0.15, f"no ramp: {moving[:5]}"
+
+
 @pytest.mark.time_limit(60)
 def test_collision_with_an_obstacle_of_case1(nodes, peer):
     nodes.sim_robot(CASE1)  # the world's start (-3.85, 0, 0), facing the pillar O1 (x >= -2.5)

@@ -1,0 +1,99 @@
+//! The offline loop with a real base (`navfield simulate|sweep --robot`): the robot profiles of
+//! config/robots/, their plant and odometry, and what the navigator achieves with them.
+
+use navfield::control::ControllerConfig;
+use navfield::sim::base::RobotProfile;
+use navfield::simulate::{simulate, Mode, Scenario, SimOptions};
+use navfield::sweep::{random_starts, sweep};
+use navfield::State;
+use std::path::Path;
+
+mod common;
+use common::world;
+
+fn profile(name: &str) -> RobotProfile {
+    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("config/robots/{name}.yaml"));
+    RobotProfile::from_file(&p).unwrap()
+}
+
+/// The world's scenario with the navigator's limits taken from the profile, as `--robot` does.
+fn scenario(name: &str, robot: &RobotProfile) -> Scenario {
+    let w = world(name);
+    let g = w.goal.unwrap();
+    let cfg = ControllerConfig {
+        limits: robot.limits(),
+        ..ControllerConfig::default()
+    };
+    Scenario::from_config(w, g, cfg).unwrap()
+}
+
+fn options(robot: RobotProfile, rate: f64, tolerance: f64) -> SimOptions {
+    SimOptions {
+        mode: Mode::Sampled { rate },
+        xy_tolerance: tolerance,
+        yaw_tolerance: tolerance,
+        robot,
+        seed: 5,
+        ..SimOptions::default()
+    }
+}
+
+#[test]
+fn the_ideal_profile_is_the_ideal_loop() {
+    let ideal = profile("ideal");
+    assert!(ideal.is_ideal());
+    let sc = scenario("case2.yaml", &ideal);
+    let start = State::new(3.5, 3.5, 0.0);
+    let a = simulate(&sc, &start, &options(ideal, 20.0, 0.01)).0;
+    let b = simulate(
+        &sc,
+        &start,
+        &SimOptions {
+            mode: Mode::Sampled { rate: 20.0 },
+            ..SimOptions::default()
+        },
+    )
+    .0;
+    assert!(a.reached);
+    assert_eq!(
+        (a.time_to_goal_s, a.steps, a.stall_escapes),
+        (b.time_to_goal_s, b.steps, b.stall_escapes)
+    );
+}
+
+#[test]
+fn a_small_base_arrives_from_every_start_at_20_and_50_hz() {
+    // Quick mode of the profile sweeps: 12 starts in Case 2, tolerances 5 cm / 0.05 rad.
+    let robot = profile("small_base");
+    let sc = scenario("case2.yaml", &robot);
+    let starts = random_starts(&sc, 12, 3);
+    for rate in [20.0, 50.0] {
+        let (s, runs) = sweep(&sc, &starts, &options(robot, rate, 0.05), || {});
+        assert_eq!((s.reached, s.collisions), (12, 0), "{rate} Hz: {s:?}");
+        for r in &runs {
+            // The true pose is within the tolerances where the controller declared success.
+            assert!(
+                r.final_position_error_m < 0.05 && r.final_heading_error_rad < 0.05,
+                "{r:?}"
+            );
+        }
+        // Counted samples stay a minority.
+        assert!(
+            s.accel_exceeded[0] * 5 < s.accel_exceeded[1],
+            "{rate} Hz: {s:?}"
+        );
+    }
+}
+
+#[test]
+fn runs_with_noisy_odometry_repeat_with_their_seed() {
+    let robot = profile("small_base");
+    let sc = scenario("case2.yaml", &robot);
+    let start = State::new(3.5, 3.5, 0.0);
+    let o = options(robot, 20.0, 0.05);
+    let (a, b) = (simulate(&sc, &start, &o).0, simulate(&sc, &start, &o).0);
+    assert_eq!((a.steps, a.time_to_goal_s), (b.steps, b.time_to_goal_s));
+    let other = simulate(&sc, &start, &SimOptions { seed: 6, ..o }).0;
+    assert!(a.reached && other.reached);
+    assert_ne!(a.steps, other.steps, "another seed, other noise");
+}
