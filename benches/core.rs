@@ -108,7 +108,7 @@ fn heavy(c: &mut Criterion) {
                 &sc.nf,
                 &sc.world,
                 p,
-                sc.control.k_l,
+                sc.limits.top_speed(sc.control.k_l),
                 &z,
                 sc.goal.z,
                 f64::INFINITY,

@@ -684,6 +684,13 @@ impl SimRobotNode {
     }
 }
 
+/// A seed from a node's full name (FNV-1a): fixed for a name, different between robots.
+fn name_seed(name: &str) -> u64 {
+    name.bytes().fold(0xcbf2_9ce4_8422_2325, |h, b| {
+        (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3)
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -718,11 +725,4 @@ mod tests {
             assert_eq!(*got, s.default, "{}", s.name);
         }
     }
-}
-
-/// A seed from a node's full name (FNV-1a): fixed for a name, different between robots.
-fn name_seed(name: &str) -> u64 {
-    name.bytes().fold(0xcbf2_9ce4_8422_2325, |h, b| {
-        (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3)
-    })
 }
