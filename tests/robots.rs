@@ -97,3 +97,19 @@ fn runs_with_noisy_odometry_repeat_with_their_seed() {
     assert!(a.reached && other.reached);
     assert_ne!(a.steps, other.steps, "another seed, other noise");
 }
+
+#[test]
+fn a_base_that_lags_and_brakes_slowly_still_stops_in_the_free_space() {
+    // The fast AMR (100 ms lag, 50 ms latency, 1 m/s²) in Case 1, where without the stopping
+    // check (Limits::stopping_time) 2 of these 40 runs collided at 20 Hz.
+    let robot = profile("fast_amr");
+    assert!((robot.limits().base_response_time - 0.15).abs() < 1e-12);
+    let sc = scenario("case1.yaml", &robot);
+    let w = world("case1.yaml");
+    let probe =
+        Scenario::from_config(w.clone(), w.goal.unwrap(), ControllerConfig::default()).unwrap();
+    let starts = random_starts(&probe, 40, 1);
+    let (s, _) = sweep(&sc, &starts, &options(robot, 20.0, 0.05), || {});
+    assert_eq!(s.collisions, 0, "{s:?}");
+    assert!(s.reached >= 36, "{s:?}");
+}

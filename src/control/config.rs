@@ -94,6 +94,7 @@ impl Parameters for ControllerConfig {
             limits(Param::new("max_angular_speed", NonNegative, false, "largest |ω| of a command, rad/s (0: none); the command is scaled as a whole", |l: &Limits| &l.max_angular_speed, |l| &mut l.max_angular_speed).at("limits.max_angular_speed")),
             limits(Param::new("max_linear_accel", NonNegative, false, "largest |Δv| per second between commands, m/s² (0: none; default Nav2's 2.5)", |l: &Limits| &l.max_linear_accel, |l| &mut l.max_linear_accel).at("limits.max_linear_accel")),
             limits(Param::new("max_angular_accel", NonNegative, false, "largest |Δω| per second between commands, rad/s² (0: none; default Nav2's 3.2)", |l: &Limits| &l.max_angular_accel, |l| &mut l.max_angular_accel).at("limits.max_angular_accel")),
+            limits(Param::new("base_response_time", NonNegative, false, "how long the base goes on by a command after the next is sent (command latency + actuator time constant), s; each held arc leaves room to stop after it", |l: &Limits| &l.base_response_time, |l| &mut l.base_response_time).at("limits.base_response_time")),
         ];
         params
     }

@@ -27,6 +27,9 @@ pub struct Limits {
     pub max_linear_accel: f64,
     /// Largest |Δω| per second between commands, rad/s² (0: none).
     pub max_angular_accel: f64,
+    /// How long the base goes on moving by a command after the next one is sent (its command
+    /// latency plus its actuator time constant), s.
+    pub base_response_time: f64,
 }
 
 impl Default for Limits {
@@ -36,6 +39,7 @@ impl Default for Limits {
             max_angular_speed: 0.0,
             max_linear_accel: 2.5,
             max_angular_accel: 3.2,
+            base_response_time: 0.0,
         }
     }
 }
@@ -50,6 +54,7 @@ impl Limits {
         max_angular_speed: 0.0,
         max_linear_accel: 0.0,
         max_angular_accel: 0.0,
+        base_response_time: 0.0,
     };
 
     /// The speed limits (v, ω); 0 for none.
@@ -111,6 +116,19 @@ impl Limits {
             .filter(move |&i| accel[i] > 0.0)
             .map(move |i| (feedback[i], ff[i] - last[i], accel[i] * h));
         speeds.chain(accels)
+    }
+
+    /// How long the robot goes on along the arc of `u` after the command that is to stop it,
+    /// s: the base's response time, then braking at the acceleration limits with both axes
+    /// slowed in proportion (so it stops on that arc), which covers the arc of half the
+    /// braking time. 0 for the paper's robot.
+    pub fn stopping_time(&self, u: &Vector2<f64>) -> f64 {
+        let a = self.accel();
+        let braking = (0..2)
+            .filter(|&i| a[i] > 0.0)
+            .map(|i| u[i].abs() / a[i])
+            .fold(0.0, f64::max);
+        self.base_response_time + 0.5 * braking
     }
 
     /// The retiming of eq 54's command x·`feedback` + `ff` (the feed-forward keeps its own
@@ -181,8 +199,7 @@ mod tests {
         let l = Limits {
             max_linear_speed: 0.22,
             max_angular_speed: 2.8,
-            max_linear_accel: 0.0,
-            max_angular_accel: 0.0,
+            ..Limits::NONE
         };
         let f = Vector2::new(0.8, 0.6);
         let (s, ok) = l.retime(&f, &Vector2::zeros(), &Vector2::zeros(), 1.0, 0.05);
@@ -215,6 +232,18 @@ mod tests {
             (0.5, true)
         );
         assert!(!Limits::NONE.any() && Limits::default().any());
+    }
+
+    #[test]
+    fn stopping_covers_the_response_time_and_half_the_braking_time() {
+        let l = Limits {
+            base_response_time: 0.15,
+            ..Limits::default()
+        };
+        // 1 m/s at 2.5 m/s² brakes in 0.4 s, covering the arc of 0.2 s; 1 rad/s at 3.2 rad/s²
+        // in less.
+        assert!((l.stopping_time(&Vector2::new(1.0, 1.0)) - 0.35).abs() < 1e-12);
+        assert_eq!(Limits::NONE.stopping_time(&Vector2::new(1.0, 1.0)), 0.0);
     }
 
     #[test]

@@ -109,6 +109,15 @@ fn arc_is_free(world: &World, z: &State, u: &Vector2<f64>, h: f64) -> bool {
     arc_checkpoints(z, u, h).all(|p| world.is_free(&p))
 }
 
+/// Whether holding `u` for `h` from `z` stays in the free space ([`arc_is_free`]), and so does
+/// the arc on which the base then stops ([`Limits::stopping_time`]: its response time and its
+/// braking at the acceleration limits): a base that lags or cannot stop at once still stops in
+/// the free space. For the paper's robot, the held arc alone.
+fn arc_is_safe(world: &World, limits: &Limits, z: &State, u: &Vector2<f64>, h: f64) -> bool {
+    let stop = limits.stopping_time(u);
+    arc_is_free(world, z, u, h) && (stop == 0.0 || arc_is_free(world, &arc(z, u, h), u, stop))
+}
+
 /// One sample's result.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SampledCommand {
@@ -251,7 +260,7 @@ impl SampledController {
                 break;
             }
             let u = feedback * s + ff;
-            if arc_is_free(world, z, &u, h) {
+            if arc_is_safe(world, &self.limits, z, &u, h) {
                 let next = arc(z, &u, h);
                 let after = self.supervisor.command(law_params, nf, t + h, &next);
                 let after_ff = Vector2::new(0.0, self.supervisor.theta_d(t + h).1);
@@ -365,7 +374,7 @@ impl SampledController {
             self.accel_exceeded += 1;
         }
         let u = feedback * s + ff;
-        if s < cmd.scale && arc_is_free(world, z, &u, h) {
+        if s < cmd.scale && arc_is_safe(world, &self.limits, z, &u, h) {
             cmd.u = u;
             cmd.scale = s;
             cmd.next = arc(z, &u, h);

@@ -93,11 +93,18 @@ fn robot_values(
     specs: &[ParamSpec],
 ) -> Result<Vec<(String, ParameterValue)>, RosError> {
     let profile = RobotProfile::from_file(path).map_err(|e| RosError::ParamsFile(e.to_string()))?;
-    Ok(RobotProfile::params()
+    let has = |name: &str| specs.iter().any(|s| s.name == name);
+    let mut values: Vec<_> = RobotProfile::params()
         .into_iter()
-        .filter(|p| specs.iter().any(|s| s.name == p.name))
+        .filter(|p| has(p.name))
         .map(|p| (p.name.to_string(), to_ros(&p.get(&profile))))
-        .collect())
+        .collect();
+    // The navigator's own view of the base: how long it responds.
+    if has("base_response_time") {
+        let t = profile.limits().base_response_time;
+        values.push(("base_response_time".into(), ParameterValue::Double(t)));
+    }
+    Ok(values)
 }
 
 /// Whether the values given set `use_sim_time`.

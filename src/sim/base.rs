@@ -135,13 +135,15 @@ impl RobotProfile {
         Ok(p)
     }
 
-    /// The limits the navigator keeps for this base: its speeds and accelerations.
+    /// The limits the navigator keeps for this base: its speeds and accelerations, and its
+    /// response time (latency plus lag).
     pub fn limits(&self) -> Limits {
         Limits {
             max_linear_speed: self.max_linear_speed,
             max_angular_speed: self.max_angular_speed,
             max_linear_accel: self.max_linear_accel,
             max_angular_accel: self.max_angular_accel,
+            base_response_time: self.command_latency + self.actuator_time_constant,
         }
     }
 

@@ -447,13 +447,13 @@ READ_ONLY = {"world_file", "world_frame", "control_rate", "control_trigger", "st
 
 
 def navigator_parameters(nodes, peer):
-    """A Case 2 navigator's parameter client, once its services answer, and its 27 parameter names."""
+    """A Case 2 navigator's parameter client, once its services answer, and its 28 parameter names."""
     nodes.navigator(CASE2)
     peer.discover(nodes.running_nodes())
     client = AsyncParameterClient(peer.node, "/navigator")
     peer.wait_for(client.services_are_ready, 20, "the navigator's parameter services are not there")
     names = peer.wait_future(client.list_parameters(), 10, "list_parameters").result.names
-    assert len(names) == 27, names
+    assert len(names) == 28, names
     return client, names
 
 
@@ -480,12 +480,12 @@ def test_parameters_are_described(nodes, peer):
 
 
 @pytest.mark.xfail(strict=True, reason="navigator: parameter-service replies above ~1.7 kB never reach an rclpy "
-                   "client (DescribeParameters of all 27 names, GetParameters of 40); see the suite's report")
+                   "client (DescribeParameters of all 28 names, GetParameters of 40); see the suite's report")
 @pytest.mark.time_limit(60)
 def test_describe_all_navigator_parameters(nodes, peer):
     """What `rqt_reconfigure` and `ros2 param dump` ask for: every parameter's descriptor in one request."""
     client, names = navigator_parameters(nodes, peer)
-    r = peer.wait_future(client.describe_parameters(names), 5, "describe_parameters for all 27 parameters")
+    r = peer.wait_future(client.describe_parameters(names), 5, "describe_parameters for all 28 parameters")
     assert [d.name for d in r.descriptors] == names
 
 
