@@ -109,6 +109,7 @@ fn heavy(c: &mut Criterion) {
                 &sc.world,
                 p,
                 sc.limits.top_speed(sc.control.k_l),
+                0.0,
                 &z,
                 sc.goal.z,
                 f64::INFINITY,

@@ -113,3 +113,16 @@ fn a_base_that_lags_and_brakes_slowly_still_stops_in_the_free_space() {
     assert_eq!(s.collisions, 0, "{s:?}");
     assert!(s.reached >= 36, "{s:?}");
 }
+
+#[test]
+fn a_stall_manoeuvre_leaves_room_for_the_base_to_overrun_its_drive() {
+    // The small base in the room at 50 Hz from this start drove a manoeuvre's straight piece
+    // up to 1 cm from the desk; its lag and latency (70 ms) carried it into the desk. The drive
+    // now ends its response time's travel inside the free space.
+    let robot = profile("small_base");
+    let sc = scenario("room.yaml", &robot);
+    let start = State::new(1.1759767862305184, -1.2993659560039497, -1.1019914808650721);
+    let (r, _) = simulate(&sc, &start, &options(robot, 50.0, 0.05));
+    assert!(!r.collided && r.reached, "{r:?}");
+    assert!(r.stall_escapes >= 1, "{r:?}");
+}

@@ -84,12 +84,15 @@ fn free_reach(world: &World, r: &Point2<f64>, dir: &Vector2<f64>, reach: f64) ->
 impl Manoeuvre {
     /// The manoeuvre from `z` whose end has the least Ṽ, if that is below `bound` (Ṽ at `z`, or a
     /// nearby saddle's value if lower); `None` if no searched manoeuvre gets there. Its
-    /// duration is at the top speeds `speed` (v, ω) ([`Limits::top_speed`]).
+    /// duration is at the top speeds `speed` (v, ω) ([`Limits::top_speed`]); its drive ends
+    /// at least `margin` m inside the free space along it (room for a base that lags to stop).
+    #[allow(clippy::too_many_arguments)]
     pub fn plan(
         nf: &NavigationFunction,
         world: &World,
         params: &SampledParams,
         speed: [f64; 2],
+        margin: f64,
         z: &State,
         goal_heading: f64,
         bound: f64,
@@ -108,10 +111,10 @@ impl Manoeuvre {
                 turn
             };
             let heading = z.z + turn;
-            let reach = free_reach(world, &r, &dir, params.manoeuvre_reach);
+            let reach = free_reach(world, &r, &dir, params.manoeuvre_reach + margin);
             for j in 0..LENGTHS {
                 let d = params.manoeuvre_reach * 0.5f64.powi(j as i32);
-                if d > reach {
+                if d + margin > reach + 1e-12 {
                     continue;
                 }
                 let end = r + dir * d;
@@ -211,8 +214,8 @@ mod tests {
         // Heading across the gradient (on H, roughly), and one along it.
         for z in [State::new(3.5, 3.5, 0.8), State::new(-3.0, 2.0, -2.0)] {
             let bound = v_tilde(&nf, &Point2::new(z.x, z.y), z.z, 0.0);
-            let m =
-                Manoeuvre::plan(&nf, &w, &params, [1.0; 2], &z, 0.0, bound).expect("a manoeuvre");
+            let m = Manoeuvre::plan(&nf, &w, &params, [1.0; 2], 0.0, &z, 0.0, bound)
+                .expect("a manoeuvre");
             assert!(m.v_end < m.v_start, "{m:?}");
             for rate in [20.0, 50.0, 7.0] {
                 let (mut m, mut q, h) = (m.clone(), z, 1.0 / rate);
@@ -243,7 +246,16 @@ mod tests {
     fn no_manoeuvre_beats_a_bound_below_every_reachable_value() {
         let (w, nf) = case2();
         let z = State::new(3.5, 3.5, 0.8);
-        let m = Manoeuvre::plan(&nf, &w, &SampledParams::default(), [1.0; 2], &z, 0.0, -1.0);
+        let m = Manoeuvre::plan(
+            &nf,
+            &w,
+            &SampledParams::default(),
+            [1.0; 2],
+            0.0,
+            &z,
+            0.0,
+            -1.0,
+        );
         assert_eq!(m, None);
     }
 }

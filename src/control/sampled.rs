@@ -308,7 +308,7 @@ impl SampledController {
         let m = self.manoeuvre.as_mut()?;
         let speed = self.limits.top_speed(sc.control.k_l);
         match m.command(z, h, &self.last_u, speed, &self.limits) {
-            Some(u) if arc_is_free(&sc.world, z, &u, h) => {
+            Some(u) if arc_is_safe(&sc.world, &self.limits, z, &u, h) => {
                 if !self.limits.kept(&u, &self.last_u, h) {
                     self.accel_exceeded += 1;
                 }
@@ -424,7 +424,10 @@ impl SampledController {
         let bound = self.saddle_near(z, v).map_or(v, |s| s.value.min(v));
         let (nf, world, gh) = (&sc.nf, &sc.world, self.supervisor.goal_heading);
         let speed = self.limits.top_speed(sc.control.k_l);
-        let plan = Manoeuvre::plan(nf, world, &self.params, speed, z, gh, bound);
+        // The drive brakes within the limits by itself (Manoeuvre::command); a base that lags
+        // goes on for its response time after that: keep that much clear beyond its end.
+        let margin = speed[0] * self.limits.base_response_time;
+        let plan = Manoeuvre::plan(nf, world, &self.params, speed, margin, z, gh, bound);
         if let Some(m) = plan.filter(|m| m.v_start - m.v_end > rate * m.duration) {
             self.stalls += 1;
             self.manoeuvre = Some(m);
