@@ -85,14 +85,6 @@ impl Limits {
             .fold(f64::NEG_INFINITY, f64::max)
     }
 
-    /// By how much `u` exceeds its speed limits (≤ 0: within them).
-    pub fn speed_excess(&self, u: &Vector2<f64>) -> f64 {
-        (0..2)
-            .filter(|&i| self.speed()[i] > 0.0)
-            .map(|i| u[i].abs() - self.speed()[i])
-            .fold(f64::NEG_INFINITY, f64::max)
-    }
-
     /// Whether `u`, sent `h` s after `last`, keeps every limit.
     pub fn kept(&self, u: &Vector2<f64>, last: &Vector2<f64>, h: f64) -> bool {
         self.excess(u, last, h) <= SLACK

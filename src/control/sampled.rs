@@ -188,11 +188,6 @@ impl SampledController {
         &self.params
     }
 
-    /// The limits it keeps.
-    pub fn limits(&self) -> &Limits {
-        &self.limits
-    }
-
     /// The command being held: the last one [`sample`](Self::sample) returned in the retimed
     /// design. The paper's design does not record it, so there it stays zero.
     pub fn held(&self) -> Vector2<f64> {

@@ -177,11 +177,6 @@ impl Base {
         }
     }
 
-    /// The profile.
-    pub fn profile(&self) -> &RobotProfile {
-        &self.profile
-    }
-
     /// New limits and timing (the velocity and the pending commands are kept; the command
     /// in force is clamped to the new limits).
     pub fn set_profile(&mut self, profile: RobotProfile) {
