@@ -159,6 +159,7 @@ impl Manoeuvre {
         // an acceleration limit a: at most a·h faster than the last sample, and at most the speed
         // v from which slowing by a·h per sample stops within `rem` (a·h²·m(m+1)/2 = rem for
         // v = m·a·h).
+        let top_w = speed[1];
         let speed = |i: usize, rem: f64| {
             let (a, mut cap) = (limits.accel()[i], speed[i]);
             if a > 0.0 {
@@ -186,12 +187,40 @@ impl Manoeuvre {
             if rem.abs() > DONE && rem.signum() == sign {
                 let mut u = Vector2::zeros();
                 u[axis] = speed(axis, rem);
+                if let Piece::Drive(p) = piece {
+                    u.y = steer(z, &p, u.x, top_w, last.y, limits.accel()[1] * h);
+                }
                 return Some(u);
             }
             self.pieces.remove(0);
             self.piece_sign = None;
         }
         None
+    }
+}
+
+/// The turn rate that steers a drive at speed `v` from `z` towards its end `p` (pure pursuit:
+/// ω = v·2 sin α / L, α the bearing of `p` from the direction of travel, L its distance), at
+/// most `top` and within `dw` of `last`: where the heading came out of the first turn a little
+/// off (a base that lags overshoots it; odometry errs), the drive still ends at `p` instead of
+/// drifting sideways. Zero where the heading is right (to 1e-6 rad), as for the paper's robot.
+fn steer(z: &State, p: &Point2<f64>, v: f64, top: f64, last: f64, dw: f64) -> f64 {
+    let to = p - Point2::new(z.x, z.y);
+    let l = to.norm();
+    if l < CLEARANCE_STEP || v == 0.0 {
+        return 0.0;
+    }
+    // Backwards, the direction of travel is the heading reversed.
+    let travel = if v > 0.0 { z.z } else { z.z + PI };
+    let alpha = crate::control::wrap_angle(to.y.atan2(to.x) - travel);
+    if alpha.abs() < 1e-6 {
+        return 0.0;
+    }
+    let w = (v.abs() * 2.0 * alpha.sin() / l).clamp(-top, top);
+    if dw > 0.0 {
+        w.clamp(last - dw, last + dw)
+    } else {
+        w
     }
 }
 
