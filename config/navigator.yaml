@@ -14,6 +14,8 @@ navigator:
     xy_goal_tolerance: 0.01    # m
     yaw_goal_tolerance: 0.01   # rad
     odom_timeout: 0.5          # s: older odometry stops the robot
+    failure_tolerance: 5.0     # s: odometry stale this long aborts a navigate_to_pose goal (TIMEOUT)
+    progress_timeout: 30.0     # s: a navigate_to_pose goal whose potential has not fallen by 0.1 % for this long is aborted (0: never)
     alpha: 10.0                # α, eq 42
     beta: 50.0                 # β, eq 10
     eps_g: 1.0e-6              # ε_g, eq 43

@@ -2,6 +2,7 @@
 //! Sect. 3.3, the sampled-data controller a node runs, a goal's context, and the navigator's
 //! decisions without ROS.
 
+pub mod action;
 pub mod config;
 pub mod escape;
 mod law;

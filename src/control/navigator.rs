@@ -36,6 +36,11 @@ pub struct NavigatorParams {
     pub yaw_goal_tolerance: f64,
     /// Odometry older than this (s) stops the robot.
     pub odom_timeout: f64,
+    /// How long (s) odometry may stay stale before an action goal is aborted.
+    pub failure_tolerance: f64,
+    /// How long (s) Ṽ may go without falling by [`PROGRESS_FRACTION`] before an action goal
+    /// is aborted; 0: never.
+    pub progress_timeout: f64,
     /// The law, the supervisor and the sampled controller; the file-only ones are not node
     /// parameters.
     pub controller: ControllerConfig,
@@ -57,6 +62,9 @@ pub enum ControlTrigger {
 }
 
 enum_param_type!(ControlTrigger);
+
+/// The relative fall of Ṽ that counts as progress for `progress_timeout`.
+pub const PROGRESS_FRACTION: f64 = 1e-3;
 
 /// With [`ControlTrigger::Odometry`]: the shortest time between commands, as a fraction of
 /// the period 1/`control_rate`, below 1 so that odometry at `control_rate` with jitter is not
@@ -84,6 +92,8 @@ impl Default for NavigatorParams {
             xy_goal_tolerance: 0.01,
             yaw_goal_tolerance: 0.01,
             odom_timeout: 0.5,
+            failure_tolerance: 5.0,
+            progress_timeout: 30.0,
             controller: ControllerConfig::default(),
             plan_rate: 2.0,
             plan_horizon: 30.0,
@@ -108,6 +118,8 @@ impl Parameters for NavigatorParams {
             Param::new("xy_goal_tolerance", Positive, false, "position tolerance of success, m", |n: &N| &n.xy_goal_tolerance, |n| &mut n.xy_goal_tolerance),
             Param::new("yaw_goal_tolerance", Positive, false, "heading tolerance of success, rad", |n: &N| &n.yaw_goal_tolerance, |n| &mut n.yaw_goal_tolerance),
             Param::new("odom_timeout", Positive, false, "odometry older than this stops the robot, s", |n: &N| &n.odom_timeout, |n| &mut n.odom_timeout),
+            Param::new("failure_tolerance", NonNegative, false, "odometry stale this long aborts a navigate_to_pose goal (TIMEOUT), s", |n: &N| &n.failure_tolerance, |n| &mut n.failure_tolerance),
+            Param::new("progress_timeout", NonNegative, false, "a navigate_to_pose goal whose potential has not fallen by 0.1 % for this long is aborted, s (0: never)", |n: &N| &n.progress_timeout, |n| &mut n.progress_timeout),
         ];
         #[rustfmt::skip]
         let tail = vec![
@@ -143,6 +155,66 @@ pub enum NavState {
     StaleOdom,
     /// The last goal was refused, for the reason given; the robot stops.
     Refused(GoalRefused),
+    /// An action goal was given up, for the reason given; the robot stops.
+    Aborted(Failure),
+}
+
+/// Where a goal came from, which decides what a failure does to it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum GoalOrigin {
+    /// `goal_pose`: the goal waits out stale odometry and is never aborted.
+    Topic,
+    /// `navigate_to_pose`: the goal is aborted after `failure_tolerance` s of stale odometry
+    /// or `progress_timeout` s without progress.
+    Action,
+}
+
+/// Why an action goal was aborted; `Display` is the `error_msg` and the state's reason.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum Failure {
+    /// Odometry stale (the state `stale_odom`) for longer than `failure_tolerance`.
+    #[error("odometry stale or missing for {seconds:.1} s (failure_tolerance {tolerance} s)")]
+    OdomStale {
+        /// How long it has been stale, s.
+        seconds: f64,
+        /// `failure_tolerance`, s.
+        tolerance: f64,
+    },
+    /// Ṽ has not fallen by [`PROGRESS_FRACTION`] for longer than `progress_timeout`.
+    #[error("no progress: the potential {potential:.3e} has not fallen by 0.1 % in {seconds:.1} s (progress_timeout {timeout} s)")]
+    NoProgress {
+        /// Ṽ now.
+        potential: f64,
+        /// Since the last progress, s.
+        seconds: f64,
+        /// `progress_timeout`, s.
+        timeout: f64,
+    },
+}
+
+/// How a goal that passed [`Navigator::begin_goal`] ended.
+#[derive(Debug, Clone, PartialEq)]
+pub enum GoalEnd {
+    /// Reached within the tolerances.
+    Succeeded,
+    /// Canceled (`~/cancel`, or the action's cancel).
+    Canceled,
+    /// Superseded by a newer goal.
+    Preempted,
+    /// Refused once planned: the world has no certified navigation function for it.
+    Refused(GoalRefused),
+    /// Given up (action goals only).
+    Aborted(Failure),
+}
+
+/// A goal's end, for the goal numbered `seq` by [`GoalRequest::seq`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct Ended {
+    /// The goal's number.
+    pub seq: u64,
+    /// How it ended.
+    pub end: GoalEnd,
 }
 
 /// Why a goal is not driven; `Display` is the reason `~/state` and the log give.
@@ -160,10 +232,24 @@ pub enum GoalRefused {
     /// A coordinate is NaN or infinite.
     #[error("goal {field} = {value} is not finite")]
     NotFinite {
-        /// `x`, `y` or `yaw`.
+        /// `x`, `y`, `yaw` or a component of the orientation, `orientation.w` say.
         field: &'static str,
         /// The value.
         value: f64,
+    },
+    /// The orientation quaternion is too short to be normalised (the all-zero quaternion).
+    #[error("goal orientation (x {x}, y {y}, z {z}, w {w}) has length {norm:e}: not a rotation")]
+    Orientation {
+        /// Its components.
+        x: f64,
+        /// y.
+        y: f64,
+        /// z.
+        z: f64,
+        /// w.
+        w: f64,
+        /// Its length.
+        norm: f64,
     },
     /// The world has no usable navigation function for the goal (in an obstacle, outside the
     /// workspace, minima besides the goal for every κ): the field, its value and the rule, as
@@ -233,8 +319,35 @@ impl fmt::Display for NavState {
             NavState::Planning => write!(f, "planning"),
             NavState::StaleOdom => write!(f, "stale_odom"),
             NavState::Refused(r) => write!(f, "refused: {r}"),
+            NavState::Aborted(r) => write!(f, "aborted: {r}"),
         }
     }
+}
+
+/// Quaternions shorter than this are refused as goal orientations.
+pub const MIN_QUATERNION_NORM: f64 = 1e-6;
+
+/// The yaw of a goal orientation given as a quaternion `[x, y, z, w]` of any length (the
+/// rotation about z in the z-y-x convention): refused if a component is not finite or the
+/// quaternion is too short to be normalised.
+pub fn goal_yaw(q: [f64; 4]) -> Result<f64, GoalRefused> {
+    let names = [
+        "orientation.x",
+        "orientation.y",
+        "orientation.z",
+        "orientation.w",
+    ];
+    for (field, value) in names.into_iter().zip(q) {
+        if !value.is_finite() {
+            return Err(GoalRefused::NotFinite { field, value });
+        }
+    }
+    let [x, y, z, w] = q;
+    let norm = nalgebra::Quaternion::new(w, x, y, z).norm();
+    if norm < MIN_QUATERNION_NORM {
+        return Err(GoalRefused::Orientation { x, y, z, w, norm });
+    }
+    Ok(crate::model::unicycle::quaternion_yaw(x, y, z, w))
 }
 
 /// A checked goal waiting for its navigation function and critical points.
@@ -243,6 +356,8 @@ pub struct GoalRequest {
     world: World,
     goal: State,
     config: ControllerConfig,
+    /// The goal's number: its [`Ended`] carries it.
+    pub seq: u64,
 }
 
 impl GoalRequest {
@@ -265,6 +380,12 @@ struct ActiveGoal {
     /// Goal heading, unwrapped against the first odometry after the goal.
     heading: Option<f64>,
     ctl: SampledController,
+    seq: u64,
+    origin: GoalOrigin,
+    /// Since when odometry is stale, while it is.
+    stale_since: Option<f64>,
+    /// The lowest Ṽ so far that counted as progress, and when.
+    progress: Option<(f64, f64)>,
 }
 
 /// One control cycle's output.
@@ -298,6 +419,12 @@ pub struct Navigator {
     next_plan: f64,
     /// Reports of bad odometry.
     odom_reports: Throttle,
+    /// The number of the latest goal that passed [`begin_goal`](Self::begin_goal).
+    seq: u64,
+    /// The goal being planned: its number and origin.
+    planning: Option<(u64, GoalOrigin)>,
+    /// Goals that ended and were not yet [taken](Self::take_ended).
+    ended: Vec<Ended>,
 }
 
 /// Control cycles for which a stop is repeated after a goal ends, so that a best-effort
@@ -351,6 +478,9 @@ impl Navigator {
             stop_repeats: 0,
             next_plan: f64::NEG_INFINITY,
             odom_reports: Throttle::new(ODOM_REPORT_INTERVAL),
+            seq: 0,
+            planning: None,
+            ended: Vec::new(),
         }
     }
 
@@ -423,27 +553,32 @@ impl Navigator {
     /// A new goal preempts the old one. Refused goals stop the robot; the reason is returned.
     pub fn on_goal(
         &mut self,
+        origin: GoalOrigin,
         frame: &str,
         x: f64,
         y: f64,
         yaw: f64,
     ) -> Result<&CriticalReport, GoalRefused> {
-        let request = self.begin_goal(frame, x, y, yaw)?;
+        let (sin, cos) = (0.5 * yaw).sin_cos();
+        let request = self.begin_goal(origin, frame, x, y, [0.0, 0.0, sin, cos])?;
+        let seq = request.seq;
         let planned = request.into_scenario();
-        self.finish_goal(planned)
+        self.finish_goal(seq, planned)
     }
 
-    /// First half of [`on_goal`](Self::on_goal): drops the old goal, checks the new one's
-    /// frame (empty: the world frame) and numbers, and returns the (slow) planning work to do,
-    /// maybe on another thread.
+    /// First half of [`on_goal`](Self::on_goal): drops the old goal (it ends
+    /// [`GoalEnd::Preempted`]), checks the new one's frame (empty: the world frame), position
+    /// and `orientation` (a quaternion `[x, y, z, w]`, [`goal_yaw`]), and returns the (slow)
+    /// planning work to do, maybe on another thread.
     pub fn begin_goal(
         &mut self,
+        origin: GoalOrigin,
         frame: &str,
         x: f64,
         y: f64,
-        yaw: f64,
+        orientation: [f64; 4],
     ) -> Result<GoalRequest, GoalRefused> {
-        self.goal = None;
+        self.end_goal(GoalEnd::Preempted);
         let world_frame = self.params.world_frame.as_str();
         let frame = if frame.is_empty() { world_frame } else { frame };
         let check = || {
@@ -453,39 +588,68 @@ impl Navigator {
                     world_frame: world_frame.into(),
                 });
             }
-            for (field, value) in [("x", x), ("y", y), ("yaw", yaw)] {
+            for (field, value) in [("x", x), ("y", y)] {
                 if !value.is_finite() {
                     return Err(GoalRefused::NotFinite { field, value });
                 }
             }
-            Ok(())
+            goal_yaw(orientation)
         };
-        if let Err(r) = check() {
-            self.state = NavState::Refused(r.clone());
-            return Err(r);
-        }
+        let yaw = match check() {
+            Ok(yaw) => yaw,
+            Err(r) => {
+                self.state = NavState::Refused(r.clone());
+                return Err(r);
+            }
+        };
         self.state = NavState::Planning;
+        self.seq += 1;
+        self.planning = Some((self.seq, origin));
         Ok(GoalRequest {
             world: self.world.clone(),
             goal: State::new(x, y, yaw),
             config: self.params.controller,
+            seq: self.seq,
         })
     }
 
-    /// Second half of [`on_goal`](Self::on_goal): takes the planned goal, or refuses it; a plan
-    /// that arrives after a [`cancel`](Self::cancel) is not taken.
+    /// Ends the goal being driven or planned, if any, with `end`.
+    fn end_goal(&mut self, end: GoalEnd) -> bool {
+        let seq = match (self.goal.take(), self.planning.take()) {
+            (Some(g), _) => g.seq,
+            (None, Some((seq, _))) => seq,
+            (None, None) => return false,
+        };
+        self.ended.push(Ended { seq, end });
+        true
+    }
+
+    /// The goals that ended since the last call, oldest first.
+    pub fn take_ended(&mut self) -> Vec<Ended> {
+        std::mem::take(&mut self.ended)
+    }
+
+    /// Second half of [`on_goal`](Self::on_goal): takes the planned goal numbered `seq`, or
+    /// refuses it; a plan that arrives after a [`cancel`](Self::cancel) or a newer goal is not
+    /// taken.
     pub fn finish_goal(
         &mut self,
+        seq: u64,
         planned: Result<Scenario, GoalRefused>,
     ) -> Result<&CriticalReport, GoalRefused> {
-        if self.state != NavState::Planning {
+        let Some((seq, origin)) = self.planning.filter(|p| p.0 == seq) else {
             // Canceled (or superseded) while it was prepared: not taken.
             return Err(GoalRefused::Canceled);
-        }
+        };
+        self.planning = None;
         let sc = match planned {
             Ok(sc) => Arc::new(sc),
             Err(r) => {
                 self.state = NavState::Refused(r.clone());
+                self.ended.push(Ended {
+                    seq,
+                    end: GoalEnd::Refused(r.clone()),
+                });
                 return Err(r);
             }
         };
@@ -493,6 +657,10 @@ impl Navigator {
             ctl: sc.sampled_controller(0.0),
             sc,
             heading: None,
+            seq,
+            origin,
+            stale_since: None,
+            progress: None,
         });
         self.state = NavState::Navigating;
         self.next_plan = f64::NEG_INFINITY;
@@ -501,11 +669,31 @@ impl Navigator {
 
     /// Drops the goal (or the one being planned) and stops; whether there was one.
     pub fn cancel(&mut self) -> bool {
-        let had = self.goal.take().is_some() || self.state == NavState::Planning;
+        let had = self.end_goal(GoalEnd::Canceled);
         if had {
             self.state = NavState::Canceled;
         }
         had
+    }
+
+    /// The number of the goal being driven, or planned.
+    pub fn goal_seq(&self) -> Option<u64> {
+        self.goal
+            .as_ref()
+            .map(|g| g.seq)
+            .or(self.planning.map(|(seq, _)| seq))
+    }
+
+    /// Recoveries of the goal being driven so far: saddle escapes and stall manoeuvres.
+    pub fn recoveries(&self) -> usize {
+        self.goal
+            .as_ref()
+            .map_or(0, |g| g.ctl.escapes + g.ctl.stalls)
+    }
+
+    /// The latest pose from odometry (heading unwrapped), if any.
+    pub fn pose(&self) -> Option<State> {
+        self.odom.map(|o| o.z)
     }
 
     /// A control cycle at `now`, started by the timer or by odometry; `None` when the timer
@@ -600,10 +788,17 @@ impl Navigator {
         let odom = match self.odom {
             Some(o) if now - o.t <= self.params.odom_timeout => o,
             _ => {
+                let since = *g.stale_since.get_or_insert(now);
+                let tolerance = self.params.failure_tolerance;
                 self.state = NavState::StaleOdom;
+                let seconds = now - since;
+                if g.origin == GoalOrigin::Action && seconds > tolerance {
+                    self.abort(Failure::OdomStale { seconds, tolerance });
+                }
                 return stop(self.state.clone(), None);
             }
         };
+        g.stale_since = None;
         let heading = match g.heading {
             Some(h) => h,
             None => {
@@ -620,13 +815,26 @@ impl Navigator {
         // time), does not carry the robot out of the tolerances again.
         if within(&z) && within(&arc(&z, &g.ctl.held(), h)) {
             let v = g.sc.nf.v(&nalgebra::Vector3::new(z.x, z.y, z.z - heading));
-            self.goal = None;
+            self.end_goal(GoalEnd::Succeeded);
             self.state = NavState::Succeeded;
             return stop(NavState::Succeeded, Some(v));
         }
         self.last_command = Some(now);
         let sc = &g.sc;
         let cmd = g.ctl.sample(sc, &z, h, |_| {});
+        let best = g.progress.get_or_insert((cmd.v, now));
+        if cmd.v < best.0 * (1.0 - PROGRESS_FRACTION) {
+            *best = (cmd.v, now);
+        }
+        let (seconds, timeout) = (now - best.1, self.params.progress_timeout);
+        if g.origin == GoalOrigin::Action && timeout > 0.0 && seconds > timeout {
+            self.abort(Failure::NoProgress {
+                potential: cmd.v,
+                seconds,
+                timeout,
+            });
+            return stop(self.state.clone(), Some(cmd.v));
+        }
         self.state = match g.ctl.supervisor.step {
             _ if cmd.manoeuvre => NavState::EscapingStall,
             Step::Descend => NavState::Navigating,
@@ -637,6 +845,12 @@ impl Navigator {
             state: self.state.clone(),
             potential: Some(cmd.v),
         }
+    }
+
+    /// Gives up the goal being driven: the robot stops.
+    fn abort(&mut self, why: Failure) {
+        self.state = NavState::Aborted(why.clone());
+        self.end_goal(GoalEnd::Aborted(why));
     }
 
     /// The closed loop predicted from the latest pose at `rate` Hz for `horizon` s.
@@ -659,6 +873,7 @@ mod tests {
     use super::*;
     use crate::model::unicycle::arc;
     use nalgebra::Point2;
+    use std::f64::consts::PI;
 
     fn nav() -> Navigator {
         let w = World::from_yaml(include_str!("../../config/worlds/case2.yaml")).unwrap();
@@ -669,33 +884,41 @@ mod tests {
     fn bad_goals_are_refused_with_a_reason_and_the_robot_stops() {
         let mut n = nav();
         n.on_odom(0.0, 3.5, 3.5, 0.0).unwrap();
-        let e = n.on_goal("map", 0.0, 0.0, 0.0).unwrap_err();
+        let e = n
+            .on_goal(GoalOrigin::Topic, "map", 0.0, 0.0, 0.0)
+            .unwrap_err();
         assert!(
             matches!(&e, GoalRefused::Frame { frame, world_frame } if frame == "map" && world_frame == "odom"),
             "{e}"
         );
         assert_eq!(n.tick(0.0).u, Vector2::zeros());
         assert_eq!(n.state(), &NavState::Refused(e));
-        let e = n.on_goal("odom", f64::NAN, 0.0, 0.0).unwrap_err();
+        let e = n
+            .on_goal(GoalOrigin::Topic, "odom", f64::NAN, 0.0, 0.0)
+            .unwrap_err();
         assert!(
             matches!(e, GoalRefused::NotFinite { field: "x", value } if value.is_nan()),
             "{e}"
         );
         // The message users read keeps the field, the value and the rule.
         assert_eq!(e.to_string(), "goal x = NaN is not finite");
-        let e = n.on_goal("odom", -1.5, 0.0, 0.0).unwrap_err();
+        let e = n
+            .on_goal(GoalOrigin::Topic, "odom", -1.5, 0.0, 0.0)
+            .unwrap_err();
         assert!(
             matches!(&e, GoalRefused::World { field, reason, .. } if field == "goal" && reason.contains("inside obstacle O1")),
             "{e}"
         );
-        let e = n.on_goal("odom", 7.0, 0.0, 0.0).unwrap_err();
+        let e = n
+            .on_goal(GoalOrigin::Topic, "odom", 7.0, 0.0, 0.0)
+            .unwrap_err();
         assert!(
             matches!(&e, GoalRefused::World { field, reason, .. } if field == "goal" && reason.contains("outside")),
             "{e}"
         );
         assert_eq!(n.tick(0.0).u, Vector2::zeros());
         // The next good goal is taken.
-        n.on_goal("odom", 0.0, 0.0, 0.0).unwrap();
+        n.on_goal(GoalOrigin::Topic, "odom", 0.0, 0.0, 0.0).unwrap();
         let t = n.tick(0.0);
         assert_eq!(t.state, NavState::Navigating);
         assert!(t.u.norm() > 0.0);
@@ -704,7 +927,7 @@ mod tests {
     #[test]
     fn stale_or_bad_odometry_stops_and_good_odometry_resumes() {
         let mut n = nav();
-        n.on_goal("odom", 0.0, 0.0, 0.0).unwrap();
+        n.on_goal(GoalOrigin::Topic, "odom", 0.0, 0.0, 0.0).unwrap();
         assert_eq!(n.tick(0.0).state, NavState::StaleOdom);
         n.on_odom(0.0, 3.5, 3.5, 0.0).unwrap();
         assert!(n.tick(0.4).u.norm() > 0.0);
@@ -720,7 +943,7 @@ mod tests {
     fn drives_to_the_goal_and_succeeds_then_cancel_and_preempt() {
         let mut n = nav();
         let mut z = State::new(3.5, 3.5, 0.0);
-        n.on_goal("odom", 0.0, 0.0, 0.0).unwrap();
+        n.on_goal(GoalOrigin::Topic, "odom", 0.0, 0.0, 0.0).unwrap();
         let dt = 0.02;
         let mut t = 0.0;
         // Yaw arrives wrapped; the navigator unwraps it.
@@ -736,8 +959,9 @@ mod tests {
         }
         assert_eq!(n.state(), &NavState::Succeeded, "at t = {t}: {z:?}");
         assert_eq!(n.tick(t).u, Vector2::zeros());
-        n.on_goal("odom", 1.0, 1.0, 0.0).unwrap();
-        n.on_goal("odom", -1.0, 2.0, 0.0).unwrap();
+        n.on_goal(GoalOrigin::Topic, "odom", 1.0, 1.0, 0.0).unwrap();
+        n.on_goal(GoalOrigin::Topic, "odom", -1.0, 2.0, 0.0)
+            .unwrap();
         assert!((n.scenario().unwrap().nf.goal() - Point2::new(-1.0, 2.0)).norm() == 0.0);
         assert!(!n.predicted_path(10.0, 5.0).is_empty());
         n.cancel();
@@ -748,7 +972,7 @@ mod tests {
     fn odometry_driven(rate: f64) -> (Navigator, usize, usize) {
         let mut n = nav();
         let mut z = State::new(3.5, 3.5, 0.0);
-        n.on_goal("odom", 0.0, 0.0, 0.0).unwrap();
+        n.on_goal(GoalOrigin::Topic, "odom", 0.0, 0.0, 0.0).unwrap();
         let (mut u, mut commands, mut messages) = (Vector2::zeros(), 0, 0);
         let dt = 1.0 / rate;
         let mut t = 0.0;
@@ -792,7 +1016,7 @@ mod tests {
         );
         // Stale odometry: the timer stops the robot.
         let mut n = nav();
-        n.on_goal("odom", 0.0, 0.0, 0.0).unwrap();
+        n.on_goal(GoalOrigin::Topic, "odom", 0.0, 0.0, 0.0).unwrap();
         n.on_odom(0.0, 3.5, 3.5, 0.0).unwrap();
         assert!(n.tick(0.0).u.norm() > 0.0);
         let t = n.on_timer(0.51).expect("stale odometry is the timer's job");
@@ -814,7 +1038,7 @@ mod tests {
         p.controller.limits = crate::control::Limits::NONE;
         let w = World::from_yaml(include_str!("../../config/worlds/case2.yaml")).unwrap();
         let mut n = Navigator::new(w, p);
-        n.on_goal("odom", 0.0, 0.0, 0.0).unwrap();
+        n.on_goal(GoalOrigin::Topic, "odom", 0.0, 0.0, 0.0).unwrap();
         n.on_odom(0.0, 0.3, 0.0, 0.0).unwrap();
         let u = n.tick(0.0).u;
         // Premise: the held command turns faster than 0.2 rad/s.
@@ -826,7 +1050,7 @@ mod tests {
         assert_ne!(n.tick(0.02).state, NavState::Succeeded);
         // The same pose with the robot at rest succeeds.
         let mut m = nav();
-        m.on_goal("odom", 0.0, 0.0, 0.0).unwrap();
+        m.on_goal(GoalOrigin::Topic, "odom", 0.0, 0.0, 0.0).unwrap();
         m.on_odom(0.0, 0.0, 0.0, yaw).unwrap();
         assert_eq!(m.tick(0.0).state, NavState::Succeeded);
     }
@@ -856,7 +1080,7 @@ mod tests {
         n.on_odom(0.0, 3.5, 3.5, 0.0).unwrap();
         let c = n.cycle(0.0, ControlTrigger::Odometry).unwrap();
         assert_eq!((c.command, c.plan_due, c.reached), (None, false, false));
-        n.on_goal("", 0.0, 0.0, 0.0).unwrap();
+        n.on_goal(GoalOrigin::Topic, "", 0.0, 0.0, 0.0).unwrap();
         assert_eq!(n.state_to_show(), Some(NavState::Navigating));
         let c = n.cycle(0.0, ControlTrigger::Odometry).unwrap();
         assert!(c.command.unwrap().norm() > 0.0 && c.potential.is_some());
@@ -884,7 +1108,7 @@ mod tests {
     #[test]
     fn going_stale_is_reported_once_and_success_once() {
         let mut n = nav();
-        n.on_goal("odom", 0.0, 0.0, 0.0).unwrap();
+        n.on_goal(GoalOrigin::Topic, "odom", 0.0, 0.0, 0.0).unwrap();
         n.on_odom(0.0, 3.5, 3.5, 0.0).unwrap();
         n.cycle(0.0, ControlTrigger::Odometry).unwrap();
         n.state_to_show();
@@ -921,14 +1145,188 @@ mod tests {
     #[test]
     fn a_goal_canceled_while_it_is_prepared_is_not_taken() {
         let mut n = nav();
-        let req = n.begin_goal("odom", 0.0, 0.0, 0.0).unwrap();
+        let req = n
+            .begin_goal(GoalOrigin::Topic, "odom", 0.0, 0.0, [0.0, 0.0, 0.0, 1.0])
+            .unwrap();
         assert_eq!(n.state(), &NavState::Planning);
         assert!(n.cancel());
+        let seq = req.seq;
         assert_eq!(
-            n.finish_goal(req.into_scenario()).unwrap_err(),
+            n.finish_goal(seq, req.into_scenario()).unwrap_err(),
             GoalRefused::Canceled
         );
         assert_eq!(n.state(), &NavState::Canceled);
         assert!(n.scenario().is_none());
+        let ended = n.take_ended();
+        assert_eq!(
+            ended,
+            [Ended {
+                seq,
+                end: GoalEnd::Canceled
+            }]
+        );
+    }
+
+    #[test]
+    fn goal_orientations_are_checked() {
+        let yaw = goal_yaw([0.0, 0.0, (0.3f64).sin(), (0.3f64).cos()]).unwrap();
+        assert!((yaw - 0.6).abs() < 1e-12, "{yaw}");
+        // Any length will do, as tf2 normalises.
+        assert!((goal_yaw([0.0, 0.0, 2.0, 0.0]).unwrap() - PI).abs() < 1e-12);
+        let e = goal_yaw([0.0; 4]).unwrap_err();
+        assert!(
+            matches!(e, GoalRefused::Orientation { norm, .. } if norm == 0.0),
+            "{e}"
+        );
+        assert!(e.to_string().contains("not a rotation"), "{e}");
+        let e = goal_yaw([0.0, 0.0, 0.0, f64::NAN]).unwrap_err();
+        assert_eq!(e.to_string(), "goal orientation.w = NaN is not finite");
+    }
+
+    #[test]
+    fn a_plan_for_a_superseded_goal_is_not_taken_and_every_goal_ends_once() {
+        let mut n = nav();
+        let a = n
+            .begin_goal(GoalOrigin::Action, "odom", 0.0, 0.0, [0.0, 0.0, 0.0, 1.0])
+            .unwrap();
+        let b = n
+            .begin_goal(GoalOrigin::Action, "odom", 1.0, 1.0, [0.0, 0.0, 0.0, 1.0])
+            .unwrap();
+        let (sa, sb) = (a.seq, b.seq);
+        assert_ne!(sa, sb);
+        assert_eq!(
+            n.finish_goal(sa, a.into_scenario()).unwrap_err(),
+            GoalRefused::Canceled
+        );
+        n.finish_goal(sb, b.into_scenario()).unwrap();
+        assert_eq!(n.goal_seq(), Some(sb));
+        assert_eq!(n.scenario().unwrap().goal.x, 1.0);
+        // A goal refused at once never got a number and ends nothing but the one it preempts.
+        let e = n
+            .on_goal(GoalOrigin::Topic, "odom", f64::NAN, 0.0, 0.0)
+            .unwrap_err();
+        assert!(matches!(e, GoalRefused::NotFinite { .. }));
+        let ended = n.take_ended();
+        let want = [
+            Ended {
+                seq: sa,
+                end: GoalEnd::Preempted,
+            },
+            Ended {
+                seq: sb,
+                end: GoalEnd::Preempted,
+            },
+        ];
+        assert_eq!(ended, want);
+        assert!(n.take_ended().is_empty());
+        // One refused when it is planned (in an obstacle) ends Refused.
+        let e = n
+            .on_goal(GoalOrigin::Action, "odom", -1.5, 0.0, 0.0)
+            .unwrap_err();
+        assert!(matches!(e, GoalRefused::World { .. }), "{e}");
+        let ended = n.take_ended();
+        assert_eq!(
+            ended,
+            [Ended {
+                seq: sb + 1,
+                end: GoalEnd::Refused(e)
+            }]
+        );
+    }
+
+    #[test]
+    fn an_action_goal_is_aborted_after_failure_tolerance_of_stale_odometry_a_topic_goal_waits() {
+        for origin in [GoalOrigin::Action, GoalOrigin::Topic] {
+            let mut n = nav();
+            n.on_odom(0.0, 3.5, 3.5, 0.0).unwrap();
+            n.on_goal(origin, "odom", 0.0, 0.0, 0.0).unwrap();
+            let seq = n.goal_seq().unwrap();
+            assert!(n.tick(0.1).u.norm() > 0.0);
+            // Odometry stops at 0.0; stale from 0.5 + a cycle.
+            let tol = n.params().failure_tolerance;
+            let mut t = 0.6;
+            while t < 0.6 + tol - 0.05 {
+                assert_eq!(n.tick(t).state, NavState::StaleOdom, "{origin:?} at {t}");
+                t += 0.1;
+            }
+            let t_end = 0.6 + tol + 0.1;
+            let s = n.tick(t_end).state;
+            match origin {
+                GoalOrigin::Action => {
+                    let NavState::Aborted(Failure::OdomStale { seconds, tolerance }) = s else {
+                        panic!("{s:?}")
+                    };
+                    // Stale from the first cycle that found it so.
+                    assert!((seconds - (t_end - 0.6)).abs() < 1e-9, "{seconds}");
+                    assert_eq!(tolerance, tol);
+                    let ended = n.take_ended();
+                    assert_eq!(ended.len(), 1);
+                    assert_eq!(ended[0].seq, seq);
+                    assert!(matches!(
+                        ended[0].end,
+                        GoalEnd::Aborted(Failure::OdomStale { .. })
+                    ));
+                    // Odometry again does not bring an aborted goal back.
+                    n.on_odom(t_end, 3.5, 3.5, 0.0).unwrap();
+                    assert_eq!(n.tick(t_end).u, Vector2::zeros());
+                    assert!(n.scenario().is_none());
+                }
+                GoalOrigin::Topic => {
+                    assert_eq!(s, NavState::StaleOdom);
+                    n.on_odom(t_end, 3.5, 3.5, 0.0).unwrap();
+                    assert_eq!(n.tick(t_end).state, NavState::Navigating);
+                    assert!(n.take_ended().is_empty());
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn an_action_goal_without_progress_is_aborted() {
+        let mut n = nav();
+        let mut p = n.params().clone();
+        p.progress_timeout = 2.0;
+        n.set_params(p).unwrap();
+        n.on_goal(GoalOrigin::Action, "odom", 0.0, 0.0, 0.0)
+            .unwrap();
+        // The robot does not move: Ṽ stays where it is.
+        let mut t = 0.0;
+        let state = loop {
+            n.on_odom(t, 3.5, 3.5, 0.0).unwrap();
+            let tick = n.tick(t);
+            if matches!(tick.state, NavState::Aborted(_)) || t > 10.0 {
+                break tick.state;
+            }
+            t += 0.02;
+        };
+        let NavState::Aborted(Failure::NoProgress {
+            seconds, timeout, ..
+        }) = state
+        else {
+            panic!("{state:?} at {t}")
+        };
+        assert!(seconds > 2.0 && seconds < 2.05, "{seconds}");
+        assert_eq!(timeout, 2.0);
+        assert!(
+            state.to_string().starts_with("aborted: no progress"),
+            "{state}"
+        );
+        assert_eq!(n.tick(t).u, Vector2::zeros());
+    }
+
+    #[test]
+    fn recoveries_count_saddle_escapes() {
+        // Case 2's start (4.624, -0.556) is next to a saddle.
+        let mut n = nav();
+        let mut z = State::new(4.624, -0.556, 2.438);
+        n.on_goal(GoalOrigin::Action, "odom", -2.5, 2.5, -2.0)
+            .unwrap();
+        let (mut t, dt) = (0.0, 0.02);
+        while t < 60.0 && n.recoveries() == 0 {
+            n.on_odom(t, z.x, z.y, z.z).unwrap();
+            z = arc(&z, &n.tick(t).u, dt);
+            t += dt;
+        }
+        assert!(n.recoveries() >= 1, "no escape in {t} s");
     }
 }

@@ -153,6 +153,8 @@ pub struct SampledController {
     slow: usize,
     /// Stall manoeuvres started so far.
     pub stalls: usize,
+    /// Saddle escapes (steps 2-4) started so far.
+    pub escapes: usize,
     /// The stall manoeuvre under way.
     manoeuvre: Option<Manoeuvre>,
     /// The command held last.
@@ -177,6 +179,7 @@ impl SampledController {
             planned: VecDeque::new(),
             slow: 0,
             stalls: 0,
+            escapes: 0,
             manoeuvre: None,
             last_u: Vector2::zeros(),
             accel_exceeded: 0,
@@ -208,7 +211,12 @@ impl SampledController {
         }
         let t = self.clock;
         let before = std::mem::discriminant(&self.supervisor.step);
-        self.supervisor.advance(t, z, nf, &mut on);
+        let mut escapes = 0;
+        self.supervisor.advance(t, z, nf, |tr| {
+            escapes += usize::from(matches!(tr.to, Step::TurnIn { .. }));
+            on(tr)
+        });
+        self.escapes += escapes;
         if std::mem::discriminant(&self.supervisor.step) != before {
             self.recent.clear();
             self.planned.clear();

@@ -3,6 +3,13 @@
 use crate::State;
 use nalgebra::Vector2;
 
+/// The yaw of the rotation `w + x i + y j + z k` (about z, in the z-y-x Euler convention), in
+/// `[-π, π]`: right for quaternions of any length (both atan2 arguments scale with |q|²); NaN
+/// in a component gives NaN, the zero quaternion 0.
+pub fn quaternion_yaw(x: f64, y: f64, z: f64, w: f64) -> f64 {
+    (2.0 * (w * z + x * y)).atan2(w * w + x * x - y * y - z * z)
+}
+
 /// ż = B(z) u (eq 31).
 #[inline]
 pub fn velocity(z: &State, u: &Vector2<f64>) -> State {

@@ -1,5 +1,6 @@
 //! ROS 2 plumbing over ros2-client: the nodes translate messages and time, nothing more.
 
+pub mod action;
 pub mod fleet;
 pub mod goal;
 pub mod latency;

@@ -71,6 +71,25 @@ pub trait RosServiceType {
     }
 }
 
+/// An action type with its ROS 2 name, e.g. `nav2_msgs/action/NavigateToPose`.
+pub trait RosActionType {
+    /// The ROS package, e.g. `"nav2_msgs"`.
+    const PACKAGE: &'static str;
+    /// The action inside the package, e.g. `"NavigateToPose"`.
+    const NAME: &'static str;
+    /// The goal part.
+    type Goal: Message + Clone + 'static;
+    /// The result part.
+    type Result: Message + Clone + 'static;
+    /// The feedback part.
+    type Feedback: Message + 'static;
+
+    /// The action's type name, whose DDS forms name its services and topics.
+    fn type_name() -> ros2_client::ActionTypeName {
+        ros2_client::ActionTypeName::new(Self::PACKAGE, Self::NAME)
+    }
+}
+
 /// `impl Message` and `impl RosMessageType` for a `pkg/msg/Name` struct.
 macro_rules! ros_message {
     ($ty:ty, $pkg:literal, $name:literal) => {
@@ -353,8 +372,7 @@ pub mod geometry_msgs {
         /// arguments scale with |q|^2); NaN in any component gives NaN; the
         /// zero quaternion gives 0.
         pub fn yaw(&self) -> f64 {
-            let Quaternion { x, y, z, w } = *self;
-            (2.0 * (w * z + x * y)).atan2(w * w + x * x - y * y - z * z)
+            crate::model::unicycle::quaternion_yaw(self.x, self.y, self.z, self.w)
         }
     }
 
@@ -647,6 +665,69 @@ pub mod tf2_msgs {
         pub transforms: Vec<TransformStamped>,
     }
     ros_message!(TFMessage, "tf2_msgs", "TFMessage");
+}
+
+/// `nav2_msgs`: the `NavigateToPose` action (Kilted), not on PyPI.
+pub mod nav2_msgs {
+    use serde::{Deserialize, Serialize};
+
+    use super::builtin_interfaces::Duration;
+    use super::geometry_msgs::PoseStamped;
+
+    /// [nav2_msgs/action/NavigateToPose](https://github.com/ros-navigation/navigation2/blob/kilted/nav2_msgs/action/NavigateToPose.action)
+    /// (Kilted; later distributions add fields): the goal part.
+    #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+    pub struct NavigateToPoseGoal {
+        pub pose: PoseStamped,
+        pub behavior_tree: String,
+    }
+    impl ros2_client::Message for NavigateToPoseGoal {}
+
+    /// The result part of [`NavigateToPose`]; `error_code` is one of
+    /// [`crate::control::action::error_code`].
+    #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+    pub struct NavigateToPoseResult {
+        pub error_code: u16,
+        pub error_msg: String,
+    }
+    impl ros2_client::Message for NavigateToPoseResult {}
+
+    /// The feedback part of [`NavigateToPose`].
+    #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+    pub struct NavigateToPoseFeedback {
+        pub current_pose: PoseStamped,
+        pub navigation_time: Duration,
+        pub estimated_time_remaining: Duration,
+        pub number_of_recoveries: i16,
+        pub distance_remaining: f32,
+    }
+    impl ros2_client::Message for NavigateToPoseFeedback {}
+
+    /// `nav2_msgs/action/NavigateToPose`.
+    pub struct NavigateToPose;
+
+    impl super::RosActionType for NavigateToPose {
+        const PACKAGE: &'static str = "nav2_msgs";
+        const NAME: &'static str = "NavigateToPose";
+        type Goal = NavigateToPoseGoal;
+        type Result = NavigateToPoseResult;
+        type Feedback = NavigateToPoseFeedback;
+    }
+}
+
+/// `action_msgs`: what `ros2_client::action` lacks.
+pub mod action_msgs {
+    use serde::{Deserialize, Serialize};
+
+    pub use ros2_client::action::GoalInfo;
+
+    /// [action_msgs/srv/CancelGoal](https://github.com/ros2/rcl_interfaces/blob/kilted/action_msgs/srv/CancelGoal.srv):
+    /// the request, whose field `ros2_client`'s own type keeps private.
+    #[derive(Debug, Clone, Serialize, Deserialize)]
+    pub struct CancelGoalRequest {
+        pub goal_info: GoalInfo,
+    }
+    impl ros2_client::Message for CancelGoalRequest {}
 }
 
 /// `std_srvs`: `Trigger` and `Empty`.

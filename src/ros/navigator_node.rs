@@ -2,8 +2,13 @@
 //! [`Navigator`]'s; [`NavigatorNode`] has one method per event and only translates messages
 //! and time.
 
-use super::msg::builtin_interfaces::TimeExt;
+use super::action::{cancel_target, ActionEndpoints, ActionGoals, RmwRequestId};
+use super::msg::action_msgs::CancelGoalRequest;
+use super::msg::builtin_interfaces::{Duration as RosDuration, Time, TimeExt};
 use super::msg::geometry_msgs::{Point, Pose, PoseStamped, Twist, TwistStamped};
+use super::msg::nav2_msgs::{
+    NavigateToPose, NavigateToPoseFeedback, NavigateToPoseGoal, NavigateToPoseResult,
+};
 use super::msg::nav_msgs::{Odometry, Path};
 use super::msg::rosgraph_msgs::Clock;
 use super::msg::std_msgs::{ColorRGBA, Float64, Header, String as RosString};
@@ -14,13 +19,15 @@ use super::params::{self, ParamSpec};
 use super::{
     best_effort, latched, relative_name, reliable, report, LoopStats, NodeArgs, RosClock, RosError,
 };
+use crate::control::action::{Outcome, Prediction};
 use crate::control::navigator::{
-    ControlTrigger, GoalRefused, GoalRequest, NavState, Navigator, NavigatorParams,
+    ControlTrigger, GoalOrigin, GoalRefused, GoalRequest, NavState, Navigator, NavigatorParams,
 };
 use crate::control::Scenario;
 use crate::model::critical::CriticalKind;
 use crate::model::obstacle::Superellipse;
 use crate::model::world::World;
+use crate::State;
 use futures::StreamExt;
 use log::Level;
 use ros2_client::{
@@ -39,8 +46,14 @@ pub fn specs() -> Vec<ParamSpec> {
     params::specs_of::<NavigatorParams>()
 }
 
-/// A goal being planned off the control loop, with its pose.
-type PendingGoal = ([f64; 3], JoinHandle<Result<Scenario, GoalRefused>>);
+/// A goal being planned off the control loop, with its number.
+type PendingGoal = (u64, JoinHandle<Result<Scenario, GoalRefused>>);
+
+/// The `navigate_to_pose` action's endpoints.
+type NavigateToPoseServer = ActionEndpoints<NavigateToPose>;
+
+/// How often `navigate_to_pose` feedback is published while a goal executes, Hz.
+pub const FEEDBACK_RATE: f64 = 5.0;
 
 /// Publishers of the navigator.
 struct Outputs {
@@ -163,6 +176,14 @@ struct NavigatorNode {
     /// The timer's last deadline (for the cycles it skipped).
     last_deadline: Option<tokio::time::Instant>,
     param_rx: mpsc::Receiver<(String, ParameterValue)>,
+    /// `navigate_to_pose` (its servers' request streams are read by [`serve`]).
+    action: Arc<NavigateToPoseServer>,
+    /// The action's goal handles.
+    goals: ActionGoals,
+    /// When the next feedback is due.
+    next_feedback: f64,
+    /// The latest `~/plan`'s length and duration, for the feedback, and its goal's number.
+    prediction: Arc<Mutex<Option<(u64, Prediction)>>>,
 }
 
 impl NavigatorNode {
@@ -249,21 +270,61 @@ impl NavigatorNode {
 
     /// A goal on `goal_pose`: the robot stops, and the goal is checked and planned off the loop.
     fn on_goal(&mut self, g: &PoseStamped) {
-        let (frame, p) = (self.frame().to_string(), &g.pose);
-        self.out.command(&self.clock, &frame, 0.0, 0.0);
-        let goal = [p.position.x, p.position.y, p.orientation.yaw()];
-        // A newer goal supersedes one still being planned.
-        self.pending = None;
-        match self
-            .nav
-            .begin_goal(&g.header.frame_id, goal[0], goal[1], goal[2])
-        {
-            // The critical points take tens of milliseconds: off the loop.
-            Ok(req) => self.pending = Some((goal, self.plan_off_loop(req))),
-            Err(reason) => report(&self.node, Level::Warn, &format!("goal refused: {reason}")),
+        if let Err(reason) = self.start_goal(GoalOrigin::Topic, g) {
+            report(&self.node, Level::Warn, &format!("goal refused: {reason}"));
         }
+    }
+
+    /// A `navigate_to_pose` goal: checked and planned like a `goal_pose` one; the SendGoal
+    /// request `q` is answered once it is planned (accepted) or refused (rejected).
+    fn on_action_goal(
+        &mut self,
+        q: RmwRequestId,
+        id: ros2_client::action::GoalId,
+        goal: NavigateToPoseGoal,
+    ) {
+        if !goal.behavior_tree.is_empty() {
+            let msg = format!(
+                "navigate_to_pose: behavior_tree '{}' ignored (navfield runs no behaviour trees)",
+                goal.behavior_tree
+            );
+            report(&self.node, Level::Info, &msg);
+        }
+        if self.goals.knows(id) {
+            let msg = format!("navigate_to_pose goal {id:?} refused: its id is taken");
+            report(&self.node, Level::Warn, &msg);
+            self.action.answer_goal(q, false, self.clock.stamp());
+            return;
+        }
+        match self.start_goal(GoalOrigin::Action, &goal.pose) {
+            Ok(seq) => self.goals.propose(id, seq, q),
+            Err(reason) => {
+                let msg = format!("navigate_to_pose goal {id:?} refused: {reason}");
+                report(&self.node, Level::Warn, &msg);
+                self.action.answer_goal(q, false, self.clock.stamp());
+            }
+        }
+    }
+
+    /// Stops the robot and checks goal `g`, whose planning starts off the loop (a newer goal
+    /// supersedes one still being planned); the goal's number.
+    fn start_goal(&mut self, origin: GoalOrigin, g: &PoseStamped) -> Result<u64, GoalRefused> {
+        let frame = self.frame().to_string();
+        self.out.command(&self.clock, &frame, 0.0, 0.0);
+        self.pending = None;
+        let (p, q) = (&g.pose.position, &g.pose.orientation);
+        let r = self
+            .nav
+            .begin_goal(origin, &g.header.frame_id, p.x, p.y, [q.x, q.y, q.z, q.w])
+            .map(|req| {
+                let seq = req.seq;
+                // The critical points take tens of milliseconds: off the loop.
+                self.pending = Some((seq, self.plan_off_loop(req)));
+                seq
+            });
         self.publish_markers();
         self.show_state();
+        r
     }
 
     fn plan_off_loop(&self, req: GoalRequest) -> JoinHandle<Result<Scenario, GoalRefused>> {
@@ -281,13 +342,14 @@ impl NavigatorNode {
         &mut self,
         planned: Result<Result<Scenario, GoalRefused>, tokio::task::JoinError>,
     ) {
-        let Some((goal, _)) = self.pending.take() else {
+        let Some((seq, _)) = self.pending.take() else {
             return;
         };
         let planned = planned
             .map_err(|e| GoalRefused::Planning(e.to_string()))
             .and_then(|r| r);
-        match self.nav.finish_goal(planned) {
+        let goal = planned.as_ref().map_or(State::zeros(), |sc| sc.goal);
+        match self.nav.finish_goal(seq, planned) {
             Ok(crit) => {
                 let (saddles, warnings) = (crit.saddles().count(), crit.warnings.clone());
                 let certified = self.nav.scenario().map_or(String::new(), |sc| {
@@ -299,7 +361,7 @@ impl NavigatorNode {
                 });
                 let msg = format!(
                     "goal ({:.3}, {:.3}, {:.3}): {certified}{saddles} saddle(s)",
-                    goal[0], goal[1], goal[2]
+                    goal.x, goal.y, goal.z
                 );
                 report(&self.node, Level::Info, &msg);
                 for w in warnings {
@@ -324,6 +386,98 @@ impl NavigatorNode {
         } else {
             "no active goal"
         })
+    }
+
+    /// A `navigate_to_pose` cancel request: the goals it names stop being driven.
+    fn on_action_cancel(&mut self, q: RmwRequestId, req: CancelGoalRequest) {
+        let (asked, stamp) = cancel_target(&req.goal_info);
+        let canceling = self.goals.cancel(asked, stamp);
+        self.action.answer_cancel(q, asked, &canceling, &self.goals);
+        let driven = self.nav.goal_seq().and_then(|s| self.goals.executing(s));
+        if driven.is_some_and(|id| canceling.iter().any(|c| c.0 == id)) {
+            self.pending = None;
+            self.nav.cancel();
+            let frame = self.frame().to_string();
+            self.out.command(&self.clock, &frame, 0.0, 0.0);
+            self.show_state();
+        }
+        self.action.publish_statuses(&self.goals);
+    }
+
+    /// A `navigate_to_pose` result request: answered now if the goal has ended.
+    fn on_result_request(&mut self, q: RmwRequestId, id: ros2_client::action::GoalId) {
+        if let Some((q, outcome)) = self.goals.result_requested(id, q) {
+            self.action.answer_result(q, &outcome, result(&outcome));
+        }
+    }
+
+    /// Answers the action for goals that were planned (accepted) or ended (rejected if they
+    /// never got that far, else their result).
+    fn settle_goals(&mut self) {
+        let now = self.clock.now().unwrap_or(0.0);
+        let mut changed = false;
+        if let Some(seq) = self.nav.scenario().and(self.nav.goal_seq()) {
+            if let Some((_, q)) = self.goals.accept(seq, now) {
+                self.action.answer_goal(q, true, Time::from_secs_f64(now));
+                self.next_feedback = now;
+                changed = true;
+            }
+        }
+        for e in self.nav.take_ended() {
+            if let Some((_, q)) = self.goals.reject(e.seq) {
+                self.action.answer_goal(q, false, Time::from_secs_f64(now));
+                continue;
+            }
+            if let Some((id, waiting, outcome)) = self.goals.end(e.seq, Outcome::of(&e.end)) {
+                let msg = format!(
+                    "navigate_to_pose goal {id:?}: {:?} (code {}) {}",
+                    outcome.status, outcome.error_code, outcome.error_msg
+                );
+                report(&self.node, Level::Info, &msg);
+                for q in waiting {
+                    self.action.answer_result(q, &outcome, result(&outcome));
+                }
+                changed = true;
+            }
+        }
+        if changed {
+            self.action.publish_statuses(&self.goals);
+        }
+    }
+
+    /// Feedback for the executing action goal, when due.
+    fn feedback(&mut self, now: f64) {
+        let Some(id) = self.nav.goal_seq().and_then(|s| self.goals.executing(s)) else {
+            return;
+        };
+        let (Some(z), Some(sc), true) = (
+            self.nav.pose(),
+            self.nav.scenario(),
+            now >= self.next_feedback,
+        ) else {
+            return;
+        };
+        self.next_feedback = now + 1.0 / FEEDBACK_RATE;
+        let straight = Prediction {
+            distance: (sc.goal.xy() - z.xy()).norm(),
+            time: 0.0,
+        };
+        let latest = *self.prediction.lock().unwrap_or_else(|p| p.into_inner());
+        let left = latest
+            .filter(|(seq, _)| Some(*seq) == self.nav.goal_seq())
+            .map_or(straight, |(_, p)| p);
+        let started = self.goals.accepted(id).unwrap_or(now);
+        let feedback = NavigateToPoseFeedback {
+            current_pose: PoseStamped {
+                header: Header::new(self.clock.stamp(), self.frame()),
+                pose: Pose::planar(z.x, z.y, z.z),
+            },
+            navigation_time: RosDuration::from_secs_f64(now - started),
+            estimated_time_remaining: RosDuration::from_secs_f64(left.time),
+            number_of_recoveries: i16::try_from(self.nav.recoveries()).unwrap_or(i16::MAX),
+            distance_remaining: left.distance as f32,
+        };
+        self.action.publish_feedback(id, feedback);
     }
 
     /// Parameter changes from `ros2 param set`, already validated.
@@ -368,10 +522,15 @@ impl NavigatorNode {
             self.nav.plan_started(now);
             let (plan, snapshot, clock) =
                 (self.out.plan.clone(), self.nav.clone(), self.clock.clone());
+            let prediction = self.prediction.clone();
             self.plan_job = Some(tokio::task::spawn_blocking(move || {
-                publish_plan(&plan, &snapshot, &clock)
+                let p = publish_plan(&plan, &snapshot, &clock);
+                if let Some(seq) = snapshot.goal_seq() {
+                    *prediction.lock().unwrap_or_else(|p| p.into_inner()) = Some((seq, p));
+                }
             }));
         }
+        self.feedback(now);
         if c.reached {
             report(&self.node, Level::Info, "goal reached");
         }
@@ -448,6 +607,8 @@ impl NavigatorNode {
         started.store(true, Ordering::SeqCst);
         let inputs = Inputs::new(&mut node, &ns, &base_name, use_sim_time)?;
         let out = Outputs::new(&mut node, &ns, &base_name, nav.params().stamped_cmd_vel)?;
+        let action_name = relative_name(&ns, "navigate_to_pose")?;
+        let action = Arc::new(NavigateToPoseServer::new(&mut node, &action_name)?);
         let spinner = node.spinner().map_err(RosError::dds("spinner"))?;
         tokio::spawn(spinner.spin());
         let p = nav.params();
@@ -480,7 +641,12 @@ impl NavigatorNode {
             next_tick: None,
             last_deadline: None,
             param_rx,
+            action,
+            goals: ActionGoals::default(),
+            next_feedback: 0.0,
+            prediction: Arc::new(Mutex::new(None)),
         };
+        n.action.publish_statuses(&n.goals);
         n.publish_markers();
         n.show_state();
         Ok((n, inputs))
@@ -502,6 +668,10 @@ pub async fn serve(
     let mut goal_stream = Box::pin(inputs.goal.async_stream());
     let mut clock_stream = inputs.clock.as_ref().map(|s| s.async_stream().boxed());
     let mut cancel_stream = Box::pin(inputs.cancel.receive_request_stream());
+    let action = n.action.clone();
+    let mut action_goal_stream = Box::pin(action.send_goal.receive_request_stream());
+    let mut action_cancel_stream = Box::pin(action.cancel.receive_request_stream());
+    let mut result_stream = Box::pin(action.get_result.receive_request_stream());
     tokio::pin!(shutdown);
     loop {
         tokio::select! {
@@ -532,8 +702,21 @@ pub async fn serve(
                 }
                 Err(e) => log::warn!("~/cancel: {e:?}"),
             },
+            Some(r) = action_goal_stream.next() => match r {
+                Ok((q, req)) => n.on_action_goal(q, req.goal_id, req.goal),
+                Err(e) => log::warn!("navigate_to_pose goal: {e:?}"),
+            },
+            Some(r) = action_cancel_stream.next() => match r {
+                Ok((q, req)) => n.on_action_cancel(q, req),
+                Err(e) => log::warn!("navigate_to_pose cancel: {e:?}"),
+            },
+            Some(r) = result_stream.next() => match r {
+                Ok((q, req)) => n.on_result_request(q, req.goal_id),
+                Err(e) => log::warn!("navigate_to_pose result: {e:?}"),
+            },
         }
         n.on_parameters();
+        n.settle_goals();
     }
     let frame = n.frame().to_string();
     n.out.command(&n.clock, &frame, 0.0, 0.0);
@@ -543,12 +726,21 @@ pub async fn serve(
     Ok(())
 }
 
-/// `~/plan`: the closed loop predicted from the latest pose.
-fn publish_plan(plan: &Publisher<Path>, nav: &Navigator, clock: &RosClock) {
+/// The result message of an action goal's outcome.
+fn result(o: &Outcome) -> NavigateToPoseResult {
+    NavigateToPoseResult {
+        error_code: o.error_code,
+        error_msg: o.error_msg.clone(),
+    }
+}
+
+/// `~/plan`: the closed loop predicted from the latest pose; its length and duration.
+fn publish_plan(plan: &Publisher<Path>, nav: &Navigator, clock: &RosClock) -> Prediction {
     let p = nav.params();
     let header = Header::new(clock.stamp(), &p.world_frame);
-    let poses = nav
-        .predicted_path(p.control_rate, p.plan_horizon)
+    let path = nav.predicted_path(p.control_rate, p.plan_horizon);
+    let prediction = Prediction::of_path(&path, p.control_rate);
+    let poses = path
         .iter()
         .map(|z| PoseStamped {
             header: header.clone(),
@@ -556,6 +748,7 @@ fn publish_plan(plan: &Publisher<Path>, nav: &Navigator, clock: &RosClock) {
         })
         .collect();
     let _ = plan.publish(Path { header, poses });
+    prediction
 }
 
 fn outline(shape: &Superellipse) -> Vec<Point> {
