@@ -447,13 +447,16 @@ READ_ONLY = {"world_file", "world_frame", "control_rate", "control_trigger", "st
 
 
 def navigator_parameters(nodes, peer):
-    """A Case 2 navigator's parameter client, once its services answer, and its 28 parameter names."""
+    """A Case 2 navigator's parameter client, once its services answer, and its parameter names:
+    those of config/navigator.yaml (which names every parameter at its default)."""
     nodes.navigator(CASE2)
     peer.discover(nodes.running_nodes())
     client = AsyncParameterClient(peer.node, "/navigator")
     peer.wait_for(client.services_are_ready, 20, "the navigator's parameter services are not there")
     names = peer.wait_future(client.list_parameters(), 10, "list_parameters").result.names
-    assert len(names) == 28, names
+    shipped = yaml.safe_load((REPO / "config" / "navigator.yaml").read_text())
+    want = set(shipped["navigator"]["ros__parameters"]) | set(shipped["/**"]["ros__parameters"])
+    assert set(names) == want, sorted(set(names) ^ want)
     return client, names
 
 
@@ -480,12 +483,12 @@ def test_parameters_are_described(nodes, peer):
 
 
 @pytest.mark.xfail(strict=True, reason="navigator: parameter-service replies above ~1.7 kB never reach an rclpy "
-                   "client (DescribeParameters of all 28 names, GetParameters of 40); see the suite's report")
+                   "client (DescribeParameters of all 30 names, GetParameters of 40); see the suite's report")
 @pytest.mark.time_limit(60)
 def test_describe_all_navigator_parameters(nodes, peer):
     """What `rqt_reconfigure` and `ros2 param dump` ask for: every parameter's descriptor in one request."""
     client, names = navigator_parameters(nodes, peer)
-    r = peer.wait_future(client.describe_parameters(names), 5, "describe_parameters for all 28 parameters")
+    r = peer.wait_future(client.describe_parameters(names), 5, "describe_parameters for all parameters")
     assert [d.name for d in r.descriptors] == names
 
 
@@ -800,6 +803,14 @@ def test_wire_interface_matches_the_readme(nodes, peer):
     services = dict(peer.node.get_service_names_and_types())
     for name, typ in want_srv.items():
         assert typ in services.get(name, []), f"service {name}: {services.get(name)}, want {typ}"
+    # The action, as `ros2 action list -t` finds it.
+    from rclpy.action.graph import get_action_server_names_and_types_by_node
+
+    def actions():
+        return dict(get_action_server_names_and_types_by_node(peer.node, "navigator", "/"))
+
+    peer.spin_until(lambda: "/navigate_to_pose" in actions(), 10)
+    assert actions().get("/navigate_to_pose") == ["nav2_msgs/action/NavigateToPose"], actions()
 
     # Logs reach /rosout: a refused goal is logged as a warning by the navigator.
     n = len(rosout)
