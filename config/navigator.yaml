@@ -7,7 +7,9 @@
 navigator:
   ros__parameters:
     world_file: ""             # world YAML; --world overrides (read-only)
-    world_frame: odom          # frame of odometry, goals and markers (read-only)
+    global_frame: odom         # frame of the world file, goals, the pose and markers; the pose comes from odometry in this frame, else through TF (read-only)
+    robot_base_frame: base_link  # the robot's frame: odometry's child_frame_id (read-only)
+    transform_tolerance: 0.1   # s: how old a transform from TF may be
     control_rate: 50.0         # Hz (read-only)
     control_trigger: odometry  # odometry (a command per odometry message) | timer (one per 1/control_rate) (read-only)
     stamped_cmd_vel: false     # publish TwistStamped instead of Twist (read-only)
@@ -35,3 +37,4 @@ navigator:
     base_response_time: 0.0    # s: the base's command latency + actuator time constant; each held arc leaves room to stop after it
     plan_rate: 2.0             # Hz of ~/plan
     plan_horizon: 30.0         # s ahead in ~/plan
+    map_resolution: 0.05       # m: cell size of ~/map, the inflated free space (read-only)

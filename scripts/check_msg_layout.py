@@ -60,6 +60,8 @@ MIRRORED = [
     ("geometry_msgs/msg/TwistWithCovariance", "geometry_msgs.msg", "TwistWithCovariance"),
     ("geometry_msgs/msg/Transform", "geometry_msgs.msg", "Transform"),
     ("geometry_msgs/msg/TransformStamped", "geometry_msgs.msg", "TransformStamped"),
+    ("nav_msgs/msg/MapMetaData", "nav_msgs.msg", "MapMetaData"),
+    ("nav_msgs/msg/OccupancyGrid", "nav_msgs.msg", "OccupancyGrid"),
     ("nav_msgs/msg/Odometry", "nav_msgs.msg", "Odometry"),
     ("nav_msgs/msg/Path", "nav_msgs.msg", "Path"),
     ("sensor_msgs/msg/CompressedImage", "sensor_msgs.msg", "CompressedImage"),

@@ -37,6 +37,7 @@
 //! ```
 
 pub mod control;
+pub mod frames;
 pub mod model;
 pub mod params;
 #[cfg(feature = "plot")]

@@ -141,6 +141,24 @@ impl Rule {
     }
 }
 
+/// Parameters that were renamed: (old, new).
+pub const RENAMED: &[(&str, &str)] = &[("world_frame", "global_frame")];
+
+/// The error for a name no parameter has: [`ParamError::Renamed`] for an old name, else
+/// [`ParamError::Unknown`] listing the `known` names.
+pub fn unknown(name: &str, known: String) -> ParamError {
+    match RENAMED.iter().find(|(old, _)| *old == name) {
+        Some(&(_, now)) => ParamError::Renamed {
+            name: name.into(),
+            now,
+        },
+        None => ParamError::Unknown {
+            name: name.into(),
+            known,
+        },
+    }
+}
+
 /// Why a value was not taken.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[non_exhaustive]
@@ -189,6 +207,14 @@ pub enum ParamError {
         /// The value's ROS 2 type name.
         got: &'static str,
     },
+    /// A parameter that has a new name.
+    #[error("parameter '{name}' is now called '{now}'")]
+    Renamed {
+        /// The old name.
+        name: String,
+        /// The new one.
+        now: &'static str,
+    },
     /// A run-time change of a read-only parameter.
     #[error("parameter {name} is read-only: restart the node to change it")]
     ReadOnly {
@@ -202,6 +228,7 @@ impl ParamError {
     pub fn name(&self) -> &str {
         match self {
             ParamError::Unknown { name, .. }
+            | ParamError::Renamed { name, .. }
             | ParamError::Type { name, .. }
             | ParamError::Rule { name, .. }
             | ParamError::Unrepresentable { name, .. }
@@ -480,13 +507,12 @@ pub trait Parameters: Default + Sized + 'static {
     /// Sets the parameter `name` to `v` (checked).
     fn set_named(&mut self, name: &str, v: &Value) -> Result<(), ParamError> {
         let params = Self::params();
-        let p = params
-            .iter()
-            .find(|p| p.name == name)
-            .ok_or_else(|| ParamError::Unknown {
-                name: name.into(),
-                known: params.iter().map(|p| p.name).collect::<Vec<_>>().join(", "),
-            })?;
+        let p = params.iter().find(|p| p.name == name).ok_or_else(|| {
+            unknown(
+                name,
+                params.iter().map(|p| p.name).collect::<Vec<_>>().join(", "),
+            )
+        })?;
         p.set(self, v)
     }
 }

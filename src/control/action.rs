@@ -45,7 +45,7 @@ pub mod error_code {
     pub const UNKNOWN: u16 = 9000;
     /// Nav2's behaviour tree could not be loaded (navfield has none; never sent).
     pub const FAILED_TO_LOAD_BEHAVIOR_TREE: u16 = 9001;
-    /// A transform was missing or too old.
+    /// No pose through TF longer than `failure_tolerance`.
     pub const TF_ERROR: u16 = 9002;
     /// Odometry stale longer than `failure_tolerance`.
     pub const TIMEOUT: u16 = 9003;
@@ -78,6 +78,7 @@ impl Outcome {
             GoalEnd::Aborted(f) => {
                 let code = match f {
                     Failure::OdomStale { .. } => error_code::TIMEOUT,
+                    Failure::Transform { .. } => error_code::TF_ERROR,
                     _ => error_code::UNKNOWN,
                 };
                 (Status::Aborted, code, f.to_string())

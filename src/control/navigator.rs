@@ -5,6 +5,7 @@ use crate::control::escape::Step;
 use crate::control::law::wrap_angle;
 use crate::control::sampled::SampledController;
 use crate::control::scenario::{GoalError, Scenario, Tolerance};
+use crate::frames::{self, TfBuffer, TfError};
 use crate::model::certificate::Uncertified;
 use crate::model::critical::CriticalReport;
 use crate::model::unicycle::arc;
@@ -22,8 +23,12 @@ use std::sync::Arc;
 pub struct NavigatorParams {
     /// The world file (`--world` overrides it).
     pub world_file: String,
-    /// The frame of odometry, goals and markers.
-    pub world_frame: String,
+    /// The frame of the world file, the goals, the pose and the markers.
+    pub global_frame: String,
+    /// The robot's frame: odometry's `child_frame_id`.
+    pub robot_base_frame: String,
+    /// How old (s) a transform from TF may be.
+    pub transform_tolerance: f64,
     /// Command rate, Hz (with [`ControlTrigger::Odometry`], at most 1/([`MIN_SPACING_IN_PERIODS`]/`control_rate`)).
     pub control_rate: f64,
     /// What starts a control cycle (`control_trigger`).
@@ -48,6 +53,8 @@ pub struct NavigatorParams {
     pub plan_rate: f64,
     /// How far it looks ahead, s.
     pub plan_horizon: f64,
+    /// The cell size of `~/map`, m.
+    pub map_resolution: f64,
 }
 
 /// What starts a control cycle.
@@ -85,7 +92,9 @@ impl Default for NavigatorParams {
     fn default() -> Self {
         NavigatorParams {
             world_file: String::new(),
-            world_frame: "odom".into(),
+            global_frame: "odom".into(),
+            robot_base_frame: "base_link".into(),
+            transform_tolerance: 0.1,
             control_rate: 50.0,
             trigger: ControlTrigger::Odometry,
             stamped_cmd_vel: false,
@@ -97,6 +106,7 @@ impl Default for NavigatorParams {
             controller: ControllerConfig::default(),
             plan_rate: 2.0,
             plan_horizon: 30.0,
+            map_resolution: 0.05,
         }
     }
 }
@@ -111,7 +121,9 @@ impl Parameters for NavigatorParams {
         #[rustfmt::skip]
         let head = vec![
             Param::new("world_file", Any, true, "world YAML (overridden by --world)", |n: &N| &n.world_file, |n| &mut n.world_file),
-            Param::new("world_frame", Any, true, "frame of odometry, goals and markers", |n: &N| &n.world_frame, |n| &mut n.world_frame),
+            Param::new("global_frame", Any, true, "frame of the world file, goals, the pose and markers; the pose comes from odometry in this frame, else through TF", |n: &N| &n.global_frame, |n| &mut n.global_frame),
+            Param::new("robot_base_frame", Any, true, "the robot's frame (odometry's child_frame_id)", |n: &N| &n.robot_base_frame, |n| &mut n.robot_base_frame),
+            Param::new("transform_tolerance", NonNegative, false, "how old a transform from TF may be, s", |n: &N| &n.transform_tolerance, |n| &mut n.transform_tolerance),
             Param::new("control_rate", Positive, true, "control loop rate, Hz", |n: &N| &n.control_rate, |n| &mut n.control_rate),
             Param::new("control_trigger", OneOf(&["odometry", "timer"]), true, "odometry (a command per odometry message, at most 1/(0.75/control_rate) Hz; the timer stops a stale robot) | timer (a command per control_rate tick)", |n: &N| &n.trigger, |n| &mut n.trigger),
             Param::new("stamped_cmd_vel", Any, true, "publish geometry_msgs/TwistStamped instead of Twist", |n: &N| &n.stamped_cmd_vel, |n| &mut n.stamped_cmd_vel),
@@ -125,6 +137,7 @@ impl Parameters for NavigatorParams {
         let tail = vec![
             Param::new("plan_rate", Positive, false, "how often ~/plan is published, Hz", |n: &N| &n.plan_rate, |n| &mut n.plan_rate),
             Param::new("plan_horizon", NonNegative, false, "how far ~/plan looks ahead, s", |n: &N| &n.plan_horizon, |n| &mut n.plan_horizon),
+            Param::new("map_resolution", Positive, true, "cell size of ~/map (the inflated free space), m", |n: &N| &n.map_resolution, |n| &mut n.map_resolution),
         ];
         let controller = ControllerConfig::params()
             .into_iter()
@@ -157,6 +170,8 @@ pub enum NavState {
     Refused(GoalRefused),
     /// An action goal was given up, for the reason given; the robot stops.
     Aborted(Failure),
+    /// No pose in `global_frame`: TF cannot bring odometry into it. The robot stops.
+    NoTransform(TfError),
 }
 
 /// Where a goal came from, which decides what a failure does to it.
@@ -177,6 +192,16 @@ pub enum Failure {
     #[error("odometry stale or missing for {seconds:.1} s (failure_tolerance {tolerance} s)")]
     OdomStale {
         /// How long it has been stale, s.
+        seconds: f64,
+        /// `failure_tolerance`, s.
+        tolerance: f64,
+    },
+    /// No pose through TF for longer than `failure_tolerance`.
+    #[error("no transform for {seconds:.1} s (failure_tolerance {tolerance} s): {error}")]
+    Transform {
+        /// The latest reason.
+        error: TfError,
+        /// How long, s.
         seconds: f64,
         /// `failure_tolerance`, s.
         tolerance: f64,
@@ -221,13 +246,15 @@ pub struct Ended {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[non_exhaustive]
 pub enum GoalRefused {
-    /// The goal is in a frame other than the world's.
-    #[error("goal frame '{frame}' is not the world frame '{world_frame}'")]
+    /// The goal's frame cannot be brought into the global frame.
+    #[error("goal frame '{frame}' cannot be brought into global_frame '{global_frame}': {error}")]
     Frame {
         /// The goal's frame.
         frame: String,
-        /// The navigator's `world_frame`.
-        world_frame: String,
+        /// The navigator's `global_frame`.
+        global_frame: String,
+        /// What TF lacks.
+        error: Box<TfError>,
     },
     /// A coordinate is NaN or infinite.
     #[error("goal {field} = {value} is not finite")]
@@ -320,6 +347,7 @@ impl fmt::Display for NavState {
             NavState::StaleOdom => write!(f, "stale_odom"),
             NavState::Refused(r) => write!(f, "refused: {r}"),
             NavState::Aborted(r) => write!(f, "aborted: {r}"),
+            NavState::NoTransform(e) => write!(f, "tf_error: {e}"),
         }
     }
 }
@@ -425,6 +453,10 @@ pub struct Navigator {
     planning: Option<(u64, GoalOrigin)>,
     /// Goals that ended and were not yet [taken](Self::take_ended).
     ended: Vec<Ended>,
+    /// The frames from `tf` and `tf_static`.
+    tf: TfBuffer,
+    /// Why the latest odometry gave no pose in the global frame, while that lasts.
+    no_pose: Option<TfError>,
 }
 
 /// Control cycles for which a stop is repeated after a goal ends, so that a best-effort
@@ -451,16 +483,63 @@ pub struct Cycle {
     pub went_stale: bool,
 }
 
-/// Odometry that was not taken: a field is not finite. `Display` is the log line.
+/// Odometry that was not taken. `Display` is the log line; each variant's `report` says
+/// whether to log it now ([`ODOM_REPORT_INTERVAL`] since the last report).
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("odometry {field} = {value}: not finite, ignored")]
-pub struct OdomRejected {
-    /// `x`, `y` or `yaw`.
-    pub field: &'static str,
-    /// Its value.
-    pub value: f64,
-    /// Whether to report it now ([`ODOM_REPORT_INTERVAL`] since the last report).
-    pub report: bool,
+#[non_exhaustive]
+pub enum OdomRejected {
+    /// A field is not finite (the pose goes stale after `odom_timeout`).
+    #[error("odometry {field} = {value}: not finite, ignored")]
+    NotFinite {
+        /// `x`, `y`, `yaw` or a component of the pose, `pose.pose.orientation.w` say.
+        field: &'static str,
+        /// Its value.
+        value: f64,
+        /// Report it now.
+        report: bool,
+    },
+    /// The orientation is not a rotation (the all-zero quaternion).
+    #[error("odometry pose.pose.orientation has length {norm:e}: not a rotation, ignored")]
+    Orientation {
+        /// Its length.
+        norm: f64,
+        /// Report it now.
+        report: bool,
+    },
+    /// The odometry is of another frame than the robot's.
+    #[error("odometry child_frame_id '{child}' is not robot_base_frame '{base}': ignored")]
+    Frame {
+        /// Its `child_frame_id`.
+        child: String,
+        /// `robot_base_frame`.
+        base: String,
+        /// Report it now.
+        report: bool,
+    },
+    /// TF cannot bring the odometry's frame into the global frame: the robot stops now.
+    #[error("odometry in '{frame}': no pose in global_frame '{global}': {error}; stopping")]
+    Transform {
+        /// The odometry's `header.frame_id`.
+        frame: String,
+        /// `global_frame`.
+        global: String,
+        /// What TF lacks.
+        error: Box<TfError>,
+        /// Report it now.
+        report: bool,
+    },
+}
+
+impl OdomRejected {
+    /// Whether to log it now.
+    pub fn report(&self) -> bool {
+        match self {
+            OdomRejected::NotFinite { report, .. }
+            | OdomRejected::Orientation { report, .. }
+            | OdomRejected::Frame { report, .. }
+            | OdomRejected::Transform { report, .. } => *report,
+        }
+    }
 }
 
 impl Navigator {
@@ -481,6 +560,8 @@ impl Navigator {
             seq: 0,
             planning: None,
             ended: Vec::new(),
+            tf: TfBuffer::default(),
+            no_pose: None,
         }
     }
 
@@ -521,18 +602,112 @@ impl Navigator {
         Ok(())
     }
 
-    /// Takes odometry at time `now`; returns whether it starts a control cycle
-    /// ([`command_due`](Self::command_due)). Non-finite odometry is refused and counts as stale.
+    /// A transform from `tf` (stamped, s) or `tf_static` (`stamp` None): `parent` -> `child`,
+    /// translation and quaternion `[x, y, z, w]`.
+    pub fn on_transform(
+        &mut self,
+        parent: &str,
+        child: &str,
+        stamp: Option<f64>,
+        translation: [f64; 3],
+        rotation: [f64; 4],
+    ) -> Result<(), TfError> {
+        let t = frames::transform(translation, rotation).ok_or_else(|| TfError::Invalid {
+            parent: parent.into(),
+            child: child.into(),
+            reason: format!("not finite or not a rotation: {translation:?}, {rotation:?}"),
+        })?;
+        self.tf.set(parent, child, stamp, t)
+    }
+
+    /// Odometry at time `now`: the pose of `child` (empty: `robot_base_frame`) in `frame`
+    /// (empty: `global_frame`). In `global_frame` it is the pose; in another frame, TF's
+    /// latest `global_frame` -> `frame` (at most `transform_tolerance` old) carries it there,
+    /// and where TF cannot, the pose is dropped and the robot stops ([`NavState::NoTransform`]).
+    /// Returns whether it starts a control cycle, as [`on_odom`](Self::on_odom).
+    pub fn on_odometry(
+        &mut self,
+        now: f64,
+        frame: &str,
+        child: &str,
+        position: [f64; 3],
+        orientation: [f64; 4],
+    ) -> Result<bool, OdomRejected> {
+        let names = [
+            "pose.pose.position.x",
+            "pose.pose.position.y",
+            "pose.pose.position.z",
+            "pose.pose.orientation.x",
+            "pose.pose.orientation.y",
+            "pose.pose.orientation.z",
+            "pose.pose.orientation.w",
+        ];
+        let values = position.iter().chain(&orientation).copied();
+        if let Some((field, value)) = names.into_iter().zip(values).find(|(_, v)| !v.is_finite()) {
+            let report = self.odom_reports.ready(now).is_some();
+            return Err(OdomRejected::NotFinite {
+                field,
+                value,
+                report,
+            });
+        }
+        let base = &self.params.robot_base_frame;
+        if !child.is_empty() && child.trim_start_matches('/') != base.trim_start_matches('/') {
+            return Err(OdomRejected::Frame {
+                child: child.into(),
+                base: base.clone(),
+                report: self.odom_reports.ready(now).is_some(),
+            });
+        }
+        let Some(pose) = frames::transform(position, orientation) else {
+            let [x, y, z, w] = orientation;
+            return Err(OdomRejected::Orientation {
+                norm: nalgebra::Quaternion::new(w, x, y, z).norm(),
+                report: self.odom_reports.ready(now).is_some(),
+            });
+        };
+        let global = self.params.global_frame.as_str();
+        let frame = if frame.is_empty() { global } else { frame };
+        let pose = if frame.trim_start_matches('/') == global.trim_start_matches('/') {
+            pose
+        } else {
+            match self
+                .tf
+                .lookup_fresh(global, frame, now, self.params.transform_tolerance)
+            {
+                Ok(t) => t * pose,
+                Err(error) => {
+                    self.odom = None;
+                    // The first reason stays while it lasts (the state does not change with
+                    // the age of a stale transform).
+                    self.no_pose.get_or_insert(error.clone());
+                    return Err(OdomRejected::Transform {
+                        frame: frame.into(),
+                        global: global.into(),
+                        error: Box::new(error),
+                        report: self.odom_reports.ready(now).is_some(),
+                    });
+                }
+            }
+        };
+        let z = frames::planar(&pose);
+        self.on_odom(now, z.x, z.y, z.z)
+    }
+
+    /// Takes the pose (x, y, yaw) in `global_frame` at time `now`; returns whether it starts a
+    /// control cycle ([`command_due`](Self::command_due)). A pose that is not finite is refused
+    /// and counts as stale.
     pub fn on_odom(&mut self, now: f64, x: f64, y: f64, yaw: f64) -> Result<bool, OdomRejected> {
         for (name, v) in [("x", x), ("y", y), ("yaw", yaw)] {
             if !v.is_finite() {
-                return Err(OdomRejected {
+                return Err(OdomRejected::NotFinite {
                     field: name,
                     value: v,
                     report: self.odom_reports.ready(now).is_some(),
                 });
             }
         }
+        self.no_pose = None;
         let theta = match self.odom {
             Some(o) => o.z.z + wrap_angle(yaw - o.z.z),
             None => yaw,
@@ -579,24 +754,33 @@ impl Navigator {
         orientation: [f64; 4],
     ) -> Result<GoalRequest, GoalRefused> {
         self.end_goal(GoalEnd::Preempted);
-        let world_frame = self.params.world_frame.as_str();
-        let frame = if frame.is_empty() { world_frame } else { frame };
+        let global = self.params.global_frame.as_str();
+        let frame = if frame.is_empty() { global } else { frame };
         let check = || {
-            if frame != world_frame {
-                return Err(GoalRefused::Frame {
-                    frame: frame.into(),
-                    world_frame: world_frame.into(),
-                });
-            }
             for (field, value) in [("x", x), ("y", y)] {
                 if !value.is_finite() {
                     return Err(GoalRefused::NotFinite { field, value });
                 }
             }
-            goal_yaw(orientation)
+            let yaw = goal_yaw(orientation)?;
+            if frame.trim_start_matches('/') == global.trim_start_matches('/') {
+                return Ok(State::new(x, y, yaw));
+            }
+            // Another frame: TF's latest transform brings the goal into the global frame.
+            let (t, _) = self
+                .tf
+                .lookup(global, frame)
+                .map_err(|error| GoalRefused::Frame {
+                    frame: frame.into(),
+                    global_frame: global.into(),
+                    error: Box::new(error),
+                })?;
+            Ok(frames::planar(
+                &(t * frames::from_planar(&State::new(x, y, yaw))),
+            ))
         };
-        let yaw = match check() {
-            Ok(yaw) => yaw,
+        let goal = match check() {
+            Ok(goal) => goal,
             Err(r) => {
                 self.state = NavState::Refused(r.clone());
                 return Err(r);
@@ -607,7 +791,7 @@ impl Navigator {
         self.planning = Some((self.seq, origin));
         Ok(GoalRequest {
             world: self.world.clone(),
-            goal: State::new(x, y, yaw),
+            goal,
             config: self.params.controller,
             seq: self.seq,
         })
@@ -789,11 +973,20 @@ impl Navigator {
             Some(o) if now - o.t <= self.params.odom_timeout => o,
             _ => {
                 let since = *g.stale_since.get_or_insert(now);
-                let tolerance = self.params.failure_tolerance;
-                self.state = NavState::StaleOdom;
-                let seconds = now - since;
+                let (seconds, tolerance) = (now - since, self.params.failure_tolerance);
+                self.state = match &self.no_pose {
+                    Some(e) => NavState::NoTransform(e.clone()),
+                    None => NavState::StaleOdom,
+                };
                 if g.origin == GoalOrigin::Action && seconds > tolerance {
-                    self.abort(Failure::OdomStale { seconds, tolerance });
+                    self.abort(match self.no_pose.clone() {
+                        Some(error) => Failure::Transform {
+                            error,
+                            seconds,
+                            tolerance,
+                        },
+                        None => Failure::OdomStale { seconds, tolerance },
+                    });
                 }
                 return stop(self.state.clone(), None);
             }
@@ -888,8 +1081,12 @@ mod tests {
             .on_goal(GoalOrigin::Topic, "map", 0.0, 0.0, 0.0)
             .unwrap_err();
         assert!(
-            matches!(&e, GoalRefused::Frame { frame, world_frame } if frame == "map" && world_frame == "odom"),
+            matches!(&e, GoalRefused::Frame { frame, global_frame, .. } if frame == "map" && global_frame == "odom"),
             "{e}"
+        );
+        assert_eq!(
+            e.to_string(),
+            "goal frame 'map' cannot be brought into global_frame 'odom': frame 'map' is unknown (no transform names it)"
         );
         assert_eq!(n.tick(0.0).u, Vector2::zeros());
         assert_eq!(n.state(), &NavState::Refused(e));
@@ -1133,7 +1330,7 @@ mod tests {
     fn bad_odometry_is_reported_at_most_every_odom_report_interval() {
         let mut n = nav();
         let report =
-            |n: &mut Navigator, t: f64| n.on_odom(t, f64::NAN, 0.0, 0.0).unwrap_err().report;
+            |n: &mut Navigator, t: f64| n.on_odom(t, f64::NAN, 0.0, 0.0).unwrap_err().report();
         assert!(report(&mut n, 0.0));
         assert!(!report(&mut n, 1.0));
         assert!(!report(&mut n, ODOM_REPORT_INTERVAL));
@@ -1312,6 +1509,104 @@ mod tests {
             "{state}"
         );
         assert_eq!(n.tick(t).u, Vector2::zeros());
+    }
+
+    /// A navigator in Case 2 whose global frame is `map`, odometry in `odom`.
+    fn in_map() -> Navigator {
+        let w = World::from_yaml(include_str!("../../config/worlds/case2.yaml")).unwrap();
+        let p = NavigatorParams {
+            global_frame: "map".into(),
+            ..NavigatorParams::default()
+        };
+        Navigator::new(w, p)
+    }
+
+    const Q0: [f64; 4] = [0.0, 0.0, 0.0, 1.0];
+
+    #[test]
+    fn odometry_in_another_frame_is_brought_into_the_global_frame_through_tf() {
+        let mut n = in_map();
+        // map -> odom: the odometry's origin is at (1, 0) in the map, turned a quarter.
+        let (s, c) = (
+            std::f64::consts::FRAC_PI_4.sin(),
+            std::f64::consts::FRAC_PI_4.cos(),
+        );
+        let odom_to_base =
+            |n: &mut Navigator, t: f64| n.on_odometry(t, "odom", "base_link", [2.0, 0.0, 0.0], Q0);
+        // No transform yet: refused, the robot has no pose; the reason is TF's.
+        let e = odom_to_base(&mut n, 0.0).unwrap_err();
+        assert!(
+            matches!(
+                &e,
+                OdomRejected::Transform { error, .. } if matches!(**error, TfError::UnknownFrame { .. })
+            ),
+            "{e}"
+        );
+        assert!(n.pose().is_none());
+        n.on_transform("map", "odom", Some(1.0), [1.0, 0.0, 0.0], [0.0, 0.0, s, c])
+            .unwrap();
+        odom_to_base(&mut n, 1.05).unwrap();
+        let z = n.pose().unwrap();
+        assert!(
+            (z - State::new(1.0, 2.0, 2.0 * std::f64::consts::FRAC_PI_4)).norm() < 1e-12,
+            "{z:?}"
+        );
+        // A map -> odom older than transform_tolerance: no pose, and the state says why.
+        n.on_goal(GoalOrigin::Action, "map", 0.0, 0.0, 0.0).unwrap();
+        let e = odom_to_base(&mut n, 1.5).unwrap_err();
+        assert!(e.to_string().contains("0.500 s old"), "{e}");
+        let t = n.tick(1.5);
+        assert_eq!(t.u, Vector2::zeros());
+        assert!(
+            t.state
+                .to_string()
+                .starts_with("tf_error: the transform 'map' -> 'odom' is 0.500 s old"),
+            "{}",
+            t.state
+        );
+        // It stays so for failure_tolerance, then the action goal is aborted (TF_ERROR).
+        let tol = n.params().failure_tolerance;
+        assert!(matches!(
+            n.tick(1.5 + tol - 0.1).state,
+            NavState::NoTransform(_)
+        ));
+        let s = n.tick(1.5 + tol + 0.1).state;
+        assert!(
+            matches!(s, NavState::Aborted(Failure::Transform { .. })),
+            "{s:?}"
+        );
+        let ended = n.take_ended();
+        let o = crate::control::action::Outcome::of(&ended[0].end);
+        assert_eq!(o.error_code, crate::control::action::error_code::TF_ERROR);
+    }
+
+    #[test]
+    fn odometry_of_another_robot_frame_is_refused_and_goals_in_other_frames_are_transformed() {
+        let mut n = in_map();
+        let e = n
+            .on_odometry(0.0, "map", "robot2/base_link", [0.0; 3], Q0)
+            .unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "odometry child_frame_id 'robot2/base_link' is not robot_base_frame 'base_link': ignored"
+        );
+        let e = n
+            .on_odometry(0.0, "map", "", [0.0; 3], [0.0; 4])
+            .unwrap_err();
+        assert!(
+            matches!(e, OdomRejected::Orientation { norm, .. } if norm == 0.0),
+            "{e}"
+        );
+        // Odometry in the global frame itself needs no TF.
+        n.on_odometry(0.0, "map", "base_link", [3.5, 3.5, 0.0], Q0)
+            .unwrap();
+        assert_eq!(n.pose(), Some(State::new(3.5, 3.5, 0.0)));
+        // A goal in `odom`, whose origin is at (0.5, 0.5) in the map: driven to (0.5, 0.5).
+        n.on_transform("map", "odom", None, [0.5, 0.5, 0.0], Q0)
+            .unwrap();
+        n.on_goal(GoalOrigin::Topic, "odom", 0.0, 0.0, 0.0).unwrap();
+        let g = n.scenario().unwrap().goal;
+        assert!((g - State::new(0.5, 0.5, 0.0)).norm() < 1e-12, "{g:?}");
     }
 
     #[test]

@@ -278,6 +278,21 @@ impl WorldError {
 /// Angles at which shapes are sampled for the overlap checks.
 const OVERLAP_SAMPLES: usize = 720;
 
+/// The free space of a world on a grid ([`World::free_grid`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct FreeGrid {
+    /// The corner of cell (0, 0), at the lowest x and y.
+    pub origin: Point2<f64>,
+    /// The cells' side, m.
+    pub resolution: f64,
+    /// Cells along x.
+    pub width: usize,
+    /// Cells along y.
+    pub height: usize,
+    /// Row-major from the origin (rows along +y): whether the cell is free.
+    pub free: Vec<bool>,
+}
+
 impl World {
     /// Reads and validates a world file.
     pub fn from_file(path: &Path) -> Result<World, WorldError> {
@@ -386,6 +401,28 @@ impl World {
     /// The inner obstacles O_1..O_M.
     pub fn inner(&self) -> &[StarObstacle] {
         &self.obstacles[1..]
+    }
+
+    /// The (inflated) free space on a grid of `resolution` m over the boundary's bounding box:
+    /// a cell is free when its centre is ([`is_free`](Self::is_free)).
+    pub fn free_grid(&self, resolution: f64) -> FreeGrid {
+        let (lo, hi) = self.bounds();
+        let cells = |extent: f64| ((extent / resolution).ceil() as usize).max(1);
+        let (width, height) = (cells(hi.x - lo.x), cells(hi.y - lo.y));
+        let free = (0..height)
+            .flat_map(|row| (0..width).map(move |col| (row, col)))
+            .map(|(row, col)| {
+                let c = |k: usize| (k as f64 + 0.5) * resolution;
+                self.is_free(&Point2::new(lo.x + c(col), lo.y + c(row)))
+            })
+            .collect();
+        FreeGrid {
+            origin: lo,
+            resolution,
+            width,
+            height,
+            free,
+        }
     }
 
     /// min_i O_i(r): positive exactly in the (inflated) free space.
@@ -719,6 +756,30 @@ fn check_layout(obs: &[StarObstacle]) -> Result<(), WorldError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_free_grid_marks_obstacles_and_the_outside() {
+        let w = World::from_yaml(include_str!("../../config/worlds/case2.yaml")).unwrap();
+        let g = w.free_grid(0.1);
+        let (lo, hi) = w.bounds();
+        assert_eq!(g.origin, lo);
+        assert!(g.width as f64 * 0.1 >= hi.x - lo.x && (g.width - 1) as f64 * 0.1 < hi.x - lo.x);
+        assert_eq!(g.free.len(), g.width * g.height);
+        let at = |x: f64, y: f64| {
+            let (col, row) = (((x - lo.x) / 0.1) as usize, ((y - lo.y) / 0.1) as usize);
+            g.free[row * g.width + col]
+        };
+        // The goal and the start are free; O1's centre (-1.5, 0) and the corner are not.
+        assert!(at(0.05, 0.05) && at(3.5, 3.5));
+        assert!(!at(-1.5, 0.0));
+        assert!(!at(lo.x + 0.01, lo.y + 0.01));
+        let free = g.free.iter().filter(|f| **f).count();
+        assert!(
+            free > g.free.len() / 3 && free < g.free.len(),
+            "{free} of {}",
+            g.free.len()
+        );
+    }
 
     #[test]
     fn inflated_shapes_contain_the_swept_footprint() {

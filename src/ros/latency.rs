@@ -45,7 +45,7 @@ pub struct LatencyArgs {
     /// Goal x,y,theta (default: the world file's goal).
     #[cfg_attr(feature = "cli", arg(long, value_parser = crate::parse_pose, allow_hyphen_values = true))]
     pub goal: Option<State>,
-    /// Frame of odometry and goal (the navigator's `world_frame`).
+    /// Frame of odometry and goal (the navigator's `global_frame`).
     #[cfg_attr(feature = "cli", arg(long, default_value = "odom"))]
     pub frame: String,
     /// Timed samples.

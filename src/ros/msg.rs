@@ -498,14 +498,37 @@ pub mod geometry_msgs {
     ros_message!(TransformStamped, "geometry_msgs", "TransformStamped");
 }
 
-/// `nav_msgs`: `Odometry`, `Path`.
+/// `nav_msgs`: `Odometry`, `Path`, `OccupancyGrid`.
 pub mod nav_msgs {
     use serde::{Deserialize, Serialize};
 
     use super::{
-        geometry_msgs::{PoseStamped, PoseWithCovariance, TwistWithCovariance},
+        builtin_interfaces::Time,
+        geometry_msgs::{Pose, PoseStamped, PoseWithCovariance, TwistWithCovariance},
         std_msgs::Header,
     };
+
+    /// [nav_msgs/msg/MapMetaData](https://github.com/ros2/common_interfaces/blob/kilted/nav_msgs/msg/MapMetaData.msg)
+    #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+    pub struct MapMetaData {
+        pub map_load_time: Time,
+        pub resolution: f32,
+        pub width: u32,
+        pub height: u32,
+        pub origin: Pose,
+    }
+    ros_message!(MapMetaData, "nav_msgs", "MapMetaData");
+
+    /// [nav_msgs/msg/OccupancyGrid](https://github.com/ros2/common_interfaces/blob/kilted/nav_msgs/msg/OccupancyGrid.msg)
+    ///
+    /// `data` is row-major from `info.origin`, rows along +y: 0 free, 100 occupied, -1 unknown.
+    #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+    pub struct OccupancyGrid {
+        pub header: Header,
+        pub info: MapMetaData,
+        pub data: Vec<i8>,
+    }
+    ros_message!(OccupancyGrid, "nav_msgs", "OccupancyGrid");
 
     /// [nav_msgs/msg/Odometry](https://github.com/ros2/common_interfaces/blob/kilted/nav_msgs/msg/Odometry.msg)
     ///

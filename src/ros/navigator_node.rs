@@ -9,10 +9,11 @@ use super::msg::geometry_msgs::{Point, Pose, PoseStamped, Twist, TwistStamped};
 use super::msg::nav2_msgs::{
     NavigateToPose, NavigateToPoseFeedback, NavigateToPoseGoal, NavigateToPoseResult,
 };
-use super::msg::nav_msgs::{Odometry, Path};
+use super::msg::nav_msgs::{MapMetaData, OccupancyGrid, Odometry, Path};
 use super::msg::rosgraph_msgs::Clock;
 use super::msg::std_msgs::{ColorRGBA, Float64, Header, String as RosString};
 use super::msg::std_srvs::{Trigger, TriggerResponse};
+use super::msg::tf2_msgs::TFMessage;
 use super::msg::visualization_msgs::{Marker, MarkerArray};
 use super::msg::RosServiceType;
 use super::params::{self, ParamSpec};
@@ -22,11 +23,13 @@ use super::{
 use crate::control::action::{Outcome, Prediction};
 use crate::control::navigator::{
     ControlTrigger, GoalOrigin, GoalRefused, GoalRequest, NavState, Navigator, NavigatorParams,
+    OdomRejected, ODOM_REPORT_INTERVAL,
 };
 use crate::control::Scenario;
 use crate::model::critical::CriticalKind;
 use crate::model::obstacle::Superellipse;
 use crate::model::world::World;
+use crate::throttle::Throttle;
 use crate::State;
 use futures::StreamExt;
 use log::Level;
@@ -52,6 +55,9 @@ type PendingGoal = (u64, JoinHandle<Result<Scenario, GoalRefused>>);
 /// The `navigate_to_pose` action's endpoints.
 type NavigateToPoseServer = ActionEndpoints<NavigateToPose>;
 
+/// How often `~/markers` is published again.
+pub const MARKERS_PERIOD: Duration = Duration::from_secs(1);
+
 /// How often `navigate_to_pose` feedback is published while a goal executes, Hz.
 pub const FEEDBACK_RATE: f64 = 5.0;
 
@@ -63,6 +69,7 @@ struct Outputs {
     potential: Publisher<Float64>,
     markers: Publisher<MarkerArray>,
     plan: Arc<Publisher<Path>>,
+    map: Publisher<OccupancyGrid>,
 }
 
 impl Outputs {
@@ -82,6 +89,7 @@ impl Outputs {
             potential: super::publisher(node, &pn("potential"), reliable(10))?,
             markers: super::publisher(node, &pn("markers"), latched())?,
             plan: Arc::new(super::publisher(node, &pn("plan"), reliable(1))?),
+            map: super::publisher(node, &pn("map"), latched())?,
         })
     }
 
@@ -184,11 +192,19 @@ struct NavigatorNode {
     next_feedback: f64,
     /// The latest `~/plan`'s length and duration, for the feedback, and its goal's number.
     prediction: Arc<Mutex<Option<(u64, Prediction)>>>,
+    /// Reports of refused transforms.
+    tf_reports: Throttle,
 }
 
 impl NavigatorNode {
     fn frame(&self) -> &str {
-        &self.nav.params().world_frame
+        &self.nav.params().global_frame
+    }
+
+    /// A zero command (TwistStamped in `robot_base_frame`).
+    fn stop(&self) {
+        let base = &self.nav.params().robot_base_frame;
+        self.out.command(&self.clock, base, 0.0, 0.0);
     }
 
     fn period(&self) -> f64 {
@@ -208,12 +224,15 @@ impl NavigatorNode {
 
     /// Odometry: taken, and with the odometry trigger maybe a control cycle.
     fn on_odom(&mut self, o: &Odometry, info: &MessageInfo) {
-        let p = &o.pose.pose;
+        let (p, q) = (&o.pose.pose.position, &o.pose.pose.orientation);
         let Some(now) = self.clock.now() else { return };
-        match self
-            .nav
-            .on_odom(now, p.position.x, p.position.y, p.orientation.yaw())
-        {
+        match self.nav.on_odometry(
+            now,
+            &o.header.frame_id,
+            &o.child_frame_id,
+            [p.x, p.y, p.z],
+            [q.x, q.y, q.z, q.w],
+        ) {
             Ok(true) => {
                 if let (Some(s), Some(_), false) = (
                     &self.hooks.stats,
@@ -229,8 +248,35 @@ impl NavigatorNode {
                 self.control(now, ControlTrigger::Odometry);
             }
             Ok(false) => {}
-            Err(e) if e.report => report(&self.node, Level::Warn, &e.to_string()),
-            Err(_) => {}
+            Err(e) => {
+                if e.report() {
+                    report(&self.node, Level::Warn, &e.to_string());
+                }
+                if matches!(e, OdomRejected::Transform { .. }) {
+                    // No pose: the cycle stops the robot now.
+                    self.control(now, ControlTrigger::Odometry);
+                }
+            }
+        }
+    }
+
+    /// `tf` or `tf_static`: the frames the pose and goals are brought through.
+    fn on_tf(&mut self, m: &TFMessage, is_static: bool) {
+        for t in &m.transforms {
+            let (v, q) = (&t.transform.translation, &t.transform.rotation);
+            let stamp = (!is_static).then(|| t.header.stamp.as_secs_f64());
+            let r = self.nav.on_transform(
+                &t.header.frame_id,
+                &t.child_frame_id,
+                stamp,
+                [v.x, v.y, v.z],
+                [q.x, q.y, q.z, q.w],
+            );
+            if let (Err(e), Some(now)) = (r, self.clock.now()) {
+                if self.tf_reports.ready(now).is_some() {
+                    report(&self.node, Level::Warn, &e.to_string());
+                }
+            }
         }
     }
 
@@ -309,8 +355,7 @@ impl NavigatorNode {
     /// Stops the robot and checks goal `g`, whose planning starts off the loop (a newer goal
     /// supersedes one still being planned); the goal's number.
     fn start_goal(&mut self, origin: GoalOrigin, g: &PoseStamped) -> Result<u64, GoalRefused> {
-        let frame = self.frame().to_string();
-        self.out.command(&self.clock, &frame, 0.0, 0.0);
+        self.stop();
         self.pending = None;
         let (p, q) = (&g.pose.position, &g.pose.orientation);
         let r = self
@@ -378,8 +423,7 @@ impl NavigatorNode {
     fn on_cancel(&mut self) -> TriggerResponse {
         self.pending = None;
         let had = self.nav.cancel();
-        let frame = self.frame().to_string();
-        self.out.command(&self.clock, &frame, 0.0, 0.0);
+        self.stop();
         self.show_state();
         TriggerResponse::ok(if had {
             "goal canceled"
@@ -397,8 +441,7 @@ impl NavigatorNode {
         if driven.is_some_and(|id| canceling.iter().any(|c| c.0 == id)) {
             self.pending = None;
             self.nav.cancel();
-            let frame = self.frame().to_string();
-            self.out.command(&self.clock, &frame, 0.0, 0.0);
+            self.stop();
             self.show_state();
         }
         self.action.publish_statuses(&self.goals);
@@ -511,9 +554,9 @@ impl NavigatorNode {
                 "odometry is stale or missing: stopping",
             );
         }
-        let frame = self.frame().to_string();
         if let Some(u) = c.command {
-            self.out.command(&self.clock, &frame, u.x, u.y);
+            self.out
+                .command(&self.clock, &self.nav.params().robot_base_frame, u.x, u.y);
         }
         if let Some(v) = c.potential {
             let _ = self.out.potential.publish(Float64 { data: v });
@@ -548,6 +591,9 @@ struct Inputs {
     goal: Subscription<PoseStamped>,
     /// `/clock`, with `use_sim_time`.
     clock: Option<Subscription<Clock>>,
+    /// `tf` and `tf_static` (relative to the namespace).
+    tf: Subscription<TFMessage>,
+    tf_static: Subscription<TFMessage>,
     cancel: Server<<Trigger as RosServiceType>::Request, <Trigger as RosServiceType>::Response>,
 }
 
@@ -562,6 +608,12 @@ impl Inputs {
         Ok(Inputs {
             odom: super::subscription(node, &relative_name(ns, "odom")?, best_effort(5))?,
             goal: super::subscription(node, &relative_name(ns, "goal_pose")?, reliable(5))?,
+            tf: super::subscription(node, &relative_name(ns, "tf")?, best_effort(100))?,
+            tf_static: super::subscription(
+                node,
+                &relative_name(ns, "tf_static")?,
+                reliable(100).durability(ros2_client::qos::Durability::TransientLocal),
+            )?,
             clock: match use_sim_time {
                 true => Some(super::subscription(node, &clock_name, best_effort(10))?),
                 false => None,
@@ -616,7 +668,7 @@ impl NavigatorNode {
             "navigating in world '{}' ({} obstacles), frame '{}', {} Hz, {}; domain {}",
             nav.world().name,
             nav.world().inner().len(),
-            p.world_frame,
+            p.global_frame,
             p.control_rate,
             if use_sim_time {
                 "sim time"
@@ -645,10 +697,12 @@ impl NavigatorNode {
             goals: ActionGoals::default(),
             next_feedback: 0.0,
             prediction: Arc::new(Mutex::new(None)),
+            tf_reports: Throttle::new(ODOM_REPORT_INTERVAL),
         };
         n.action.publish_statuses(&n.goals);
         n.publish_markers();
         n.show_state();
+        publish_map(&n.out.map, n.nav.world(), n.nav.params(), &n.clock);
         Ok((n, inputs))
     }
 }
@@ -663,9 +717,14 @@ pub async fn serve(
     let use_sim_time = setup.use_sim_time;
     let (mut n, inputs) = NavigatorNode::start(setup, &context, hooks)?;
     let mut wall_tick = tokio::time::interval(Duration::from_secs_f64(n.period()));
+    // Markers again every second, for late subscribers with RViz's default volatile QoS.
+    let mut markers_tick = tokio::time::interval(MARKERS_PERIOD);
+    markers_tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
     wall_tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
     let mut odom_stream = Box::pin(inputs.odom.async_stream());
     let mut goal_stream = Box::pin(inputs.goal.async_stream());
+    let mut tf_stream = Box::pin(inputs.tf.async_stream());
+    let mut tf_static_stream = Box::pin(inputs.tf_static.async_stream());
     let mut clock_stream = inputs.clock.as_ref().map(|s| s.async_stream().boxed());
     let mut cancel_stream = Box::pin(inputs.cancel.receive_request_stream());
     let action = n.action.clone();
@@ -676,6 +735,7 @@ pub async fn serve(
     loop {
         tokio::select! {
             _ = &mut shutdown => break,
+            _ = markers_tick.tick() => n.publish_markers(),
             d = wall_tick.tick(), if !use_sim_time => n.on_timer(d),
             Some(m) = async { match clock_stream.as_mut() { Some(s) => s.next().await, None => None } }, if use_sim_time => {
                 if let Ok((c, _)) = m {
@@ -685,6 +745,14 @@ pub async fn serve(
             Some(m) = odom_stream.next() => match m {
                 Ok((o, info)) => n.on_odom(&o, &info),
                 Err(e) => log::warn!("odom: {e:?}"),
+            },
+            Some(m) = tf_stream.next() => match m {
+                Ok((t, _)) => n.on_tf(&t, false),
+                Err(e) => log::warn!("tf: {e:?}"),
+            },
+            Some(m) = tf_static_stream.next() => match m {
+                Ok((t, _)) => n.on_tf(&t, true),
+                Err(e) => log::warn!("tf_static: {e:?}"),
             },
             Some(m) = goal_stream.next() => match m {
                 Ok((g, _)) => n.on_goal(&g),
@@ -718,12 +786,36 @@ pub async fn serve(
         n.on_parameters();
         n.settle_goals();
     }
-    let frame = n.frame().to_string();
-    n.out.command(&n.clock, &frame, 0.0, 0.0);
+    n.stop();
     report(&n.node, Level::Info, "shutting down: robot stopped");
     // Let the last messages leave before the participant goes.
     tokio::time::sleep(Duration::from_millis(200)).await;
     Ok(())
+}
+
+/// `~/map`: the world's inflated free space (0 free, 100 occupied) in `global_frame`.
+fn publish_map(
+    map: &Publisher<OccupancyGrid>,
+    world: &World,
+    p: &NavigatorParams,
+    clock: &RosClock,
+) {
+    let g = world.free_grid(p.map_resolution);
+    let stamp = clock.stamp();
+    let grid = OccupancyGrid {
+        header: Header::new(stamp, &p.global_frame),
+        info: MapMetaData {
+            map_load_time: stamp,
+            resolution: g.resolution as f32,
+            width: g.width as u32,
+            height: g.height as u32,
+            origin: Pose::planar(g.origin.x, g.origin.y, 0.0),
+        },
+        data: g.free.iter().map(|&f| if f { 0 } else { 100 }).collect(),
+    };
+    if let Err(e) = map.publish(grid) {
+        log::warn!("~/map not sent: {e}");
+    }
 }
 
 /// The result message of an action goal's outcome.
@@ -737,7 +829,7 @@ fn result(o: &Outcome) -> NavigateToPoseResult {
 /// `~/plan`: the closed loop predicted from the latest pose; its length and duration.
 fn publish_plan(plan: &Publisher<Path>, nav: &Navigator, clock: &RosClock) -> Prediction {
     let p = nav.params();
-    let header = Header::new(clock.stamp(), &p.world_frame);
+    let header = Header::new(clock.stamp(), &p.global_frame);
     let path = nav.predicted_path(p.control_rate, p.plan_horizon);
     let prediction = Prediction::of_path(&path, p.control_rate);
     let poses = path

@@ -290,10 +290,7 @@ pub fn spec<'a>(specs: &'a [ParamSpec], name: &str) -> Result<&'a ParamSpec, Par
     specs
         .iter()
         .find(|s| s.name == name)
-        .ok_or_else(|| ParamError::Unknown {
-            name: name.into(),
-            known: known(specs),
-        })
+        .ok_or_else(|| crate::params::unknown(name, known(specs)))
 }
 
 /// `use_sim_time`, which every node has and no definition declares: a bool.
@@ -632,11 +629,11 @@ mod tests {
 
     #[test]
     fn sections_apply_by_wildcard_and_name_and_later_wins() {
-        let text = "navigator:\n  ros__parameters:\n    alpha: 3\n/**:\n  ros__parameters:\n    alpha: 2.0\n    world_frame: map\nother:\n  ros__parameters:\n    nonsense: 1\n";
+        let text = "navigator:\n  ros__parameters:\n    alpha: 3\n/**:\n  ros__parameters:\n    alpha: 2.0\n    global_frame: map\nother:\n  ros__parameters:\n    nonsense: 1\n";
         let v = parse_file(text, "/robot1/navigator", &specs()).unwrap();
         assert_eq!(value_of(&specs(), &v, "alpha"), ParameterValue::Double(3.0));
         assert_eq!(
-            value_of(&specs(), &v, "world_frame"),
+            value_of(&specs(), &v, "global_frame"),
             ParameterValue::String("map".into())
         );
     }
@@ -724,7 +721,7 @@ mod tests {
     fn ros_args_give_parameters_namespace_and_node_name() {
         let w = |s: &str| s.split(' ').map(String::from).collect::<Vec<_>>();
         let r = RosArgs::parse(&w(
-            "-p alpha:=2 --param world_frame:=map -r __ns:=/robot1 --remap __node:=nav --params-file f.yaml -p use_sim_time:=true",
+            "-p alpha:=2 --param global_frame:=map -r __ns:=/robot1 --remap __node:=nav --params-file f.yaml -p use_sim_time:=true",
         ))
         .unwrap();
         assert_eq!(r.namespace.as_deref(), Some("/robot1"));
@@ -735,7 +732,7 @@ mod tests {
             vec![
                 ("alpha".to_string(), ParameterValue::Double(2.0)),
                 (
-                    "world_frame".to_string(),
+                    "global_frame".to_string(),
                     ParameterValue::String("map".into())
                 ),
                 ("use_sim_time".to_string(), ParameterValue::Boolean(true)),
@@ -768,6 +765,12 @@ mod tests {
         assert!(
             matches!(&e, RosError::Parameter(ParamError::Unknown { name, .. }) if name == "gamma"),
             "{e}"
+        );
+        // A renamed parameter says what it is called now.
+        let e = overrides("-p world_frame:=map");
+        assert_eq!(
+            e.to_string(),
+            "parameter 'world_frame' is now called 'global_frame'"
         );
         let e = overrides("-p use_sim_time:=1");
         assert!(

@@ -15,6 +15,7 @@ from geometry_msgs.msg import Twist
 from nav_msgs.msg import Odometry, Path as NavPath
 from rcl_interfaces.msg import ParameterType
 from rclpy.parameter import Parameter
+from rclpy.qos import QoSProfile
 from rclpy.parameter_client import AsyncParameterClient
 from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
@@ -213,7 +214,7 @@ def test_goal_by_ros2_topic_pub_is_taken(nodes, peer, ros_env):
                     "\"$(cat msg_examples/goal_pose.yaml)\"` as the README says", pytrace=False)
     text = example.read_text()
     gx, gy, gyaw, gframe = _goal_from_example(text)
-    assert gframe in ("", "odom"), f"msg_examples/goal_pose.yaml has frame_id {gframe!r}; the navigator's world_frame is 'odom'"
+    assert gframe in ("", "odom"), f"msg_examples/goal_pose.yaml has frame_id {gframe!r}; the navigator's global_frame is 'odom'"
 
     start = (3.5, 3.5, 0.0)  # config/worlds/case2.yaml's start
     nodes.sim_robot(CASE2, **sim_time_params())
@@ -378,7 +379,7 @@ def test_parameters_list_get_set_refuse(nodes, peer, tmp_path):
 
     names = peer.wait_future(client.list_parameters(), 10, "list_parameters").result.names
     for n in ("alpha", "beta", "k_l", "control_rate", "control_trigger", "saturation", "odom_timeout",
-              "use_sim_time", "xy_goal_tolerance", "yaw_goal_tolerance", "world_frame", "plan_rate"):
+              "use_sim_time", "xy_goal_tolerance", "yaw_goal_tolerance", "global_frame", "plan_rate"):
         assert n in names, f"{n} not in the navigator's parameters {sorted(names)}"
 
     def get(*ns):
@@ -443,7 +444,7 @@ def test_parameters_list_get_set_refuse(nodes, peer, tmp_path):
     assert robot.state_now() == "navigating", robot.states()
 
 
-READ_ONLY = {"world_file", "world_frame", "control_rate", "control_trigger", "stamped_cmd_vel"}
+READ_ONLY = {"world_file", "global_frame", "robot_base_frame", "map_resolution", "control_rate", "control_trigger", "stamped_cmd_vel"}
 
 
 def navigator_parameters(nodes, peer):
@@ -499,7 +500,7 @@ def test_ros_args_set_parameters_namespace_and_node_name(nodes, peer):
                     "-r", "__ns:=/robot7", "-r", "__node:=nav")
     client = AsyncParameterClient(peer.node, "/robot7/nav")
     peer.wait_for(client.services_are_ready, 20, "/robot7/nav's parameter services are not there")
-    r = peer.wait_future(client.get_parameters(["control_trigger", "k_l", "world_frame"]), 10, "get_parameters")
+    r = peer.wait_future(client.get_parameters(["control_trigger", "k_l", "global_frame"]), 10, "get_parameters")
     assert [_value(v) for v in r.values] == ["timer", 0.5, "odom"]
 
 
@@ -570,6 +571,53 @@ def test_markers_plan_and_potential(nodes, peer):
     print(f"{len(plans)} plans; potential {vs[0]:.4g} -> {vs[-1]:.4g} in {len(vs)} samples, {ups} rises")
     assert ups <= 0.1 * len(vs), f"the potential rose in {ups} of {len(vs) - 1} steps"
     assert not any(robot.collisions())
+
+
+@pytest.mark.time_limit(60)
+def test_map_is_the_inflated_free_space_and_markers_reach_a_late_volatile_subscriber(nodes, peer):
+    """`~/map` (transient local) is the world's inflated free space on a 0.05 m grid in
+    global_frame, checked cell by cell against the world's obstacle functions (a circle O1 and a
+    superellipse O2 inflated by the robot radius, the boundary shrunk by it); a volatile
+    subscriber that joins late, as RViz's default Marker display, gets ~/markers within a second."""
+    from nav_msgs.msg import OccupancyGrid
+    from rclpy.qos import DurabilityPolicy
+
+    nodes.navigator(CASE2)
+    peer.discover(nodes.running_nodes())
+    grids = peer.record(OccupancyGrid, "/navigator/map", qos_latched())
+    peer.wait_for(lambda: grids.last is not None, 10, "no ~/map for a late joiner")
+    g = grids.last
+    assert g.header.frame_id == "odom"
+    assert abs(g.info.resolution - 0.05) < 1e-6
+    w, h = g.info.width, g.info.height
+    assert len(g.data) == w * h and set(g.data) <= {0, 100}, (w, h, set(g.data))
+    # Case 2 (robot_radius 0): inside the boundary, outside O1 and O2 (all superellipses of
+    # exponent 4). Cells whose centre is within 2 % of an outline are not judged.
+    shapes = [_superellipse(0, 0, 5, 5), _superellipse(-1.5, 0, 1, 1), _superellipse(2.5, 0.5, 1, 2.5)]
+    ox, oy, res = g.info.origin.position.x, g.info.origin.position.y, g.info.resolution
+    assert abs(ox + 5.0) < 1e-9 and abs(oy + 5.0) < 1e-9 and w == h == 200, (ox, oy, w, h)
+    judged, wrong = 0, []
+    for row in range(h):
+        for col in range(w):
+            x, y = ox + (col + 0.5) * res, oy + (row + 0.5) * res
+            values = [f(x, y) for f in shapes]
+            if any(abs(v - 1.0) < 0.02 for v in values):
+                continue
+            free = values[0] < 1.0 and all(v > 1.0 for v in values[1:])
+            judged += 1
+            if g.data[row * w + col] != (0 if free else 100):
+                wrong.append((round(x, 3), round(y, 3), g.data[row * w + col]))
+    assert judged > 0.9 * w * h and not wrong, f"{len(wrong)} of {judged} cells disagree with the world: {wrong[:5]}"
+    # Markers, volatile and late: within a second (plus discovery).
+    volatile = QoSProfile(depth=5, durability=DurabilityPolicy.VOLATILE)
+    markers = peer.record(MarkerArray, "/navigator/markers", volatile)
+    t0 = time.monotonic()
+    peer.wait_for(lambda: markers.last is not None, 5, "no ~/markers for a volatile subscriber")
+    print(f"markers after {time.monotonic() - t0:.2f} s")
+    # Republished every second, whatever the middleware gives a volatile late joiner.
+    n = len(markers)
+    peer.wait_for(lambda: len(markers) >= n + 2, 3, "~/markers not republished every second")
+    assert any(m.ns == "obstacles" for m in markers.last.markers)
 
 
 # ------------------------------------------------------------------------------------------
@@ -643,7 +691,7 @@ def test_stale_odometry_stops_the_robot_and_good_odometry_resumes(fault, nodes, 
 
 # (what, goal, frame, words the refusal must say)
 REFUSED_GOALS = [
-    ("frame map", GOAL0, "map", ["'map'", "world frame"]),
+    ("frame map", GOAL0, "map", ["'map'", "global_frame"]),
     ("inside O1", (-1.5, 0.0, 0.0), "odom", ["obstacle", "O1"]),
     ("outside", (7.0, 0.0, 0.0), "odom", ["outside"]),
     ("NaN", (float("nan"), 0.0, 0.0), "odom", ["not finite"]),
