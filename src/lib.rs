@@ -4,8 +4,9 @@
 //!
 //! The layers, each naming only those below it:
 //! - [`model`]: the world, V and its critical points, the unicycle's kinematics.
+//! - [`frames`]: coordinate frames and a TF buffer (tf2's tree) without ROS.
 //! - [`control`]: the law, the saddle escape, the sampled controller, a goal's [`Scenario`],
-//!   the navigator's decisions.
+//!   the navigator's decisions (the `navigate_to_pose` action's too), [`diagnostics`].
 //! - [`sim`]: the integrator, closed loops offline, sweeps, the simulated robot.
 //! - `ros` (feature `ros`): the two nodes and the tools over DDS; `plot` (feature `plot`).
 //!
@@ -37,6 +38,7 @@
 //! ```
 
 pub mod control;
+pub mod diagnostics;
 pub mod frames;
 pub mod model;
 pub mod params;

@@ -5,6 +5,7 @@ use crate::control::escape::Step;
 use crate::control::law::wrap_angle;
 use crate::control::sampled::SampledController;
 use crate::control::scenario::{GoalError, Scenario, Tolerance};
+use crate::diagnostics::{Diagnosis, Level};
 use crate::frames::{self, TfBuffer, TfError};
 use crate::model::certificate::Uncertified;
 use crate::model::critical::CriticalReport;
@@ -1040,6 +1041,83 @@ impl Navigator {
         }
     }
 
+    /// The navigator's health at `now`, given `lateness`, the latest control cycles' worst
+    /// lateness (s). ERROR: odometry older than `odom_timeout` (or none) while a goal is
+    /// driven, or no pose through TF; WARN: the same while idle, odometry slower than half of
+    /// `control_rate` (with the odometry trigger), cycles later than one period, the last goal
+    /// refused or aborted.
+    pub fn diagnosis(&self, now: f64, lateness: f64) -> Diagnosis {
+        let (p, mut d) = (&self.params, Diagnosis::default());
+        let driving = self.goal.is_some();
+        let stale = if driving { Level::Error } else { Level::Warn };
+        d.value("state", &self.state);
+        match self.odom {
+            Some(o) => {
+                let age = now - o.t;
+                d.value("odometry age (s)", format!("{age:.3}"));
+                if age > p.odom_timeout {
+                    let msg = format!(
+                        "odometry {age:.1} s old (odom_timeout {} s)",
+                        p.odom_timeout
+                    );
+                    d.check(stale, msg);
+                }
+            }
+            None => {
+                d.value("odometry age (s)", "none");
+                if self.no_pose.is_none() {
+                    d.check(stale, "no odometry");
+                }
+            }
+        }
+        if let Some(period) = self.odom_period {
+            let hz = 1.0 / period;
+            d.value("odometry rate (Hz)", format!("{hz:.1}"));
+            if p.trigger == ControlTrigger::Odometry && hz < 0.5 * p.control_rate {
+                let msg = format!(
+                    "odometry at {hz:.1} Hz, below half of control_rate {} Hz",
+                    p.control_rate
+                );
+                d.check(Level::Warn, msg);
+            }
+        }
+        let period = 1.0 / p.control_rate;
+        d.value(
+            "control cycle lateness (ms)",
+            format!("{:.1}", lateness * 1e3),
+        );
+        if lateness > period {
+            let msg = format!(
+                "control cycles up to {:.0} ms late (period {:.0} ms)",
+                lateness * 1e3,
+                period * 1e3
+            );
+            d.check(Level::Warn, msg);
+        }
+        match &self.no_pose {
+            Some(e) => {
+                d.value("tf", e);
+                d.check(Level::Error, format!("no pose in {}: {e}", p.global_frame));
+            }
+            None => d.value("tf", "ok"),
+        }
+        match &self.state {
+            NavState::Refused(r) => d.check(Level::Warn, format!("last goal refused: {r}")),
+            NavState::Aborted(f) => d.check(Level::Warn, format!("last goal aborted: {f}")),
+            _ => {}
+        }
+        if let Some(g) = &self.goal {
+            let (z, c) = (g.sc.goal, &g.sc.certificate);
+            d.value("goal", format!("({:.3}, {:.3}, {:.3})", z.x, z.y, z.z));
+            d.value(
+                "certificate",
+                format!("κ {}, λ_s {:e}", c.kappa, c.lambda_s),
+            );
+            d.value("recoveries", self.recoveries());
+        }
+        d
+    }
+
     /// Gives up the goal being driven: the robot stops.
     fn abort(&mut self, why: Failure) {
         self.state = NavState::Aborted(why.clone());
@@ -1607,6 +1685,48 @@ mod tests {
         n.on_goal(GoalOrigin::Topic, "odom", 0.0, 0.0, 0.0).unwrap();
         let g = n.scenario().unwrap().goal;
         assert!((g - State::new(0.5, 0.5, 0.0)).norm() < 1e-12, "{g:?}");
+    }
+
+    #[test]
+    fn diagnosis_levels_follow_odometry_tf_and_lateness() {
+        let mut n = nav();
+        let d = n.diagnosis(0.0, 0.0);
+        assert_eq!((d.level, d.message.as_str()), (Level::Warn, "no odometry"));
+        for k in 0..10 {
+            n.on_odom(0.02 * k as f64, 3.5, 3.5, 0.0).unwrap();
+        }
+        let d = n.diagnosis(0.2, 0.001);
+        assert_eq!(d.level, Level::Ok, "{d:?}");
+        let rate = d
+            .values
+            .iter()
+            .find(|(k, _)| k == "odometry rate (Hz)")
+            .unwrap();
+        assert_eq!(rate.1, "50.0");
+        // Late cycles warn; stale odometry while driving is an error.
+        assert_eq!(n.diagnosis(0.2, 0.05).level, Level::Warn);
+        n.on_goal(GoalOrigin::Topic, "odom", 0.0, 0.0, 0.0).unwrap();
+        let d = n.diagnosis(2.0, 0.0);
+        assert_eq!(d.level, Level::Error);
+        assert!(d.message.starts_with("odometry 1.8 s old"), "{}", d.message);
+        assert!(
+            d.values
+                .iter()
+                .any(|(k, v)| k == "certificate" && v.starts_with("κ 2")),
+            "{d:?}"
+        );
+        // Slow odometry warns.
+        let mut m = nav();
+        for k in 0..10 {
+            m.on_odom(0.1 * k as f64, 3.5, 3.5, 0.0).unwrap();
+        }
+        let d = m.diagnosis(0.9, 0.0);
+        assert_eq!(d.level, Level::Warn);
+        assert!(
+            d.message.contains("below half of control_rate"),
+            "{}",
+            d.message
+        );
     }
 
     #[test]

@@ -690,6 +690,62 @@ pub mod tf2_msgs {
     ros_message!(TFMessage, "tf2_msgs", "TFMessage");
 }
 
+/// `diagnostic_msgs`: `DiagnosticArray`, `DiagnosticStatus`, `KeyValue`.
+pub mod diagnostic_msgs {
+    use serde::{Deserialize, Serialize};
+
+    use super::std_msgs::Header;
+
+    /// [diagnostic_msgs/msg/KeyValue](https://github.com/ros2/common_interfaces/blob/kilted/diagnostic_msgs/msg/KeyValue.msg)
+    #[derive(Debug, Clone, PartialEq, Eq, Default, Serialize, Deserialize)]
+    pub struct KeyValue {
+        pub key: String,
+        pub value: String,
+    }
+    ros_message!(KeyValue, "diagnostic_msgs", "KeyValue");
+
+    /// [diagnostic_msgs/msg/DiagnosticStatus](https://github.com/ros2/common_interfaces/blob/kilted/diagnostic_msgs/msg/DiagnosticStatus.msg)
+    ///
+    /// `level` is `OK` 0, `WARN` 1, `ERROR` 2 or `STALE` 3 (`byte`: one octet).
+    #[derive(Debug, Clone, PartialEq, Eq, Default, Serialize, Deserialize)]
+    pub struct DiagnosticStatus {
+        pub level: u8,
+        pub name: String,
+        pub message: String,
+        pub hardware_id: String,
+        pub values: Vec<KeyValue>,
+    }
+    ros_message!(DiagnosticStatus, "diagnostic_msgs", "DiagnosticStatus");
+
+    /// [diagnostic_msgs/msg/DiagnosticArray](https://github.com/ros2/common_interfaces/blob/kilted/diagnostic_msgs/msg/DiagnosticArray.msg)
+    #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+    pub struct DiagnosticArray {
+        pub header: Header,
+        pub status: Vec<DiagnosticStatus>,
+    }
+    ros_message!(DiagnosticArray, "diagnostic_msgs", "DiagnosticArray");
+
+    impl DiagnosticStatus {
+        /// The status named `name` for `hardware_id` from a ROS-free diagnosis.
+        pub fn of(name: &str, hardware_id: &str, d: &crate::diagnostics::Diagnosis) -> Self {
+            DiagnosticStatus {
+                level: d.level as u8,
+                name: name.into(),
+                message: d.message.clone(),
+                hardware_id: hardware_id.into(),
+                values: d
+                    .values
+                    .iter()
+                    .map(|(key, value)| KeyValue {
+                        key: key.clone(),
+                        value: value.clone(),
+                    })
+                    .collect(),
+            }
+        }
+    }
+}
+
 /// `nav2_msgs`: the `NavigateToPose` action (Kilted), not on PyPI.
 pub mod nav2_msgs {
     use serde::{Deserialize, Serialize};

@@ -5,6 +5,7 @@
 use super::action::{cancel_target, ActionEndpoints, ActionGoals, RmwRequestId};
 use super::msg::action_msgs::CancelGoalRequest;
 use super::msg::builtin_interfaces::{Duration as RosDuration, Time, TimeExt};
+use super::msg::diagnostic_msgs::{DiagnosticArray, DiagnosticStatus};
 use super::msg::geometry_msgs::{Point, Pose, PoseStamped, Twist, TwistStamped};
 use super::msg::nav2_msgs::{
     NavigateToPose, NavigateToPoseFeedback, NavigateToPoseGoal, NavigateToPoseResult,
@@ -70,6 +71,7 @@ struct Outputs {
     markers: Publisher<MarkerArray>,
     plan: Arc<Publisher<Path>>,
     map: Publisher<OccupancyGrid>,
+    diagnostics: Publisher<DiagnosticArray>,
 }
 
 impl Outputs {
@@ -90,6 +92,11 @@ impl Outputs {
             markers: super::publisher(node, &pn("markers"), latched())?,
             plan: Arc::new(super::publisher(node, &pn("plan"), reliable(1))?),
             map: super::publisher(node, &pn("map"), latched())?,
+            diagnostics: super::publisher(
+                node,
+                &Name::new("/", "diagnostics").expect("valid name"),
+                reliable(10),
+            )?,
         })
     }
 
@@ -194,6 +201,8 @@ struct NavigatorNode {
     prediction: Arc<Mutex<Option<(u64, Prediction)>>>,
     /// Reports of refused transforms.
     tf_reports: Throttle,
+    /// The worst control-cycle lateness since the last `/diagnostics`, s.
+    lateness: f64,
 }
 
 impl NavigatorNode {
@@ -234,16 +243,16 @@ impl NavigatorNode {
             [q.x, q.y, q.z, q.w],
         ) {
             Ok(true) => {
-                if let (Some(s), Some(_), false) = (
-                    &self.hooks.stats,
-                    self.nav.scenario(),
-                    self.clock.is_simulated(),
-                ) {
+                if !self.clock.is_simulated() {
                     // From DDS reception (rustdds' stamp), else from the message's stamp.
                     let since = info
                         .received_timestamp()
                         .map_or(o.header.stamp.as_secs_f64(), |t| t.to_nanos() as f64 * 1e-9);
-                    s.record(Duration::from_secs_f64((now - since).max(0.0)), 0);
+                    let late = (now - since).max(0.0);
+                    self.lateness = self.lateness.max(late);
+                    if let (Some(s), Some(_)) = (&self.hooks.stats, self.nav.scenario()) {
+                        s.record(Duration::from_secs_f64(late), 0);
+                    }
                 }
                 self.control(now, ControlTrigger::Odometry);
             }
@@ -282,6 +291,10 @@ impl NavigatorNode {
 
     /// A wall-clock tick of the control_rate timer, due at `deadline`.
     fn on_timer(&mut self, deadline: tokio::time::Instant) {
+        if self.nav.params().trigger == ControlTrigger::Timer {
+            let late = tokio::time::Instant::now().saturating_duration_since(deadline);
+            self.lateness = self.lateness.max(late.as_secs_f64());
+        }
         if let (Some(s), ControlTrigger::Timer) = (&self.hooks.stats, self.nav.params().trigger) {
             // Deadlines the interval skipped after a stall count as late cycles too.
             let period = self.period();
@@ -580,6 +593,21 @@ impl NavigatorNode {
         self.show_state();
     }
 
+    /// `/diagnostics`: the navigator's health ([`Navigator::diagnosis`]).
+    fn publish_diagnostics(&mut self) {
+        let Some(now) = self.clock.now() else { return };
+        let d = self.nav.diagnosis(now, std::mem::take(&mut self.lateness));
+        let name = format!("{}: navigation", self.node.fully_qualified_name());
+        let status = DiagnosticStatus::of(&name, &self.nav.world().name, &d);
+        let msg = DiagnosticArray {
+            header: Header::new(self.clock.stamp(), ""),
+            status: vec![status],
+        };
+        if let Err(e) = self.out.diagnostics.publish(msg) {
+            log::warn!("/diagnostics not sent: {e}");
+        }
+    }
+
     fn publish_markers(&self) {
         publish_markers(&self.out, &self.nav, &self.clock, self.frame());
     }
@@ -698,6 +726,7 @@ impl NavigatorNode {
             next_feedback: 0.0,
             prediction: Arc::new(Mutex::new(None)),
             tf_reports: Throttle::new(ODOM_REPORT_INTERVAL),
+            lateness: 0.0,
         };
         n.action.publish_statuses(&n.goals);
         n.publish_markers();
@@ -735,7 +764,10 @@ pub async fn serve(
     loop {
         tokio::select! {
             _ = &mut shutdown => break,
-            _ = markers_tick.tick() => n.publish_markers(),
+            _ = markers_tick.tick() => {
+                n.publish_markers();
+                n.publish_diagnostics();
+            }
             d = wall_tick.tick(), if !use_sim_time => n.on_timer(d),
             Some(m) = async { match clock_stream.as_mut() { Some(s) => s.next().await, None => None } }, if use_sim_time => {
                 if let Ok((c, _)) = m {

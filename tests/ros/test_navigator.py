@@ -620,6 +620,44 @@ def test_map_is_the_inflated_free_space_and_markers_reach_a_late_volatile_subscr
     assert any(m.ns == "obstacles" for m in markers.last.markers)
 
 
+@pytest.mark.time_limit(60)
+def test_diagnostics_report_odometry_state_and_the_certificate(nodes, peer):
+    """`/diagnostics` every second: WARN "no odometry" before the robot is up, then OK with the
+    odometry rate and age; while driving, the goal's certificate and recoveries."""
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+
+    nodes.navigator(CASE2)
+    peer.discover(nodes.running_nodes())
+    diags = peer.record(DiagnosticArray, "/diagnostics", qos_reliable(100))
+
+    def mine():
+        return [(t, st) for t, m in diags.items for st in m.status if st.name == "/navigator: navigation"]
+
+    peer.wait_for(lambda: mine(), 5, "no /diagnostics from the navigator")
+    st = mine()[-1][1]
+    assert st.level == DiagnosticStatus.WARN and st.message == "no odometry", st
+    assert st.hardware_id == "case2"
+    nodes.sim_robot(CASE2)
+    robot = Robot(peer)
+    robot.wait_ready()
+    n = len(mine())
+    peer.wait_for(lambda: len(mine()) >= n + 2 and mine()[-1][1].level == DiagnosticStatus.OK, 5,
+                  lambda: f"no OK status with odometry: {mine()[-1][1] if mine() else None}")
+    values = {kv.key: kv.value for kv in mine()[-1][1].values}
+    assert 45.0 < float(values["odometry rate (Hz)"]) < 55.0, values
+    assert float(values["odometry age (s)"]) < 0.1, values
+    assert values["state"] == "idle" and values["tf"] == "ok", values
+    times = [t for t, _ in mine()]
+    gaps = [b - a for a, b in zip(times, times[1:])]
+    assert all(0.5 < g < 1.5 for g in gaps), f"/diagnostics not at 1 Hz: {gaps}"
+    robot.send_goal(*GOAL0)
+    robot.wait_state("navigating", 10)
+    peer.wait_for(lambda: "certificate" in {kv.key for kv in mine()[-1][1].values}, 3, "no certificate while driving")
+    values = {kv.key: kv.value for kv in mine()[-1][1].values}
+    assert values["certificate"].startswith("κ 2"), values
+    assert int(values["recoveries"]) >= 0
+
+
 # ------------------------------------------------------------------------------------------
 # 5. Faults and bad input.
 

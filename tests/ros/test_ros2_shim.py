@@ -271,8 +271,8 @@ def test_pub_rejects_bad_fields_and_types():
          "'pose.covariance' must be a list of exactly 36 values"),
         (['/goal_pose', 'geometry_msgs/msg/PoseStamped', '[1, 2]'],
          'The passed value needs to be a dictionary in YAML format'),
-        (['/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray', '{}'],
-         "the package 'diagnostic_msgs' is not installed"),
+        (['/turtle1/pose', 'turtlesim/msg/Pose', '{}'],
+         "the package 'turtlesim' is not installed"),
         (['/goal_pose', 'geometry_msgs/msg/PoseStampd', '{}'],
          'did you mean geometry_msgs/msg/PoseStamped'),
     ]
