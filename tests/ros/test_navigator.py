@@ -763,6 +763,35 @@ def test_refused_goals_stop_the_robot_and_the_next_goal_is_taken(nodes, peer):
     assert not any(robot.collisions())
 
 
+@pytest.mark.time_limit(60)
+def test_odometry_of_another_frame_is_refused_and_twist_stamped_is_in_the_base_frame(nodes, peer):
+    """Odometry whose child_frame_id is not robot_base_frame is refused with a warning naming
+    both frames (the robot gets no pose: no command but zeros); the robot's own odometry is
+    taken, and TwistStamped commands carry robot_base_frame."""
+    from geometry_msgs.msg import TwistStamped
+
+    nav = nodes.navigator(CASE2, stamped_cmd_vel=True)
+    peer.discover(nodes.running_nodes())
+    cmds = peer.record(TwistStamped, "/cmd_vel", qos_reliable(1000))
+    pub = peer.publisher(Odometry, "/odom", qos_reliable(10))
+    robot = Robot(peer, odom=False, sim=False)
+    robot.wait_ready()
+    peer.wait_for_subscribers(pub)
+    child = ["robot2/base_link"]
+    peer.every(0.02, lambda: pub.publish(odometry(3.5, 3.5, 0.0, child=child[0])))
+    robot.send_goal(*GOAL0)
+    robot.wait_state("stale_odom", 10)
+    peer.wait_for(lambda: "child_frame_id 'robot2/base_link' is not robot_base_frame 'base_link'" in nav.log_text(), 5,
+                  "no warning about the odometry's frame")
+    assert all(c.twist.linear.x == 0.0 and c.twist.angular.z == 0.0 for c in cmds.msgs), "moved on another robot's odometry"
+    child[0] = "base_link"
+    robot.wait_state("navigating", 10)
+    peer.wait_for(lambda: any(c.twist.linear.x != 0.0 or c.twist.angular.z != 0.0 for c in cmds.msgs), 5, "no command")
+    frames = {c.header.frame_id for c in cmds.msgs}
+    assert frames == {"base_link"}, frames
+    assert nav.alive()
+
+
 @pytest.mark.time_limit(90)
 def test_sim_stops_the_robot_when_the_navigator_dies(nodes, peer):
     sim = nodes.sim_robot(CASE2, initial_pose=[1.0, 1.5, 0.0])
