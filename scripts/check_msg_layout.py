@@ -70,7 +70,11 @@ MIRRORED = [
     ("visualization_msgs/msg/Marker", "visualization_msgs.msg", "Marker"),
     ("visualization_msgs/msg/MarkerArray", "visualization_msgs.msg", "MarkerArray"),
     ("rosgraph_msgs/msg/Clock", "rosgraph_msgs.msg", "Clock"),
-    ("tf2_msgs/msg/TFMessage", None, None),
+    ("tf2_msgs/msg/TFMessage", "tf2_msgs.msg", "TFMessage"),
+    ("diagnostic_msgs/msg/KeyValue", "diagnostic_msgs.msg", "KeyValue"),
+    ("diagnostic_msgs/msg/DiagnosticStatus", "diagnostic_msgs.msg", "DiagnosticStatus"),
+    ("diagnostic_msgs/msg/DiagnosticArray", "diagnostic_msgs.msg", "DiagnosticArray"),
+    ("action_msgs/srv/CancelGoal_Request", "action_msgs.srv", "CancelGoal.Request"),
     ("std_srvs/srv/Empty_Request", "std_srvs.srv", "Empty.Request"),
     ("std_srvs/srv/Empty_Response", "std_srvs.srv", "Empty.Response"),
     ("std_srvs/srv/Trigger_Request", "std_srvs.srv", "Trigger.Request"),
@@ -101,7 +105,7 @@ RUST_PRIMITIVES = {
     "std::string::String": "string",
 }
 # Types used in msg.rs that are defined elsewhere (ros2_client re-export).
-RUST_FOREIGN = {"Time": "builtin_interfaces/Time"}
+RUST_FOREIGN = {"Time": "builtin_interfaces/Time", "GoalInfo": "action_msgs/GoalInfo"}
 # A re-export (`pub use ...;` under a doc link) is checked against the wire
 # form in ros2-client's source: its `Time` serializes through the private
 # `repr::Time`. The unit test time_and_duration_helpers in msg.rs checks the
@@ -120,14 +124,17 @@ ROS2_CLIENT_REPR = {
 
 
 def ros2_client_fields(path):
-    """Fields of the wire form of a ros2_client type, from its registry source."""
+    """Fields of the wire form of a ros2_client type, from its source: the vendored copy
+    (vendor/ros2-client), else the cargo registry's."""
     if path not in ROS2_CLIENT_REPR:
         return None, "no rule to find the wire form of %s" % path
     fname, rx = ROS2_CLIENT_REPR[path]
     home = os.environ.get("CARGO_HOME", os.path.expanduser("~/.cargo"))
-    srcs = sorted(glob.glob(os.path.join(home, "registry", "src", "*", "ros2-client-*", "src", fname)))
+    vendored = os.path.join(HERE, "..", "vendor", "ros2-client", "src", fname)
+    srcs = [vendored] if os.path.isfile(vendored) else sorted(
+        glob.glob(os.path.join(home, "registry", "src", "*", "ros2-client-*", "src", fname)))
     if not srcs:
-        return None, "ros2-client source not found under %s/registry/src" % home
+        return None, "ros2-client source not found in vendor/ or under %s/registry/src" % home
     with open(srcs[-1], encoding="utf-8") as f:
         m = rx.search(f.read())
     if not m:
@@ -145,7 +152,9 @@ def python_class(module, cls):
 def python_fields(ros_type, module, cls):
     if module is None:
         return dict(STATIC_FIELDS[ros_type])
-    return dict(python_class(module, cls).get_fields_and_field_types())
+    fields = python_class(module, cls).get_fields_and_field_types()
+    # `byte` is an IDL octet: one byte on the wire, as uint8.
+    return {k: ("uint8" if t == "octet" else t) for k, t in fields.items()}
 
 
 def short_name(ros_type):

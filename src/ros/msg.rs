@@ -800,8 +800,9 @@ pub mod action_msgs {
 
     pub use ros2_client::action::GoalInfo;
 
-    /// [action_msgs/srv/CancelGoal](https://github.com/ros2/rcl_interfaces/blob/kilted/action_msgs/srv/CancelGoal.srv):
-    /// the request, whose field `ros2_client`'s own type keeps private.
+    /// [action_msgs/srv/CancelGoal_Request](https://github.com/ros2/rcl_interfaces/blob/kilted/action_msgs/srv/CancelGoal.srv)
+    ///
+    /// The request, whose field `ros2_client`'s own type keeps private.
     #[derive(Debug, Clone, Serialize, Deserialize)]
     pub struct CancelGoalRequest {
         pub goal_info: GoalInfo,
