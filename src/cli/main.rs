@@ -128,7 +128,10 @@ pub fn print_json(v: &impl serde::Serialize) {
     );
 }
 
-fn run(cli: Cli) -> Result<(), Failure> {
+fn run(cli: Cli, ros: &[String]) -> Result<(), Failure> {
+    if !ros.is_empty() && !matches!(cli.cmd, Cmd::Navigator { .. } | Cmd::SimRobot { .. }) {
+        return Err(bad("--ros-args is for the nodes (navigator, sim-robot)"));
+    }
     match cli.cmd {
         Cmd::World { world, goal, plot } => offline::world(&world, goal, plot.as_deref()),
         Cmd::Simulate(a) => offline::simulate_one(&a),
@@ -137,7 +140,7 @@ fn run(cli: Cli) -> Result<(), Failure> {
         Cmd::BenchWorlds(a) => offline::bench_worlds(&a),
         Cmd::Navigator { node } => {
             let args = node
-                .start("navigator", &navigator_node::specs())
+                .start("navigator", &navigator_node::specs(), ros)
                 .map_err(bad)?;
             ros_runtime()?
                 .block_on(navigator_node::run(args))
@@ -145,7 +148,7 @@ fn run(cli: Cli) -> Result<(), Failure> {
         }
         Cmd::SimRobot { node } => {
             let args = node
-                .start("sim_robot", &sim_robot_node::specs())
+                .start("sim_robot", &sim_robot_node::specs(), ros)
                 .map_err(bad)?;
             ros_runtime()?
                 .block_on(sim_robot_node::run(args))
@@ -231,7 +234,11 @@ fn ros_runtime() -> Result<tokio::runtime::Runtime, Failure> {
 }
 
 fn main() -> ExitCode {
-    let cli = match Cli::try_parse() {
+    // rcl's `--ros-args ... [--]` sections, anywhere on the line, are the nodes' (clap never
+    // sees them).
+    let argv: Vec<String> = std::env::args().collect();
+    let (own, ros) = navfield::ros::params::split_ros_args(&argv);
+    let cli = match Cli::try_parse_from(own) {
         Ok(c) => c,
         Err(e) => {
             let code = if e.use_stderr() { 2 } else { 0 };
@@ -243,10 +250,19 @@ fn main() -> ExitCode {
         true => navfield::ros::DEFAULT_LOG_FILTER,
         false => "warn",
     };
-    env_logger::Builder::from_env(env_logger::Env::default().default_filter_or(filter))
-        .format(ros_console_line)
-        .init();
-    match run(cli) {
+    // `--log-level` on the command line wins over RUST_LOG (an unreadable one is reported
+    // when the node parses its arguments).
+    let levels = navfield::ros::params::RosArgs::parse(&ros).ok();
+    let mut logger = match levels.and_then(|r| r.log_filter(filter)) {
+        Some(f) => {
+            let mut b = env_logger::Builder::new();
+            b.parse_filters(&f);
+            b
+        }
+        None => env_logger::Builder::from_env(env_logger::Env::default().default_filter_or(filter)),
+    };
+    logger.format(ros_console_line).init();
+    match run(cli, &ros) {
         Ok(()) => ExitCode::SUCCESS,
         Err(Failure(code, msg)) => {
             eprintln!("navfield: error: {msg}");

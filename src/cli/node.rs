@@ -24,25 +24,25 @@ pub struct NodeArgs {
     /// Node name (default: navigator / sim_robot).
     #[arg(long)]
     node_name: Option<String>,
-    /// ROS 2 arguments, last: -p NAME:=VALUE, --params-file FILE, -r __ns:=NS, -r __node:=NAME.
-    #[arg(long = "ros-args", num_args = 0.., allow_hyphen_values = true, value_name = "ARG")]
-    ros_args: Option<Vec<String>>,
 }
 
 impl NodeArgs {
-    /// The plain options and `--ros-args` together; an option given both ways is refused.
+    /// The plain options and the words of the `--ros-args` sections (`ros`) together; a
+    /// namespace or node name given both ways is refused. Parameter files: the option's
+    /// first, then those of `--ros-args` in order.
     pub fn start(
         self,
         default_name: &str,
         specs: &[ParamSpec],
+        ros: &[String],
     ) -> Result<navfield::ros::NodeArgs, String> {
-        let r =
-            RosArgs::parse(self.ros_args.as_deref().unwrap_or(&[])).map_err(|e| e.to_string())?;
+        let r = RosArgs::parse(ros).map_err(|e| e.to_string())?;
         let both = |what: &str| format!("{what} given twice: as an option and in --ros-args");
-        let params_file = match (self.params_file, r.params_file.clone()) {
-            (Some(_), Some(_)) => return Err(both("--params-file")),
-            (a, b) => a.or(b),
-        };
+        let params_files = self
+            .params_file
+            .into_iter()
+            .chain(r.params_files.clone())
+            .collect();
         let namespace = match (self.namespace.is_empty(), r.namespace.clone()) {
             (false, Some(_)) => return Err(both("the namespace (--namespace, __ns)")),
             (_, Some(ns)) => ns,
@@ -53,12 +53,13 @@ impl NodeArgs {
             (a, b) => a.or(b).unwrap_or_else(|| default_name.into()),
         };
         Ok(navfield::ros::NodeArgs {
-            params_file,
+            params_files,
             robot: self.robot,
             world: self.world,
             namespace,
             node_name,
             overrides: r.overrides(specs).map_err(|e| e.to_string())?,
+            remaps: r.remaps,
         })
     }
 }

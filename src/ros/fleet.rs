@@ -573,15 +573,16 @@ fn configure_pair(
         nav_overrides.push(("plan_horizon".into(), ParameterValue::Double(h)));
     }
     let nav = navigator_node::configure(&NodeArgs {
-        params_file: a.navigator_params.clone(),
+        params_files: a.navigator_params.iter().cloned().collect(),
         robot: None,
         world: Some(a.world.clone()),
         namespace: ns.into(),
         node_name: "navigator".into(),
         overrides: nav_overrides,
+        remaps: Vec::new(),
     })?;
     let sim = sim_robot_node::configure(&NodeArgs {
-        params_file: a.sim_robot_params.clone(),
+        params_files: a.sim_robot_params.iter().cloned().collect(),
         robot: None,
         world: Some(a.world.clone()),
         namespace: ns.into(),
@@ -590,6 +591,7 @@ fn configure_pair(
             "initial_pose".into(),
             ParameterValue::DoubleArray(vec![m.start.x, m.start.y, m.start.z]),
         )],
+        remaps: Vec::new(),
     })?;
     Ok((nav, sim))
 }

@@ -6,6 +6,7 @@ pub mod goal;
 pub mod latency;
 
 pub mod msg;
+pub mod names;
 pub mod navigator_node;
 pub mod params;
 pub mod sim_robot_node;
@@ -207,8 +208,9 @@ pub fn context() -> Result<Context, RosError> {
 /// How a node (`navfield navigator`, `navfield sim-robot`) is started.
 #[derive(Debug, Clone, Default)]
 pub struct NodeArgs {
-    /// A ROS 2 parameter file (`/**:` / `<node>:` then `ros__parameters:`).
-    pub params_file: Option<std::path::PathBuf>,
+    /// ROS 2 parameter files (`/**:` / `<node>:` then `ros__parameters:`), in order: a later
+    /// file's values win.
+    pub params_files: Vec<std::path::PathBuf>,
     /// A robot profile (`config/robots/*.yaml`): the values of the node's parameters it has
     /// (the navigator's limits; all of the sim robot's base), below the parameter file's.
     pub robot: Option<std::path::PathBuf>,
@@ -221,6 +223,8 @@ pub struct NodeArgs {
     /// Parameter values that override the file's and `--world` (as `-p name:=value` would),
     /// checked alike.
     pub overrides: Vec<(String, ros2_client::ParameterValue)>,
+    /// Remapping rules (`-r from:=to`).
+    pub remaps: Vec<names::Remap>,
 }
 
 /// `/rosout`, no parameter services.

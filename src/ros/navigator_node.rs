@@ -17,10 +17,9 @@ use super::msg::std_srvs::{Trigger, TriggerResponse};
 use super::msg::tf2_msgs::TFMessage;
 use super::msg::visualization_msgs::{Marker, MarkerArray};
 use super::msg::RosServiceType;
+use super::names::Names;
 use super::params::{self, ParamSpec};
-use super::{
-    best_effort, latched, relative_name, reliable, report, LoopStats, NodeArgs, RosClock, RosError,
-};
+use super::{best_effort, latched, reliable, report, LoopStats, NodeArgs, RosClock, RosError};
 use crate::control::action::{Outcome, Prediction};
 use crate::control::navigator::{
     ControlTrigger, GoalOrigin, GoalRefused, GoalRequest, NavState, Navigator, NavigatorParams,
@@ -35,7 +34,7 @@ use crate::State;
 use futures::StreamExt;
 use log::Level;
 use ros2_client::{
-    Context, MessageInfo, Name, Node, NodeName, ParameterValue, Publisher, Server, ServiceMapping,
+    Context, MessageInfo, Node, NodeName, ParameterValue, Publisher, Server, ServiceMapping,
     Subscription,
 };
 use std::f64::consts::PI;
@@ -75,9 +74,9 @@ struct Outputs {
 }
 
 impl Outputs {
-    fn new(node: &mut Node, ns: &str, base_name: &str, stamped: bool) -> Result<Self, RosError> {
-        let cmd_name = relative_name(ns, "cmd_vel")?;
-        let pn = |t: &str| super::private_topic(ns, base_name, t);
+    fn new(node: &mut Node, names: &Names, stamped: bool) -> Result<Self, RosError> {
+        let cmd_name = names.resolve("cmd_vel")?;
+        let pn = |t: &str| names.resolve(&format!("~/{t}"));
         Ok(Outputs {
             cmd: match stamped {
                 false => Some(super::publisher(node, &cmd_name, reliable(10))?),
@@ -87,16 +86,12 @@ impl Outputs {
                 true => Some(super::publisher(node, &cmd_name, reliable(10))?),
                 false => None,
             },
-            state: super::publisher(node, &pn("state"), latched())?,
-            potential: super::publisher(node, &pn("potential"), reliable(10))?,
-            markers: super::publisher(node, &pn("markers"), latched())?,
-            plan: Arc::new(super::publisher(node, &pn("plan"), reliable(1))?),
-            map: super::publisher(node, &pn("map"), latched())?,
-            diagnostics: super::publisher(
-                node,
-                &Name::new("/", "diagnostics").expect("valid name"),
-                reliable(10),
-            )?,
+            state: super::publisher(node, &pn("state")?, latched())?,
+            potential: super::publisher(node, &pn("potential")?, reliable(10))?,
+            markers: super::publisher(node, &pn("markers")?, latched())?,
+            plan: Arc::new(super::publisher(node, &pn("plan")?, reliable(1))?),
+            map: super::publisher(node, &pn("map")?, latched())?,
+            diagnostics: super::publisher(node, &names.resolve("/diagnostics")?, reliable(10))?,
         })
     }
 
@@ -120,9 +115,8 @@ impl Outputs {
 
 /// A navigator configured from its arguments (parameter file, world), not yet on DDS.
 pub struct NavigatorSetup {
-    ns: String,
+    names: Names,
     node_name: NodeName,
-    base_name: String,
     fqn: String,
     use_sim_time: bool,
     nav: Navigator,
@@ -148,9 +142,8 @@ pub fn configure(args: &NodeArgs) -> Result<NavigatorSetup, RosError> {
     let world = World::from_file(&path).map_err(RosError::world(&path))?;
     let nav = Navigator::new(world, p);
     Ok(NavigatorSetup {
-        ns,
+        names: Names::new(&ns, &args.node_name, args.remaps.clone()),
         node_name,
-        base_name: args.node_name.clone(),
         fqn,
         use_sim_time,
         nav,
@@ -626,20 +619,15 @@ struct Inputs {
 }
 
 impl Inputs {
-    fn new(
-        node: &mut Node,
-        ns: &str,
-        base_name: &str,
-        use_sim_time: bool,
-    ) -> Result<Self, RosError> {
-        let clock_name = Name::new("/", "clock").expect("valid name");
+    fn new(node: &mut Node, names: &Names, use_sim_time: bool) -> Result<Self, RosError> {
+        let clock_name = names.resolve("/clock")?;
         Ok(Inputs {
-            odom: super::subscription(node, &relative_name(ns, "odom")?, best_effort(5))?,
-            goal: super::subscription(node, &relative_name(ns, "goal_pose")?, reliable(5))?,
-            tf: super::subscription(node, &relative_name(ns, "tf")?, best_effort(100))?,
+            odom: super::subscription(node, &names.resolve("odom")?, best_effort(5))?,
+            goal: super::subscription(node, &names.resolve("goal_pose")?, reliable(5))?,
+            tf: super::subscription(node, &names.resolve("tf")?, best_effort(100))?,
             tf_static: super::subscription(
                 node,
-                &relative_name(ns, "tf_static")?,
+                &names.resolve("tf_static")?,
                 reliable(100).durability(ros2_client::qos::Durability::TransientLocal),
             )?,
             clock: match use_sim_time {
@@ -649,7 +637,7 @@ impl Inputs {
             cancel: node
                 .create_server(
                     ServiceMapping::Enhanced,
-                    &super::private_topic(ns, base_name, "cancel"),
+                    &names.resolve("~/cancel")?,
                     &Trigger::type_name(),
                     reliable(10),
                     reliable(10),
@@ -668,9 +656,8 @@ impl NavigatorNode {
         hooks: Hooks,
     ) -> Result<(Self, Inputs), RosError> {
         let NavigatorSetup {
-            ns,
+            names,
             node_name,
-            base_name,
             fqn,
             use_sim_time,
             nav,
@@ -685,9 +672,9 @@ impl NavigatorNode {
                 .map_err(|e| RosError::setting("parameter use_sim_time", true, e))?;
         }
         started.store(true, Ordering::SeqCst);
-        let inputs = Inputs::new(&mut node, &ns, &base_name, use_sim_time)?;
-        let out = Outputs::new(&mut node, &ns, &base_name, nav.params().stamped_cmd_vel)?;
-        let action_name = relative_name(&ns, "navigate_to_pose")?;
+        let inputs = Inputs::new(&mut node, &names, use_sim_time)?;
+        let out = Outputs::new(&mut node, &names, nav.params().stamped_cmd_vel)?;
+        let action_name = names.resolve("navigate_to_pose")?;
         let action = Arc::new(NavigateToPoseServer::new(&mut node, &action_name)?);
         let spinner = node.spinner().map_err(RosError::dds("spinner"))?;
         tokio::spawn(spinner.spin());

@@ -71,8 +71,11 @@ pub fn node_values<T: Parameters>(
         Some(p) => robot_values(p, &specs)?,
         None => Vec::new(),
     };
-    if let Some(p) = &args.params_file {
-        values.extend(load_file(p, fqn, &specs)?);
+    for p in &args.params_files {
+        for (name, v) in load_file(p, fqn, &specs)? {
+            values.retain(|(n, _)| *n != name);
+            values.push((name, v));
+        }
     }
     if let Some(w) = &args.world {
         values.retain(|(n, _)| n != "world_file");
@@ -470,22 +473,57 @@ pub fn apply_overrides(
     Ok(())
 }
 
-/// What the ROS 2 command line's `--ros-args` section gives a node.
+/// What the ROS 2 command line's `--ros-args` sections give a node, as rcl reads them.
 #[derive(Debug, Default, Clone, PartialEq)]
 pub struct RosArgs {
     /// `-p name:=value` in order; each value is YAML, as rcl reads it.
     pub params: Vec<(String, String)>,
-    /// `--params-file FILE`.
-    pub params_file: Option<PathBuf>,
+    /// `--params-file FILE`, in order: a later file's values win (launch_ros passes one per
+    /// parameter dictionary).
+    pub params_files: Vec<PathBuf>,
     /// `-r __ns:=/ns`.
     pub namespace: Option<String>,
     /// `-r __node:=name`.
     pub node_name: Option<String>,
+    /// `-r [node:]from:=to` for topics, services and actions, in order.
+    pub remaps: Vec<super::names::Remap>,
+    /// `--log-level LEVEL` (logger `None`) and `--log-level NAME:=LEVEL`.
+    pub log_levels: Vec<(Option<String>, log::LevelFilter)>,
+}
+
+/// A ROS 2 log level word (`debug`, `info`, `warn`, `error`, `fatal`, `unset`; any case) as a
+/// filter; `fatal` is `error`, `unset` is `info`.
+fn log_level(word: &str) -> Option<log::LevelFilter> {
+    use log::LevelFilter as L;
+    Some(match word.to_ascii_lowercase().as_str() {
+        "debug" => L::Debug,
+        "info" | "unset" => L::Info,
+        "warn" | "warning" => L::Warn,
+        "error" | "fatal" => L::Error,
+        _ => return None,
+    })
+}
+
+/// Splits a command line into its own words and the words of its `--ros-args` sections, each
+/// running to a `--` or to the end (rcl's rule; there may be several).
+pub fn split_ros_args<S: AsRef<str>>(args: &[S]) -> (Vec<String>, Vec<String>) {
+    let (mut own, mut ros, mut inside) = (Vec::new(), Vec::new(), false);
+    for a in args.iter().map(|a| a.as_ref().to_string()) {
+        match (inside, a.as_str()) {
+            (false, "--ros-args") => inside = true,
+            (true, "--") => inside = false,
+            (true, "--ros-args") => {}
+            (true, _) => ros.push(a),
+            (false, _) => own.push(a),
+        }
+    }
+    (own, ros)
 }
 
 impl RosArgs {
-    /// Parses the words after `--ros-args`: `-p`/`--param NAME:=VALUE`, `--params-file FILE`,
-    /// `-r`/`--remap __ns:=NS` and `__node:=NAME`; anything else is refused by name.
+    /// Parses the words of the `--ros-args` sections: `-p`/`--param NAME:=VALUE`,
+    /// `--params-file FILE`, `-r`/`--remap` `__ns:=NS`, `__node:=NAME` and `[node:]from:=to`,
+    /// `--log-level [NAME:=]LEVEL`; anything else is refused by name.
     pub fn parse(words: &[String]) -> Result<Self, RosError> {
         let refuse = |word: String, reason: &str| RosError::Argument {
             word,
@@ -507,36 +545,70 @@ impl RosArgs {
                         .ok_or_else(|| refuse(format!("{w} {a}"), "expected NAME:=VALUE"))?;
                     r.params.push((n.to_string(), v.to_string()));
                 }
-                "--params-file" => {
-                    if r.params_file.is_some() {
-                        return Err(refuse(w.clone(), "only one --params-file is supported"));
-                    }
-                    r.params_file = Some(PathBuf::from(value("FILE")?));
-                }
+                "--params-file" => r.params_files.push(PathBuf::from(value("FILE")?)),
                 "-r" | "--remap" => {
                     let a = value("FROM:=TO")?;
                     match a.split_once(":=") {
                         Some(("__ns", ns)) => r.namespace = Some(ns.to_string()),
                         Some(("__node" | "__name", n)) => r.node_name = Some(n.to_string()),
-                        _ => {
-                            return Err(refuse(
-                                format!("{w} {a}"),
-                                "only __ns:=NAMESPACE and __node:=NAME are supported \
-                                 (topic names are fixed; use --namespace for a robot's topics)",
-                            ))
-                        }
+                        _ => r.remaps.push(
+                            super::names::Remap::parse(&a)
+                                .map_err(|e| refuse(format!("{w} {a}"), &e))?,
+                        ),
                     }
+                }
+                "--log-level" => {
+                    let a = value("LEVEL or NAME:=LEVEL")?;
+                    let (name, level) = match a.split_once(":=") {
+                        Some((n, l)) => (Some(n.to_string()), l),
+                        None => (None, a.as_str()),
+                    };
+                    let level = log_level(level).ok_or_else(|| {
+                        refuse(
+                            format!("{w} {a}"),
+                            "expected a level: debug, info, warn, error or fatal",
+                        )
+                    })?;
+                    r.log_levels.push((name, level));
                 }
                 other => {
                     return Err(refuse(
                         other.into(),
-                        "not supported (supported: -p NAME:=VALUE, \
-                         --params-file FILE, -r __ns:=NAMESPACE, -r __node:=NAME)",
+                        "not supported (supported: -p NAME:=VALUE, --params-file FILE, \
+                         -r __ns:=NAMESPACE, -r __node:=NAME, -r FROM:=TO, \
+                         --log-level [NAME:=]LEVEL)",
                     ))
                 }
             }
         }
         Ok(r)
+    }
+
+    /// The log filter for `env_logger` these `--log-level`s make of `base` (the default
+    /// filter): `LEVEL` sets navfield's own messages, `NAME:=LEVEL` those of `rustdds` and
+    /// `ros2_client` for a middleware logger (`rcl*`, `rmw*`, `rustdds`, `ros2_client`), else
+    /// navfield's (a node's logger is named after the node). `None` without `--log-level`.
+    pub fn log_filter(&self, base: &str) -> Option<String> {
+        if self.log_levels.is_empty() {
+            return None;
+        }
+        let mut parts: Vec<String> = base.split(',').map(String::from).collect();
+        for (name, level) in &self.log_levels {
+            let l = level.to_string().to_ascii_lowercase();
+            let middleware = name.as_deref().is_some_and(|n| {
+                n.starts_with("rcl") || n.starts_with("rmw") || n == "rustdds" || n == "ros2_client"
+            });
+            if middleware {
+                parts.retain(|p| !p.starts_with("rustdds=") && !p.starts_with("ros2_client="));
+                parts.push(format!("rustdds={l}"));
+                parts.push(format!("ros2_client={l}"));
+            } else {
+                parts.retain(|p| p.contains('=') && !p.starts_with("navfield="));
+                parts.insert(0, l.clone());
+                parts.push(format!("navfield={l}"));
+            }
+        }
+        Some(parts.join(","))
     }
 
     /// The `-p` values, checked against `specs` like a parameter file's.
@@ -718,6 +790,66 @@ mod tests {
     }
 
     #[test]
+    fn the_command_lines_launch_ros_writes_are_taken() {
+        // What launch_ros 0.28 (Kilted) passes for Node(name=..., namespace=..., parameters=
+        // [file, dict], remappings=[...], ros_arguments=['--log-level', 'debug']).
+        let argv = [
+            "navfield",
+            "navigator",
+            "--ros-args",
+            "--log-level",
+            "debug",
+            "--ros-args",
+            "-r",
+            "__node:=nav",
+            "-r",
+            "__ns:=/robot1",
+            "--params-file",
+            "/share/navigator.yaml",
+            "--params-file",
+            "/tmp/launch_params_a1b2",
+            "-r",
+            "cmd_vel:=cmd_vel_nav",
+            "-r",
+            "/tf:=tf",
+            "--",
+            "--world",
+            "w.yaml",
+            "--ros-args",
+            "-p",
+            "k_l:=0.5",
+            "--log-level",
+            "rcl:=warn",
+        ];
+        let (own, ros) = split_ros_args(&argv);
+        assert_eq!(own, ["navfield", "navigator", "--world", "w.yaml"]);
+        let r = RosArgs::parse(&ros).unwrap();
+        assert_eq!(r.namespace.as_deref(), Some("/robot1"));
+        assert_eq!(r.node_name.as_deref(), Some("nav"));
+        assert_eq!(
+            r.params_files,
+            [
+                PathBuf::from("/share/navigator.yaml"),
+                PathBuf::from("/tmp/launch_params_a1b2")
+            ]
+        );
+        let rules: Vec<_> = r
+            .remaps
+            .iter()
+            .map(|m| (m.from.as_str(), m.to.as_str()))
+            .collect();
+        assert_eq!(rules, [("cmd_vel", "cmd_vel_nav"), ("/tf", "tf")]);
+        assert_eq!(r.params, [("k_l".to_string(), "0.5".to_string())]);
+        let f = r.log_filter(crate::ros::DEFAULT_LOG_FILTER).unwrap();
+        assert!(f.starts_with("debug,"), "{f}");
+        assert!(
+            f.contains("navfield=debug") && f.ends_with("rustdds=warn,ros2_client=warn"),
+            "{f}"
+        );
+        assert!(RosArgs::default().log_filter("info").is_none());
+    }
+
+    #[test]
     fn ros_args_give_parameters_namespace_and_node_name() {
         let w = |s: &str| s.split(' ').map(String::from).collect::<Vec<_>>();
         let r = RosArgs::parse(&w(
@@ -726,7 +858,7 @@ mod tests {
         .unwrap();
         assert_eq!(r.namespace.as_deref(), Some("/robot1"));
         assert_eq!(r.node_name.as_deref(), Some("nav"));
-        assert_eq!(r.params_file, Some(PathBuf::from("f.yaml")));
+        assert_eq!(r.params_files, [PathBuf::from("f.yaml")]);
         assert_eq!(
             r.overrides(&specs()).unwrap(),
             vec![
@@ -780,13 +912,10 @@ mod tests {
         for (args, word, reason) in [
             ("-p alpha", "-p alpha", "NAME:=VALUE"),
             ("-p", "-p", "expected NAME:=VALUE after it"),
-            ("-r cmd_vel:=x", "-r cmd_vel:=x", "only __ns"),
-            ("--log-level debug", "--log-level", "not supported"),
-            (
-                "--params-file a --params-file b",
-                "--params-file",
-                "only one --params-file",
-            ),
+            ("-r cmd_vel", "-r cmd_vel", "expected FROM:=TO"),
+            ("-r cmd_vel:=a//b", "-r cmd_vel:=a//b", "not a ROS name"),
+            ("--log-level loud", "--log-level loud", "expected a level"),
+            ("--enclave /x", "--enclave", "not supported"),
         ] {
             let e = RosArgs::parse(&w(args)).unwrap_err();
             assert!(

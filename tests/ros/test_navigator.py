@@ -11,7 +11,7 @@ import time
 
 import pytest
 import yaml
-from geometry_msgs.msg import Twist
+from geometry_msgs.msg import PoseStamped, Twist
 from nav_msgs.msg import Odometry, Path as NavPath
 from rcl_interfaces.msg import ParameterType
 from rclpy.parameter import Parameter
@@ -28,6 +28,7 @@ from conftest import (
     navfield_control,
     odometry,
     pose_of_odom,
+    pose_stamped,
     qos_latched,
     qos_reliable,
     stamp_s,
@@ -502,6 +503,36 @@ def test_ros_args_set_parameters_namespace_and_node_name(nodes, peer):
     peer.wait_for(client.services_are_ready, 20, "/robot7/nav's parameter services are not there")
     r = peer.wait_future(client.get_parameters(["control_trigger", "k_l", "global_frame"]), 10, "get_parameters")
     assert [_value(v) for v in r.values] == ["timer", 0.5, "odom"]
+
+
+@pytest.mark.time_limit(60)
+def test_the_command_line_launch_ros_writes_with_a_remapped_cmd_vel(nodes, peer):
+    """The arguments launch_ros gives a Node with a name, a namespace, two parameter
+    dictionaries, a remapping and a log level (Nav2's bringup remaps cmd_vel:=cmd_vel_nav):
+    the later parameter file wins, commands go to /robot1/cmd_vel_nav and none to /robot1/cmd_vel."""
+    a = nodes.params_file("first", {"k_l": 0.4, "control_trigger": "timer"})
+    b = nodes.params_file("second", {"k_l": 0.6})
+    nav = nodes.navigator(CASE2, "--ros-args", "--log-level", "debug", "--ros-args", "-r", "__node:=nav",
+                          "-r", "__ns:=/robot1", "--params-file", str(a), "--params-file", str(b),
+                          "-r", "cmd_vel:=cmd_vel_nav", "--", "--ros-args", "--log-level", "rcl:=warn")
+    client = AsyncParameterClient(peer.node, "/robot1/nav")
+    peer.wait_for(client.services_are_ready, 20, "/robot1/nav's parameter services are not there")
+    r = peer.wait_future(client.get_parameters(["k_l", "control_trigger"]), 10, "get_parameters")
+    assert [_value(v) for v in r.values] == [0.6, "timer"]
+    fake = FakeRobot(peer, ns="robot1")
+    nav_cmds = peer.record(Twist, "/robot1/cmd_vel_nav", qos_reliable(1000))
+    plain = peer.record(Twist, "/robot1/cmd_vel", qos_reliable(1000))
+    goal = peer.publisher(PoseStamped, "/robot1/goal_pose", qos_reliable(5))
+    fake.hold((3.5, 3.5, 0.0), settle=0.2)
+    peer.wait_for_subscribers(goal)
+    goal.publish(pose_stamped(*GOAL0))
+    peer.wait_for(lambda: any(not is_zero(t) for t in nav_cmds.msgs), 15,
+                  lambda: f"no command on /robot1/cmd_vel_nav; {peer.graph('/robot1/cmd_vel_nav', '/robot1/cmd_vel')}")
+    peer.spin_for(0.5)
+    assert not plain.msgs, f"{len(plain.msgs)} commands on /robot1/cmd_vel"
+    assert not peer.node.get_publishers_info_by_topic("/robot1/cmd_vel")
+    assert "[DEBUG]" in nav.log_text(), "--log-level debug gave no debug line"
+    assert nav.alive()
 
 
 # ------------------------------------------------------------------------------------------
