@@ -438,6 +438,45 @@ def test_service_call_trigger_and_empty(peer_factory):
     assert calls == ['cancel', 'reset']
 
 
+def test_action_list_and_send_goal(peer_factory):
+    """`ros2 action send_goal --feedback` against an rclpy NavigateToPose server: accepted,
+    feedback echoed, the result and SUCCEEDED printed; a goal the server rejects prints
+    "Goal was rejected." and exits 1."""
+    from nav2_msgs.action import NavigateToPose
+    from rclpy.action import ActionServer, GoalResponse
+
+    domain = 159
+    peer = peer_factory(domain, 'navigator')
+
+    def on_goal(goal):
+        return GoalResponse.ACCEPT if goal.pose.pose.position.x >= 0 else GoalResponse.REJECT
+
+    def execute(handle):
+        fb = NavigateToPose.Feedback()
+        fb.distance_remaining = 1.5
+        handle.publish_feedback(fb)
+        time.sleep(0.2)
+        handle.succeed()
+        return NavigateToPose.Result(error_code=0, error_msg='')
+
+    ActionServer(peer.node, NavigateToPose, '/navigate_to_pose', execute, goal_callback=on_goal)
+    peer.start()
+    rc, out, err, _ = run_ros2(['action', 'list', '-t'], domain)
+    assert rc == 0 and '/navigate_to_pose [nav2_msgs/action/NavigateToPose]' in out, (out, err)
+    goal = "{pose: {header: {frame_id: odom}, pose: {position: {x: 1.0}, orientation: {w: 1.0}}}}"
+    rc, out, err, _ = run_ros2(['action', 'send_goal', '--feedback', '/navigate_to_pose',
+                                'nav2_msgs/action/NavigateToPose', goal], domain)
+    assert rc == 0, err
+    assert 'Goal accepted with ID: ' in out and 'distance_remaining: 1.5' in out, out
+    assert out.rstrip().endswith('Goal finished with status: SUCCEEDED'), out
+    rc, out, err, _ = run_ros2(['action', 'send_goal', '/navigate_to_pose', 'nav2_msgs/action/NavigateToPose',
+                                goal.replace('x: 1.0', 'x: -1.0')], domain)
+    assert rc == 1 and out.rstrip().endswith('Goal was rejected.'), (rc, out, err)
+    rc, out, err, _ = run_ros2(['action', 'send_goal', '/navigate_to_pose', 'nav2_msgs/action/NavigateToPos',
+                                '{}'], domain)
+    assert rc == 1 and 'did you mean nav2_msgs/action/NavigateToPose' in err, (out, err)
+
+
 def test_node_topic_service_lists(peer_factory):
     domain = 157
     peer = peer_factory(domain, 'navigator')
