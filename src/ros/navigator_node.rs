@@ -415,8 +415,10 @@ impl NavigatorNode {
                     goal.x, goal.y, goal.z
                 );
                 report(&self.node, Level::Info, &msg);
+                // The goal is certified: what is left are the checks that decide nothing
+                // (the map's folds, a raised κ or λ_s), for information.
                 for w in warnings {
-                    report(&self.node, Level::Warn, &w.to_string());
+                    report(&self.node, Level::Info, &format!("note: {w}"));
                 }
             }
             Err(reason) => report(&self.node, Level::Warn, &format!("goal refused: {reason}")),
