@@ -38,3 +38,4 @@ navigator:
     plan_rate: 2.0             # Hz of ~/plan
     plan_horizon: 30.0         # s ahead in ~/plan
     map_resolution: 0.05       # m: cell size of ~/map, the inflated free space (read-only)
+    autostart: true            # configure and activate at start; false: wait for a lifecycle manager (read-only)

@@ -4,7 +4,8 @@
 //!
 //! The layers, each naming only those below it:
 //! - [`model`]: the world, V and its critical points, the unicycle's kinematics.
-//! - [`frames`]: coordinate frames and a TF buffer (tf2's tree) without ROS.
+//! - [`frames`]: coordinate frames and a TF buffer (tf2's tree) without ROS; [`lifecycle`]:
+//!   the managed-node states and transitions.
 //! - [`control`]: the law, the saddle escape, the sampled controller, a goal's [`Scenario`],
 //!   the navigator's decisions (the `navigate_to_pose` action's too), [`diagnostics`].
 //! - [`sim`]: the integrator, closed loops offline, sweeps, the simulated robot.
@@ -40,6 +41,7 @@
 pub mod control;
 pub mod diagnostics;
 pub mod frames;
+pub mod lifecycle;
 pub mod model;
 pub mod params;
 #[cfg(feature = "plot")]

@@ -56,6 +56,8 @@ pub struct NavigatorParams {
     pub plan_horizon: f64,
     /// The cell size of `~/map`, m.
     pub map_resolution: f64,
+    /// Configure and activate at start (else wait for a lifecycle manager).
+    pub autostart: bool,
 }
 
 /// What starts a control cycle.
@@ -108,6 +110,7 @@ impl Default for NavigatorParams {
             plan_rate: 2.0,
             plan_horizon: 30.0,
             map_resolution: 0.05,
+            autostart: true,
         }
     }
 }
@@ -139,6 +142,7 @@ impl Parameters for NavigatorParams {
             Param::new("plan_rate", Positive, false, "how often ~/plan is published, Hz", |n: &N| &n.plan_rate, |n| &mut n.plan_rate),
             Param::new("plan_horizon", NonNegative, false, "how far ~/plan looks ahead, s", |n: &N| &n.plan_horizon, |n| &mut n.plan_horizon),
             Param::new("map_resolution", Positive, true, "cell size of ~/map (the inflated free space), m", |n: &N| &n.map_resolution, |n| &mut n.map_resolution),
+            Param::new("autostart", Any, true, "configure and activate at start (false: wait for a lifecycle manager)", |n: &N| &n.autostart, |n| &mut n.autostart),
         ];
         let controller = ControllerConfig::params()
             .into_iter()
@@ -207,6 +211,9 @@ pub enum Failure {
         /// `failure_tolerance`, s.
         tolerance: f64,
     },
+    /// The navigator was deactivated (or shut down) while the goal was driven.
+    #[error("the navigator was deactivated")]
+    Deactivated,
     /// Ṽ has not fallen by [`PROGRESS_FRACTION`] for longer than `progress_timeout`.
     #[error("no progress: the potential {potential:.3e} has not fallen by 0.1 % in {seconds:.1} s (progress_timeout {timeout} s)")]
     NoProgress {
@@ -301,6 +308,12 @@ pub enum GoalRefused {
     /// Canceled (or superseded) while its critical points were being computed.
     #[error("the goal was canceled while it was prepared")]
     Canceled,
+    /// The navigator is not active (its lifecycle state is `state`).
+    #[error("the navigator is not active (lifecycle state {state}): activate it first")]
+    Inactive {
+        /// The lifecycle state's label.
+        state: &'static str,
+    },
 }
 
 impl From<WorldError> for GoalRefused {
@@ -458,6 +471,8 @@ pub struct Navigator {
     tf: TfBuffer,
     /// Why the latest odometry gave no pose in the global frame, while that lasts.
     no_pose: Option<TfError>,
+    /// The lifecycle state, unless active: goals are refused and no command is computed.
+    inactive: Option<&'static str>,
 }
 
 /// Control cycles for which a stop is repeated after a goal ends, so that a best-effort
@@ -563,12 +578,18 @@ impl Navigator {
             ended: Vec::new(),
             tf: TfBuffer::default(),
             no_pose: None,
+            inactive: None,
         }
     }
 
     /// The world goals are planned in.
     pub fn world(&self) -> &World {
         &self.world
+    }
+
+    /// Plans later goals in `world` (a lifecycle `configure` reads the world file again).
+    pub fn set_world(&mut self, world: World) {
+        self.world = world;
     }
 
     /// The settings in force.
@@ -755,6 +776,11 @@ impl Navigator {
         orientation: [f64; 4],
     ) -> Result<GoalRequest, GoalRefused> {
         self.end_goal(GoalEnd::Preempted);
+        if let Some(state) = self.inactive {
+            let r = GoalRefused::Inactive { state };
+            self.state = NavState::Refused(r.clone());
+            return Err(r);
+        }
         let global = self.params.global_frame.as_str();
         let frame = if frame.is_empty() { global } else { frame };
         let check = || {
@@ -807,6 +833,20 @@ impl Navigator {
         };
         self.ended.push(Ended { seq, end });
         true
+    }
+
+    /// Takes the node's lifecycle state: `None` when active, else its label (`inactive`,
+    /// ...). Leaving the active state stops the robot: a driven goal is aborted
+    /// ([`Failure::Deactivated`]), a goal being planned is dropped.
+    pub fn set_inactive(&mut self, state: Option<&'static str>) {
+        if state.is_some() && self.inactive.is_none() {
+            if self.goal.is_some() {
+                self.abort(Failure::Deactivated);
+            } else if self.end_goal(GoalEnd::Aborted(Failure::Deactivated)) {
+                self.state = NavState::Aborted(Failure::Deactivated);
+            }
+        }
+        self.inactive = state;
     }
 
     /// The goals that ended since the last call, oldest first.
@@ -1727,6 +1767,36 @@ mod tests {
             "{}",
             d.message
         );
+    }
+
+    #[test]
+    fn an_inactive_navigator_refuses_goals_and_deactivating_aborts_the_driven_one() {
+        let mut n = nav();
+        n.on_odom(0.0, 3.5, 3.5, 0.0).unwrap();
+        n.on_goal(GoalOrigin::Action, "odom", 0.0, 0.0, 0.0)
+            .unwrap();
+        let seq = n.goal_seq().unwrap();
+        assert!(n.tick(0.01).u.norm() > 0.0);
+        n.set_inactive(Some("inactive"));
+        assert_eq!(n.state(), &NavState::Aborted(Failure::Deactivated));
+        assert_eq!(
+            n.take_ended(),
+            [Ended {
+                seq,
+                end: GoalEnd::Aborted(Failure::Deactivated)
+            }]
+        );
+        assert_eq!(n.tick(0.02).u, Vector2::zeros());
+        let e = n
+            .on_goal(GoalOrigin::Topic, "odom", 0.0, 0.0, 0.0)
+            .unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "the navigator is not active (lifecycle state inactive): activate it first"
+        );
+        n.set_inactive(None);
+        n.on_goal(GoalOrigin::Topic, "odom", 0.0, 0.0, 0.0).unwrap();
+        assert!(n.tick(0.03).u.norm() > 0.0);
     }
 
     #[test]

@@ -4,6 +4,7 @@ pub mod action;
 pub mod fleet;
 pub mod goal;
 pub mod latency;
+pub mod lifecycle;
 
 pub mod msg;
 pub mod names;

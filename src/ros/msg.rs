@@ -810,6 +810,150 @@ pub mod action_msgs {
     impl ros2_client::Message for CancelGoalRequest {}
 }
 
+/// `lifecycle_msgs`: the managed-node messages and services.
+pub mod lifecycle_msgs {
+    use serde::{Deserialize, Serialize};
+
+    use super::RosServiceType;
+
+    /// [lifecycle_msgs/msg/State](https://github.com/ros2/rcl_interfaces/blob/kilted/lifecycle_msgs/msg/State.msg)
+    #[derive(Debug, Clone, PartialEq, Eq, Default, Serialize, Deserialize)]
+    pub struct State {
+        pub id: u8,
+        pub label: String,
+    }
+    ros_message!(State, "lifecycle_msgs", "State");
+
+    impl From<crate::lifecycle::State> for State {
+        fn from(s: crate::lifecycle::State) -> Self {
+            State {
+                id: s.id(),
+                label: s.label().into(),
+            }
+        }
+    }
+
+    /// [lifecycle_msgs/msg/Transition](https://github.com/ros2/rcl_interfaces/blob/kilted/lifecycle_msgs/msg/Transition.msg)
+    #[derive(Debug, Clone, PartialEq, Eq, Default, Serialize, Deserialize)]
+    pub struct Transition {
+        pub id: u8,
+        pub label: String,
+    }
+    ros_message!(Transition, "lifecycle_msgs", "Transition");
+
+    /// [lifecycle_msgs/msg/TransitionDescription](https://github.com/ros2/rcl_interfaces/blob/kilted/lifecycle_msgs/msg/TransitionDescription.msg)
+    #[derive(Debug, Clone, PartialEq, Eq, Default, Serialize, Deserialize)]
+    pub struct TransitionDescription {
+        pub transition: Transition,
+        pub start_state: State,
+        pub goal_state: State,
+    }
+    ros_message!(
+        TransitionDescription,
+        "lifecycle_msgs",
+        "TransitionDescription"
+    );
+
+    impl From<crate::lifecycle::Transition> for TransitionDescription {
+        fn from(t: crate::lifecycle::Transition) -> Self {
+            TransitionDescription {
+                transition: Transition {
+                    id: t.id(),
+                    label: t.label().into(),
+                },
+                start_state: t.start().into(),
+                goal_state: t.via().into(),
+            }
+        }
+    }
+
+    /// [lifecycle_msgs/msg/TransitionEvent](https://github.com/ros2/rcl_interfaces/blob/kilted/lifecycle_msgs/msg/TransitionEvent.msg)
+    #[derive(Debug, Clone, PartialEq, Eq, Default, Serialize, Deserialize)]
+    pub struct TransitionEvent {
+        pub timestamp: u64,
+        pub transition: Transition,
+        pub start_state: State,
+        pub goal_state: State,
+    }
+    ros_message!(TransitionEvent, "lifecycle_msgs", "TransitionEvent");
+
+    /// [lifecycle_msgs/srv/ChangeState_Request](https://github.com/ros2/rcl_interfaces/blob/kilted/lifecycle_msgs/srv/ChangeState.srv)
+    #[derive(Debug, Clone, PartialEq, Eq, Default, Serialize, Deserialize)]
+    pub struct ChangeStateRequest {
+        pub transition: Transition,
+    }
+    impl ros2_client::Message for ChangeStateRequest {}
+
+    /// [lifecycle_msgs/srv/ChangeState_Response](https://github.com/ros2/rcl_interfaces/blob/kilted/lifecycle_msgs/srv/ChangeState.srv)
+    #[derive(Debug, Clone, PartialEq, Eq, Default, Serialize, Deserialize)]
+    pub struct ChangeStateResponse {
+        pub success: bool,
+    }
+    impl ros2_client::Message for ChangeStateResponse {}
+
+    /// A request with no data: rosidl's one-byte member (see [`super::std_srvs`]).
+    #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+    pub struct EmptyRequest {
+        pub structure_needs_at_least_one_member: u8,
+    }
+    impl ros2_client::Message for EmptyRequest {}
+
+    /// [lifecycle_msgs/srv/GetState_Response](https://github.com/ros2/rcl_interfaces/blob/kilted/lifecycle_msgs/srv/GetState.srv)
+    #[derive(Debug, Clone, PartialEq, Eq, Default, Serialize, Deserialize)]
+    pub struct GetStateResponse {
+        pub current_state: State,
+    }
+    impl ros2_client::Message for GetStateResponse {}
+
+    /// [lifecycle_msgs/srv/GetAvailableStates_Response](https://github.com/ros2/rcl_interfaces/blob/kilted/lifecycle_msgs/srv/GetAvailableStates.srv)
+    #[derive(Debug, Clone, PartialEq, Eq, Default, Serialize, Deserialize)]
+    pub struct GetAvailableStatesResponse {
+        pub available_states: Vec<State>,
+    }
+    impl ros2_client::Message for GetAvailableStatesResponse {}
+
+    /// [lifecycle_msgs/srv/GetAvailableTransitions_Response](https://github.com/ros2/rcl_interfaces/blob/kilted/lifecycle_msgs/srv/GetAvailableTransitions.srv)
+    #[derive(Debug, Clone, PartialEq, Eq, Default, Serialize, Deserialize)]
+    pub struct GetAvailableTransitionsResponse {
+        pub available_transitions: Vec<TransitionDescription>,
+    }
+    impl ros2_client::Message for GetAvailableTransitionsResponse {}
+
+    macro_rules! service {
+        ($ty:ident, $name:literal, $req:ty, $resp:ty) => {
+            #[doc = concat!("The service `lifecycle_msgs/srv/", $name, "`.")]
+            #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+            pub struct $ty;
+            impl RosServiceType for $ty {
+                const PACKAGE: &'static str = "lifecycle_msgs";
+                const NAME: &'static str = $name;
+                const TYPE: &'static str = concat!("lifecycle_msgs/srv/", $name);
+                type Request = $req;
+                type Response = $resp;
+            }
+        };
+    }
+    service!(
+        ChangeState,
+        "ChangeState",
+        ChangeStateRequest,
+        ChangeStateResponse
+    );
+    service!(GetState, "GetState", EmptyRequest, GetStateResponse);
+    service!(
+        GetAvailableStates,
+        "GetAvailableStates",
+        EmptyRequest,
+        GetAvailableStatesResponse
+    );
+    service!(
+        GetAvailableTransitions,
+        "GetAvailableTransitions",
+        EmptyRequest,
+        GetAvailableTransitionsResponse
+    );
+}
+
 /// `std_srvs`: `Trigger` and `Empty`.
 ///
 /// An empty message or service part cannot be an empty struct on the wire:

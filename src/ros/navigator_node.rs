@@ -3,10 +3,12 @@
 //! and time.
 
 use super::action::{cancel_target, ActionEndpoints, ActionGoals, RmwRequestId};
+use super::lifecycle::{LifecycleServers, ManagedNode};
 use super::msg::action_msgs::CancelGoalRequest;
 use super::msg::builtin_interfaces::{Duration as RosDuration, Time, TimeExt};
 use super::msg::diagnostic_msgs::{DiagnosticArray, DiagnosticStatus};
 use super::msg::geometry_msgs::{Point, Pose, PoseStamped, Twist, TwistStamped};
+use super::msg::lifecycle_msgs::{ChangeStateRequest, ChangeStateResponse};
 use super::msg::nav2_msgs::{
     NavigateToPose, NavigateToPoseFeedback, NavigateToPoseGoal, NavigateToPoseResult,
 };
@@ -26,6 +28,7 @@ use crate::control::navigator::{
     OdomRejected, ODOM_REPORT_INTERVAL,
 };
 use crate::control::Scenario;
+use crate::lifecycle::{self, Transition};
 use crate::model::critical::CriticalKind;
 use crate::model::obstacle::Superellipse;
 use crate::model::world::World;
@@ -196,6 +199,10 @@ struct NavigatorNode {
     tf_reports: Throttle,
     /// The worst control-cycle lateness since the last `/diagnostics`, s.
     lateness: f64,
+    /// The lifecycle state and `~/transition_event`.
+    managed: ManagedNode,
+    /// The lifecycle services (their request streams are read by [`serve`]).
+    lifecycle: Arc<LifecycleServers>,
 }
 
 impl NavigatorNode {
@@ -531,6 +538,61 @@ impl NavigatorNode {
         self.action.publish_feedback(id, feedback);
     }
 
+    /// Runs lifecycle transition `t`: configure reads the world file again, activate lets
+    /// goals in, deactivate and shutdown stop the robot (a driven goal is aborted), cleanup
+    /// goes back to unconfigured. The reason if it failed.
+    fn transition(&mut self, t: Transition) -> Result<(), String> {
+        let world_file = self.nav.params().world_file.clone();
+        let mut world = None;
+        let r = self.managed.run(t, |t| match t {
+            Transition::Configure => {
+                let path = PathBuf::from(&world_file);
+                let w = World::from_file(&path).map_err(|e| format!("{}: {e}", path.display()))?;
+                world = Some(w);
+                Ok(())
+            }
+            _ => Ok(()),
+        });
+        if let Some(w) = world {
+            self.nav.set_world(w);
+            self.publish_markers();
+            publish_map(
+                &self.out.map,
+                self.nav.world(),
+                self.nav.params(),
+                &self.clock,
+            );
+        }
+        let state = self.managed.state();
+        if state != lifecycle::State::Active {
+            self.pending = None;
+            self.stop();
+        }
+        self.nav
+            .set_inactive((state != lifecycle::State::Active).then(|| state.label()));
+        let msg = match &r {
+            Ok(()) => format!("lifecycle: {} -> {}", t.label(), state.label()),
+            Err(e) => format!("lifecycle: {} failed ({e}); {}", t.label(), state.label()),
+        };
+        let level = if r.is_ok() { Level::Info } else { Level::Warn };
+        report(&self.node, level, &msg);
+        self.show_state();
+        r
+    }
+
+    /// A `~/change_state` request.
+    fn on_change_state(&mut self, req: &ChangeStateRequest) -> ChangeStateResponse {
+        let r = self.managed.requested(req).and_then(|t| self.transition(t));
+        if let Err(e) = &r {
+            report(
+                &self.node,
+                Level::Warn,
+                &format!("change_state refused: {e}"),
+            );
+        }
+        ManagedNode::change_response(&r)
+    }
+
     /// Parameter changes from `ros2 param set`, already validated.
     fn on_parameters(&mut self) {
         let changes: Vec<_> = self.param_rx.try_iter().collect();
@@ -678,6 +740,8 @@ impl NavigatorNode {
         let out = Outputs::new(&mut node, &names, nav.params().stamped_cmd_vel)?;
         let action_name = names.resolve("navigate_to_pose")?;
         let action = Arc::new(NavigateToPoseServer::new(&mut node, &action_name)?);
+        let managed = ManagedNode::new(&mut node, &names)?;
+        let lifecycle = Arc::new(LifecycleServers::new(&mut node, &names)?);
         let spinner = node.spinner().map_err(RosError::dds("spinner"))?;
         tokio::spawn(spinner.spin());
         let p = nav.params();
@@ -716,7 +780,21 @@ impl NavigatorNode {
             prediction: Arc::new(Mutex::new(None)),
             tf_reports: Throttle::new(ODOM_REPORT_INTERVAL),
             lateness: 0.0,
+            managed,
+            lifecycle,
         };
+        n.nav.set_inactive(Some(n.managed.state().label()));
+        if n.nav.params().autostart {
+            for t in [Transition::Configure, Transition::Activate] {
+                n.transition(t).map_err(|e| {
+                    RosError::setting(
+                        "parameter autostart",
+                        true,
+                        format!("{} failed: {e}", t.label()),
+                    )
+                })?;
+            }
+        }
         n.action.publish_statuses(&n.goals);
         n.publish_markers();
         n.show_state();
@@ -749,6 +827,12 @@ pub async fn serve(
     let mut action_goal_stream = Box::pin(action.send_goal.receive_request_stream());
     let mut action_cancel_stream = Box::pin(action.cancel.receive_request_stream());
     let mut result_stream = Box::pin(action.get_result.receive_request_stream());
+    let lc = n.lifecycle.clone();
+    let mut change_stream = Box::pin(lc.change_state.receive_request_stream());
+    let mut get_state_stream = Box::pin(lc.get_state.receive_request_stream());
+    let mut states_stream = Box::pin(lc.get_available_states.receive_request_stream());
+    let mut transitions_stream = Box::pin(lc.get_available_transitions.receive_request_stream());
+    let mut graph_stream = Box::pin(lc.get_transition_graph.receive_request_stream());
     tokio::pin!(shutdown);
     loop {
         tokio::select! {
@@ -803,6 +887,29 @@ pub async fn serve(
                 Ok((q, req)) => n.on_result_request(q, req.goal_id),
                 Err(e) => log::warn!("navigate_to_pose result: {e:?}"),
             },
+            Some(r) = change_stream.next() => match r {
+                Ok((q, req)) => {
+                    let resp = n.on_change_state(&req);
+                    sent("~/change_state", lc.change_state.send_response(q, resp));
+                }
+                Err(e) => log::warn!("~/change_state: {e:?}"),
+            },
+            Some(r) = get_state_stream.next() => match r {
+                Ok((q, _)) => sent("~/get_state", lc.get_state.send_response(q, n.managed.get_state())),
+                Err(e) => log::warn!("~/get_state: {e:?}"),
+            },
+            Some(r) = states_stream.next() => match r {
+                Ok((q, _)) => sent("~/get_available_states", lc.get_available_states.send_response(q, n.managed.get_available_states())),
+                Err(e) => log::warn!("~/get_available_states: {e:?}"),
+            },
+            Some(r) = transitions_stream.next() => match r {
+                Ok((q, _)) => sent("~/get_available_transitions", lc.get_available_transitions.send_response(q, n.managed.get_transitions(false))),
+                Err(e) => log::warn!("~/get_available_transitions: {e:?}"),
+            },
+            Some(r) = graph_stream.next() => match r {
+                Ok((q, _)) => sent("~/get_transition_graph", lc.get_transition_graph.send_response(q, n.managed.get_transitions(true))),
+                Err(e) => log::warn!("~/get_transition_graph: {e:?}"),
+            },
         }
         n.on_parameters();
         n.settle_goals();
@@ -836,6 +943,13 @@ fn publish_map(
     };
     if let Err(e) = map.publish(grid) {
         log::warn!("~/map not sent: {e}");
+    }
+}
+
+/// Logs a response that could not be sent.
+fn sent<E: std::fmt::Display>(what: &str, r: Result<(), E>) {
+    if let Err(e) = r {
+        log::warn!("{what}: response not sent: {e}");
     }
 }
 

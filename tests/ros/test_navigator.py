@@ -445,7 +445,7 @@ def test_parameters_list_get_set_refuse(nodes, peer, tmp_path):
     assert robot.state_now() == "navigating", robot.states()
 
 
-READ_ONLY = {"world_file", "global_frame", "robot_base_frame", "map_resolution", "control_rate", "control_trigger", "stamped_cmd_vel"}
+READ_ONLY = {"world_file", "global_frame", "robot_base_frame", "map_resolution", "autostart", "control_rate", "control_trigger", "stamped_cmd_vel"}
 
 
 def navigator_parameters(nodes, peer):
@@ -533,6 +533,59 @@ def test_the_command_line_launch_ros_writes_with_a_remapped_cmd_vel(nodes, peer)
     assert not peer.node.get_publishers_info_by_topic("/robot1/cmd_vel")
     assert "[DEBUG]" in nav.log_text(), "--log-level debug gave no debug line"
     assert nav.alive()
+
+
+@pytest.mark.time_limit(90)
+def test_lifecycle_as_a_lifecycle_manager_drives_it(nodes, peer):
+    """With autostart false the navigator waits unconfigured and refuses goals; configure and
+    activate (as Nav2's lifecycle_manager calls them) let a goal drive the robot; deactivate stops
+    it; a transition not available is refused; shutdown finalizes. Each transition is on
+    ~/transition_event in its two steps."""
+    from lifecycle_msgs.msg import State, Transition, TransitionEvent
+    from lifecycle_msgs.srv import ChangeState, GetAvailableStates, GetAvailableTransitions, GetState
+
+    nodes.sim_robot(CASE2)
+    nodes.navigator(CASE2, autostart=False)
+    peer.discover(nodes.running_nodes())
+    events = peer.record(TransitionEvent, "/navigator/transition_event", qos_reliable(50))
+    robot = Robot(peer, cmd=True)
+    robot.wait_ready()
+
+    def state():
+        return peer.call(GetState, "/navigator/get_state", GetState.Request()).current_state
+
+    def change(tid=0, label=""):
+        return peer.call(ChangeState, "/navigator/change_state",
+                         ChangeState.Request(transition=Transition(id=tid, label=label))).success
+
+    def available():
+        r = peer.call(GetAvailableTransitions, "/navigator/get_available_transitions",
+                      GetAvailableTransitions.Request())
+        return sorted(t.transition.label for t in r.available_transitions)
+
+    assert (state().id, state().label) == (State.PRIMARY_STATE_UNCONFIGURED, "unconfigured")
+    assert available() == ["configure", "shutdown"]
+    states = peer.call(GetAvailableStates, "/navigator/get_available_states", GetAvailableStates.Request())
+    assert {s.label for s in states.available_states} >= {"unconfigured", "inactive", "active", "finalized"}
+    n = len(robot.state)
+    robot.send_goal(*GOAL0)
+    s = robot.wait_state(lambda s: s.startswith("refused"), 10, since=n)
+    assert "not active (lifecycle state unconfigured)" in s, s
+    assert not change(Transition.TRANSITION_ACTIVATE), "activate from unconfigured succeeded"
+    assert change(Transition.TRANSITION_CONFIGURE)
+    assert state().label == "inactive"
+    assert change(label="activate")
+    assert state().label == "active" and available() == ["deactivate", "shutdown"]
+    drive_to(robot)
+    n_cmd = len(robot.cmd)
+    assert change(Transition.TRANSITION_DEACTIVATE)
+    peer.wait_for(lambda: any(is_zero(c) for c in robot.cmd.since(n_cmd)), 2, "no stop on deactivate")
+    assert robot.wait_state(lambda s: s.startswith("aborted"), 5) == "aborted: the navigator was deactivated"
+    assert change(label="shutdown") and state().label == "finalized"
+    peer.wait_for(lambda: len(events) >= 8, 5, f"transition events: {[(e.transition.label, e.goal_state.label) for e in events.msgs]}")
+    steps = [(e.transition.id, e.start_state.label, e.goal_state.label) for e in events.msgs]
+    assert steps[:2] == [(1, "unconfigured", "configuring"), (10, "configuring", "inactive")], steps
+    assert steps[-2:] == [(6, "inactive", "shuttingdown"), (50, "shuttingdown", "finalized")], steps
 
 
 # ------------------------------------------------------------------------------------------
