@@ -49,7 +49,7 @@ enum Cmd {
         #[command(flatten)]
         node: NodeArgs,
     },
-    /// The ROS 2 simulated robot: cmd_vel in, odom and /tf out.
+    /// The ROS 2 simulated robot: cmd_vel in, odom and tf out.
     SimRobot {
         #[command(flatten)]
         node: NodeArgs,

@@ -9,7 +9,7 @@
 //! | in | `cmd_vel` | `geometry_msgs/Twist` (`TwistStamped` with `stamped_cmd_vel`) | best effort, depth 1 (matches any publisher) |
 //! | in | `initialpose` | `geometry_msgs/PoseWithCovarianceStamped` | reliable, depth 5 |
 //! | out | `odom` | `nav_msgs/Odometry` | reliable, depth 10 |
-//! | out | `/tf` | `tf2_msgs/TFMessage` (`odom_frame` -> `base_frame`) | reliable, depth 100 |
+//! | out | `tf` | `tf2_msgs/TFMessage` (`odom_frame` -> `base_frame`) | reliable, depth 100 |
 //! | out | `~/collision` | `std_msgs/Bool` | reliable, transient local (latched) |
 //! | out | `/clock` | `rosgraph_msgs/Clock` (with `publish_clock`) | reliable, depth 10 |
 //! | service | `~/reset` | `std_srvs/Empty` | |
@@ -17,6 +17,8 @@
 //! Only `linear.x` and `angular.z` of a twist are used; the header of a `TwistStamped` is
 //! not looked at (a command counts from when it arrives). `initialpose` is taken as a pose
 //! in `odom_frame` (its `header.frame_id` is not transformed), and so is `initial_pose`.
+//! `tf` is relative to the namespace (`/robot1/tf` under `--namespace robot1`, as Nav2's
+//! multi-robot bringup remaps it); `/clock` is global.
 //!
 //! # Time
 //!
@@ -149,7 +151,7 @@ impl Pubs {
                 }],
             };
             if let Err(e) = self.tf.publish(tf) {
-                log::warn!("/tf: publish failed: {e:?}");
+                log::warn!("tf: publish failed: {e:?}");
             }
         }
     }
@@ -470,7 +472,7 @@ impl Pubs {
     ) -> Result<Self, RosError> {
         Ok(Pubs {
             odom: publisher(node, &relative_name(ns, "odom")?, reliable(10))?,
-            tf: publisher(node, &relative_name("/", "tf")?, reliable(100))?,
+            tf: publisher(node, &relative_name(ns, "tf")?, reliable(100))?,
             collision: publisher(node, &private_topic(ns, base_name, "collision"), latched())?,
             clock: match publish_clock {
                 true => Some(publisher(

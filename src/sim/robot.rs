@@ -78,7 +78,7 @@ pub struct SimRobotConfig {
     pub odom_frame: String,
     /// `child_frame_id` of odometry, and the child frame of the TF.
     pub base_frame: String,
-    /// Publish `odom_frame` -> `base_frame` on `/tf` with each odometry message.
+    /// Publish `odom_frame` -> `base_frame` on `tf` with each odometry message.
     pub publish_tf: bool,
     /// Own a simulated time and publish `/clock`.
     pub publish_clock: bool,
@@ -146,7 +146,7 @@ impl Parameters for SimRobotConfig {
             Param::new("initial_pose", Check(pose_or_empty), false, "Start pose [x, y, yaw] (m, m, rad) in odom_frame, also where ~/reset returns to; [] = the world file's start, else [0, 0, 0]. Changing it moves the robot only at the next reset.", |s: &S| &s.initial_pose, |s| &mut s.initial_pose),
             Param::new("odom_frame", Check(frame_id), false, "header.frame_id of odom and the parent frame of the TF.", |s: &S| &s.odom_frame, |s| &mut s.odom_frame),
             Param::new("base_frame", Check(frame_id), false, "child_frame_id of odom and the child frame of the TF.", |s: &S| &s.base_frame, |s| &mut s.base_frame),
-            Param::new("publish_tf", Any, false, "Publish odom_frame -> base_frame on /tf with each odometry message.", |s: &S| &s.publish_tf, |s| &mut s.publish_tf),
+            Param::new("publish_tf", Any, false, "Publish odom_frame -> base_frame on tf (relative to the namespace) with each odometry message.", |s: &S| &s.publish_tf, |s| &mut s.publish_tf),
             Param::new("publish_clock", Any, true, "Own a simulated time starting at 0 and publish it on /clock (rosgraph_msgs/Clock); other nodes then need use_sim_time. The sim robot itself ignores use_sim_time.", |s: &S| &s.publish_clock, |s| &mut s.publish_clock),
             Param::new("speed_factor", Positive, true, "With publish_clock: simulated seconds per wall-clock second (> 0).", |s: &S| &s.speed_factor, |s| &mut s.speed_factor),
         ];

@@ -369,7 +369,7 @@ NODE_ENDPOINTS = {
                   ("pub", "navigator/plan"), ("pub", "cmd_vel"), ("sub", "odom"), ("sub", "goal_pose"),
                   ("pub", "/rosout")],
     "sim_robot": [("pub", "odom"), ("pub", "sim_robot/collision"), ("sub", "cmd_vel"), ("sub", "initialpose"),
-                  ("pub", "/tf"), ("pub", "/rosout")],
+                  ("pub", "tf"), ("pub", "/rosout")],
 }
 
 
