@@ -19,9 +19,11 @@
     odom_drop_rate: 0.0       # probability that an odom message (and its tf) is not sent
     cmd_vel_timeout: 1.0      # s of ROS time: the robot stops when no cmd_vel arrived for this long
     stamped_cmd_vel: false    # (read-only) cmd_vel as geometry_msgs/TwistStamped (Nav2 from Kilted) instead of Twist
-    initial_pose: []          # [x, y, yaw] (m, m, rad) in odom_frame, also the target of ~/reset; [] = the world's start, else [0, 0, 0]
-    odom_frame: odom          # header.frame_id of odom; parent frame of the TF
-    base_frame: base_link     # child_frame_id of odom; child frame of the TF
+    initial_pose: []          # [x, y, yaw] (m, m, rad) in map_frame (odom starts there too), also the target of ~/reset; [] = the world's start, else [0, 0, 0]
+    odom_frame: odom          # header.frame_id of odom; parent frame of the TF (after frame_prefix)
+    base_frame: base_link     # child_frame_id of odom; child frame of the TF (after frame_prefix)
     publish_tf: true          # publish odom_frame -> base_frame on tf (relative: /robot1/tf under --namespace robot1)
+    map_frame: map            # the world's frame (obstacles, true pose); map_frame -> odom_frame on tf with each odom message, identity at start; "" = none
+    frame_prefix: ""          # put before odom_frame and base_frame in odom and tf (e.g. robot1/); not before map_frame
     publish_clock: false      # (read-only) own a simulated time from 0 and publish /clock (others then need use_sim_time)
     speed_factor: 1.0         # (read-only) with publish_clock: simulated seconds per wall-clock second, > 0

@@ -8,17 +8,28 @@
 //! |---|---|---|---|
 //! | in | `cmd_vel` | `geometry_msgs/Twist` (`TwistStamped` with `stamped_cmd_vel`) | best effort, depth 1 (matches any publisher) |
 //! | in | `initialpose` | `geometry_msgs/PoseWithCovarianceStamped` | reliable, depth 5 |
-//! | out | `odom` | `nav_msgs/Odometry` | reliable, depth 10 |
-//! | out | `tf` | `tf2_msgs/TFMessage` (`odom_frame` -> `base_frame`) | reliable, depth 100 |
+//! | out | `odom` | `nav_msgs/Odometry` (pose in `odom_frame`) | reliable, depth 10 |
+//! | out | `tf` | `tf2_msgs/TFMessage` (`map_frame` -> `odom_frame`, `odom_frame` -> `base_frame`) | reliable, depth 100 |
 //! | out | `~/collision` | `std_msgs/Bool` | reliable, transient local (latched) |
 //! | out | `/clock` | `rosgraph_msgs/Clock` (with `publish_clock`) | reliable, depth 10 |
 //! | service | `~/reset` | `std_srvs/Empty` | |
 //!
 //! Only `linear.x` and `angular.z` of a twist are used; the header of a `TwistStamped` is
-//! not looked at (a command counts from when it arrives). `initialpose` is taken as a pose
-//! in `odom_frame` (its `header.frame_id` is not transformed), and so is `initial_pose`.
+//! not looked at (a command counts from when it arrives).
+//!
+//! # Frames (REP-105)
+//!
 //! `tf` is relative to the namespace (`/robot1/tf` under `--namespace robot1`, as Nav2's
-//! multi-robot bringup remaps it); `/clock` is global.
+//! multi-robot bringup remaps it); `/clock` is global. The world file, contact and the true
+//! pose are in `map_frame`; the node keeps map -> odom (the identity at start and after
+//! `~/reset`) and publishes it on `tf` with every odometry message, at its stamp, unless
+//! `map_frame` is empty; odometry and `odom_frame` -> `base_frame` are the pose in odom,
+//! (map -> odom)⁻¹ ∘ the true pose, with the profile's noise. `frame_prefix` goes before
+//! `odom_frame` and `base_frame` in all that is published (not before `map_frame`).
+//! `initialpose` in `odom_frame` (prefixed) or with an empty frame teleports the robot there;
+//! in `map_frame` it sets the true pose and moves map -> odom so that odometry does not jump;
+//! in any other frame it is refused with a warning. `initial_pose` is a pose in `map_frame`.
+//! The bookkeeping is [`Physics`]'.
 //!
 //! # Time
 //!
@@ -61,7 +72,7 @@ use crate::ros::{
 };
 use crate::sim::base::RobotProfile;
 use crate::sim::physics::{nanos, secs, Event, Physics};
-use crate::sim::robot::{show_pose, SimRobot, SimRobotConfig};
+use crate::sim::robot::{show_pose, Frames, PlacementFrame, SimRobot, SimRobotConfig};
 use crate::throttle::Throttle;
 use crate::State;
 use futures::StreamExt;
@@ -73,7 +84,7 @@ use ros2_client::{
 };
 use std::path::Path;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::{mpsc, Arc};
+use std::sync::{mpsc, Arc, Mutex};
 use std::time::Duration;
 use tokio::task::JoinHandle;
 use tokio::time::MissedTickBehavior;
@@ -109,10 +120,21 @@ fn wall_ns(clock: &RosClock) -> i64 {
 
 /// Frames and switches that may change at run time.
 struct Output {
-    odom_frame: String,
-    base_frame: String,
+    frames: Frames,
     publish_tf: bool,
     collided: bool,
+}
+
+/// A planar transform as a `geometry_msgs/TransformStamped`.
+fn transform(stamp: Time, parent: &str, child: &str, z: &State) -> TransformStamped {
+    TransformStamped {
+        header: Header::new(stamp, parent.to_string()),
+        child_frame_id: child.to_string(),
+        transform: Transform {
+            translation: Vector3::new(z.x, z.y, 0.0),
+            rotation: Quaternion::from_yaw(z.z),
+        },
+    }
 }
 
 struct Pubs {
@@ -123,10 +145,12 @@ struct Pubs {
 }
 
 impl Pubs {
-    fn odom(&self, out: &Output, stamp: Time, pose: &State, u: &Vector2<f64>) {
+    /// Odometry, and on `tf` map -> odom and odom -> base (as configured), all at `stamp`.
+    fn odom(&self, out: &Output, stamp: Time, pose: &State, u: &Vector2<f64>, map_to_odom: &State) {
+        let f = &out.frames;
         let msg = Odometry {
-            header: Header::new(stamp, out.odom_frame.clone()),
-            child_frame_id: out.base_frame.clone(),
+            header: Header::new(stamp, f.odom.clone()),
+            child_frame_id: f.base.clone(),
             pose: PoseWithCovariance {
                 pose: Pose::planar(pose.x, pose.y, pose.z),
                 covariance: [0.0; 36],
@@ -139,18 +163,15 @@ impl Pubs {
         if let Err(e) = self.odom.publish(msg) {
             log::warn!("odom: publish failed: {e:?}");
         }
+        let mut transforms = Vec::with_capacity(2);
+        if let Some(map) = &f.map {
+            transforms.push(transform(stamp, map, &f.odom, map_to_odom));
+        }
         if out.publish_tf {
-            let tf = TFMessage {
-                transforms: vec![TransformStamped {
-                    header: Header::new(stamp, out.odom_frame.clone()),
-                    child_frame_id: out.base_frame.clone(),
-                    transform: Transform {
-                        translation: Vector3::new(pose.x, pose.y, 0.0),
-                        rotation: Quaternion::from_yaw(pose.z),
-                    },
-                }],
-            };
-            if let Err(e) = self.tf.publish(tf) {
+            transforms.push(transform(stamp, &f.odom, &f.base, pose));
+        }
+        if !transforms.is_empty() {
+            if let Err(e) = self.tf.publish(TFMessage { transforms }) {
                 log::warn!("tf: publish failed: {e:?}");
             }
         }
@@ -178,6 +199,7 @@ pub struct SimRobotSetup {
     base_name: String,
     fqn: String,
     config: SimRobotConfig,
+    applied: Arc<Mutex<SimRobotConfig>>,
     world: Option<World>,
     start: State,
     robot: SimRobot,
@@ -207,6 +229,7 @@ pub fn configure(args: &NodeArgs) -> Result<SimRobotSetup, RosError> {
             ),
         ));
     }
+    config.frames()?;
     let world = match config.world_file.as_str() {
         "" => None,
         f => Some(World::from_file(Path::new(f)).map_err(RosError::world(Path::new(f)))?),
@@ -221,12 +244,28 @@ pub fn configure(args: &NodeArgs) -> Result<SimRobotSetup, RosError> {
     })?;
 
     // Parameter callbacks run in ros2-client's spinner task, also for the declared values at
-    // node creation (`started` is false then). A new initial_pose must be a free placement.
+    // node creation (`started` is false then). A new initial_pose must be a free placement;
+    // a frame must stay apart from the others as the node has them (`applied`).
     let started = Arc::new(AtomicBool::new(false));
+    let applied = Arc::new(Mutex::new(config.clone()));
     let also = {
         let proto = robot.clone();
         let world_start = world.as_ref().and_then(|w| w.start);
+        let applied = applied.clone();
         move |name: &str, v: &ParameterValue| {
+            if FRAME_PARAMS.contains(&name) {
+                let mut c = applied.lock().unwrap_or_else(|e| e.into_inner()).clone();
+                params::apply(&mut c, &[(name.to_string(), v.clone())])?;
+                return match c.frames() {
+                    Ok(_) => Ok(()),
+                    Err(ParamError::Rule { rule, .. }) => Err(ParamError::Rule {
+                        name: name.into(),
+                        value: params::from_ros(v).unwrap_or(Value::Text(String::new())),
+                        rule,
+                    }),
+                    Err(e) => Err(e),
+                };
+            }
             if name != "initial_pose" {
                 return Ok(());
             }
@@ -254,6 +293,7 @@ pub fn configure(args: &NodeArgs) -> Result<SimRobotSetup, RosError> {
         base_name: args.node_name.clone(),
         fqn,
         config,
+        applied,
         world,
         start,
         robot,
@@ -263,6 +303,9 @@ pub fn configure(args: &NodeArgs) -> Result<SimRobotSetup, RosError> {
         use_sim_time,
     })
 }
+
+/// The parameters that name frames.
+const FRAME_PARAMS: [&str; 4] = ["odom_frame", "base_frame", "map_frame", "frame_prefix"];
 
 /// Runs the `sim_robot` node until Ctrl-C / SIGTERM.
 pub async fn run(args: NodeArgs) -> Result<(), RosError> {
@@ -279,6 +322,8 @@ struct SimRobotNode {
     timebase: Timebase,
     phys: Physics,
     config: SimRobotConfig,
+    /// The parameters as applied, for the checks of the next change.
+    applied: Arc<Mutex<SimRobotConfig>>,
     world: Option<World>,
     events: Vec<Event>,
     nan_warn: Throttle,
@@ -299,15 +344,24 @@ impl SimRobotNode {
         self.phys.advance(to, &mut self.events);
         for e in std::mem::take(&mut self.events) {
             match e {
-                Event::Odom { t, pose, velocity } => {
-                    self.pubs
-                        .odom(&self.out, self.timebase.stamp(t), &pose, &velocity)
-                }
+                Event::Odom {
+                    t,
+                    pose,
+                    velocity,
+                    map_to_odom,
+                } => self.pubs.odom(
+                    &self.out,
+                    self.timebase.stamp(t),
+                    &pose,
+                    &velocity,
+                    &map_to_odom,
+                ),
                 Event::Contact { contact, .. } => {
                     let msg = format!(
-                        "contact with obstacle '{}' at {}: the robot stopped there; publish initialpose or call ~/reset to move it",
+                        "contact with obstacle '{}' at {}{}: the robot stopped there; publish initialpose or call ~/reset to move it",
                         contact.obstacle,
-                        show_pose(&contact.pose)
+                        show_pose(&contact.pose),
+                        self.in_map()
                     );
                     report(&self.node, Level::Warn, &msg);
                     if !self.out.collided {
@@ -319,11 +373,19 @@ impl SimRobotNode {
         }
     }
 
-    /// Brings the physics up to now, then moves the robot to `z` (initialpose, ~/reset),
-    /// clearing a contact.
-    fn teleport(&mut self, z: State) {
+    /// " in 'map'" for a true pose, where there is a map frame.
+    fn in_map(&self) -> String {
+        match &self.out.frames.map {
+            Some(m) => format!(" in '{m}'"),
+            None => String::new(),
+        }
+    }
+
+    /// Brings the physics up to now, then moves the robot (initialpose, ~/reset), clearing a
+    /// contact.
+    fn teleport(&mut self, place: impl FnOnce(&mut Physics)) {
         self.advance(self.now());
-        self.phys.teleport(z);
+        place(&mut self.phys);
         if self.out.collided {
             self.out.collided = false;
             self.pubs.collision(false);
@@ -348,6 +410,7 @@ impl SimRobotNode {
                 report(&self.node, Level::Warn, &e.to_string());
                 continue;
             }
+            *self.applied.lock().unwrap_or_else(|e| e.into_inner()) = self.config.clone();
             let c = &self.config;
             match name.as_str() {
                 n if RobotProfile::params().iter().any(|p| p.name == n) => {
@@ -356,8 +419,14 @@ impl SimRobotNode {
                 "cmd_vel_timeout" => {
                     self.phys.robot.params.cmd_vel_timeout = c.robot.cmd_vel_timeout
                 }
-                "odom_frame" => self.out.odom_frame = c.odom_frame.clone(),
-                "base_frame" => self.out.base_frame = c.base_frame.clone(),
+                n if FRAME_PARAMS.contains(&n) => match c.frames() {
+                    Ok(f) => self.out.frames = f,
+                    Err(e) => {
+                        // Checked when set; kept as published so that tf stays a tree.
+                        report(&self.node, Level::Warn, &format!("{e}; the frames stay"));
+                        continue;
+                    }
+                },
                 "publish_tf" => self.out.publish_tf = c.publish_tf,
                 "initial_pose" => {}
                 _ => continue,
@@ -389,37 +458,58 @@ impl SimRobotNode {
         }
     }
 
-    /// `initialpose`: a teleport, unless the pose is in an obstacle.
+    /// `initialpose`: in the odometry frame (or none) a teleport, in the map frame the true
+    /// pose with map -> odom following; refused in another frame or in an obstacle.
     fn on_initialpose(&mut self, p: &PoseWithCovarianceStamped) {
         let pose = &p.pose.pose;
         let z = State::new(pose.position.x, pose.position.y, pose.orientation.yaw());
-        let frame = &p.header.frame_id;
-        let frame_note = if !frame.is_empty() && *frame != self.out.odom_frame {
-            format!(" (given in '{frame}', taken as '{}')", self.out.odom_frame)
-        } else {
-            String::new()
-        };
-        match self.phys.robot.check_placement("initialpose", &z) {
-            Ok(()) => {
-                self.teleport(z);
-                report(
-                    &self.node,
-                    Level::Info,
-                    &format!("initialpose: teleported to {}{frame_note}", show_pose(&z)),
+        let frames = &self.out.frames;
+        let frame = match frames.placement(&p.header.frame_id) {
+            Ok(f) => f,
+            Err(e) => {
+                let msg = format!(
+                    "{e}: refused, the robot stays at {}{}",
+                    show_pose(&self.phys.robot.pose()),
+                    self.in_map()
                 );
+                report(&self.node, Level::Warn, &msg);
+                return;
             }
-            Err(e) => report(
-                &self.node,
-                Level::Warn,
-                &format!("{e}{frame_note}: refused"),
-            ),
+        };
+        let name = match frame {
+            PlacementFrame::Odom => frames.odom.clone(),
+            PlacementFrame::Map => frames.map.clone().unwrap_or_default(),
+        };
+        let truth = self.phys.true_pose(frame, &z);
+        let at = match (frame, &frames.map) {
+            (PlacementFrame::Odom, Some(m)) => format!(", {} in '{m}'", show_pose(&truth)),
+            _ => String::new(),
+        };
+        if let Err(e) = self.phys.robot.check_placement("initialpose", &truth) {
+            let msg = format!("{e}{}: refused", self.in_map());
+            report(&self.node, Level::Warn, &msg);
+            return;
         }
+        self.teleport(|phys| phys.place(frame, &z));
+        let msg = match frame {
+            PlacementFrame::Odom => {
+                format!("initialpose in '{name}': teleported to {}{at}", show_pose(&z))
+            }
+            PlacementFrame::Map => format!(
+                "initialpose in '{name}': the robot is at {}, odometry goes on at {}; {name} -> {} is now {}",
+                show_pose(&z),
+                show_pose(&self.phys.odom_pose()),
+                self.out.frames.odom,
+                show_pose(&self.phys.map_to_odom())
+            ),
+        };
+        report(&self.node, Level::Info, &msg);
     }
 
-    /// `~/reset`: back at the initial pose.
+    /// `~/reset`: back at the initial pose, map -> odom the identity.
     fn on_reset(&mut self) {
         let z = self.config.initial_pose(self.world.as_ref());
-        self.teleport(z);
+        self.teleport(|phys| phys.reset(&z));
         report(
             &self.node,
             Level::Info,
@@ -574,6 +664,7 @@ impl SimRobotNode {
             base_name,
             fqn,
             config,
+            applied,
             world,
             start,
             robot,
@@ -596,8 +687,7 @@ impl SimRobotNode {
         let (timebase, mut tick, skip_stale_odom) = timebase(&config);
         tick.tick().await; // the first tick is immediate
         let out = Output {
-            odom_frame: config.odom_frame.clone(),
-            base_frame: config.base_frame.clone(),
+            frames: config.frames()?,
             publish_tf: config.publish_tf,
             collided: false,
         };
@@ -616,6 +706,7 @@ impl SimRobotNode {
             timebase,
             phys,
             config,
+            applied,
             world,
             events: Vec::new(),
             nan_warn: Throttle::new(2.0),
@@ -632,8 +723,9 @@ impl SimRobotNode {
     async fn stop(mut self, spin_task: SpinTask) {
         self.advance(self.now());
         let msg = format!(
-            "shutting down at {} after {:.3} s of ROS time",
+            "shutting down at {}{} after {:.3} s of ROS time",
             show_pose(&self.phys.robot.pose()),
+            self.in_map(),
             secs(self.phys.t)
         );
         report(&self.node, Level::Info, &msg);
@@ -648,13 +740,17 @@ impl SimRobotNode {
     /// The start-up log lines.
     fn report_start(&self, start: &State, use_sim_time: bool) {
         let c = &self.config;
+        let f = &self.out.frames;
         let msg = format!(
-            "simulating at {} in {}; physics {} Hz, odom {} Hz; cmd_vel as {}; {}",
+            "simulating at {} in {}; frames {}{} -> {}; physics {} Hz, odom {} Hz; cmd_vel as {}; {}",
             show_pose(start),
             match &self.world {
                 Some(w) => format!("world '{}' ({})", w.name, c.world_file),
                 None => "free space (no world file)".into(),
             },
+            f.map.as_ref().map_or(String::new(), |m| format!("{m} -> ")),
+            f.odom,
+            f.base,
             c.physics_rate,
             c.odom_rate,
             if c.stamped_cmd_vel {

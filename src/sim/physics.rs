@@ -1,11 +1,17 @@
 //! The simulated robot on a time axis of integer nanoseconds: substeps split where odometry
 //! is due and where a held command times out, so the pose follows the closed-form arcs of the
 //! commands exactly and odometry stamps fall on their grid.
+//!
+//! Frames (REP-105): the world, its obstacles and the true pose are in the map frame; the
+//! odometry reports the pose in the odometry frame, which lies at map -> odom in the map
+//! (identity at the start). A teleport in the odometry frame moves the robot and its odometry;
+//! a placement in the map frame moves the robot and map -> odom together, so the odometry
+//! does not jump.
 
 use crate::sim::base::{Odometry, RobotProfile};
-use crate::sim::robot::{Contact, RobotError, SimRobot};
+use crate::sim::robot::{Contact, PlacementFrame, RobotError, SimRobot};
 use crate::State;
-use nalgebra::Vector2;
+use nalgebra::{Rotation2, Vector2};
 
 /// Nanoseconds per second.
 pub const NS: i64 = 1_000_000_000;
@@ -20,6 +26,19 @@ pub fn nanos(s: f64) -> i64 {
     (s * 1e9).round() as i64
 }
 
+/// The planar transform `a` ∘ `b` (x, y, yaw): `b` given in the frame `a` places, in `a`'s
+/// parent frame. Headings add (not wrapped).
+pub fn compose(a: &State, b: &State) -> State {
+    let p = Rotation2::new(a.z) * Vector2::new(b.x, b.y);
+    State::new(a.x + p.x, a.y + p.y, a.z + b.z)
+}
+
+/// The inverse of the planar transform `a`: `compose(a, inverse(a))` is the identity.
+pub fn inverse(a: &State) -> State {
+    let p = Rotation2::new(-a.z) * Vector2::new(a.x, a.y);
+    State::new(-p.x, -p.y, -a.z)
+}
+
 /// What the physics asks the node to publish.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Event {
@@ -27,11 +46,13 @@ pub enum Event {
     Odom {
         /// The sample's stamp, ns since the origin, on the grid k / `odom_rate`.
         t: i64,
-        /// The pose at `t` as the odometry measures it (m, m, rad; heading continuous): the
-        /// true pose with the profile's noise.
+        /// The pose at `t` in the odometry frame as the odometry measures it (m, m, rad;
+        /// heading continuous): (map -> odom)⁻¹ ∘ the true pose, with the profile's noise.
         pose: State,
         /// (v, ω) in force at `t`, m/s and rad/s.
         velocity: Vector2<f64>,
+        /// map -> odom at `t` (x, y, yaw).
+        map_to_odom: State,
     },
     /// The robot touched an obstacle in the substep starting at `t`.
     Contact {
@@ -60,6 +81,8 @@ pub struct Physics {
     cmd: Option<(i64, f64, f64)>,
     /// The odometry's noise and drops.
     odometry: Odometry,
+    /// map -> odom: where the odometry frame lies in the map (x, y, yaw).
+    map_to_odom: State,
 }
 
 impl Physics {
@@ -77,6 +100,7 @@ impl Physics {
             odom_k: 0,
             skip_stale_odom,
             cmd: None,
+            map_to_odom: State::zeros(),
         }
     }
 
@@ -99,11 +123,12 @@ impl Physics {
         }
         loop {
             if self.odom_time(self.odom_k) == self.t {
-                if let Some(pose) = self.odometry.measure(&self.robot.pose()) {
+                if let Some(pose) = self.odometry.measure(&self.odom_pose()) {
                     out.push(Event::Odom {
                         t: self.t,
                         pose,
                         velocity: self.robot.velocity(secs(self.t)),
+                        map_to_odom: self.map_to_odom,
                     });
                 }
                 self.odom_k += 1;
@@ -147,8 +172,45 @@ impl Physics {
         self.odometry = Odometry::new(self.robot.params.profile, seed);
     }
 
-    /// Puts the robot at `pose` (m, m, rad): the command in force and any contact are dropped.
-    pub fn teleport(&mut self, pose: State) {
+    /// map -> odom (x, y, yaw).
+    pub fn map_to_odom(&self) -> State {
+        self.map_to_odom
+    }
+
+    /// The true pose in the odometry frame, without the odometry's noise.
+    pub fn odom_pose(&self) -> State {
+        compose(&inverse(&self.map_to_odom), &self.robot.pose())
+    }
+
+    /// The true pose (in the map) of the pose `z` given in `frame`.
+    pub fn true_pose(&self, frame: PlacementFrame, z: &State) -> State {
+        match frame {
+            PlacementFrame::Odom => compose(&self.map_to_odom, z),
+            PlacementFrame::Map => *z,
+        }
+    }
+
+    /// Puts the robot at `z` given in `frame` (check [`true_pose`](Self::true_pose) first):
+    /// in the odometry frame the odometry jumps to `z`; in the map frame map -> odom becomes
+    /// `z` ∘ (odometry pose)⁻¹, so the odometry stays where it was. The command in force and
+    /// any contact are dropped.
+    pub fn place(&mut self, frame: PlacementFrame, z: &State) {
+        let truth = self.true_pose(frame, z);
+        if frame == PlacementFrame::Map {
+            self.map_to_odom = compose(z, &inverse(&self.odom_pose()));
+        }
+        self.teleport(truth);
+    }
+
+    /// Back to the start (`~/reset`): map -> odom the identity, the robot at `z` in both.
+    pub fn reset(&mut self, z: &State) {
+        self.map_to_odom = State::zeros();
+        self.teleport(*z);
+    }
+
+    /// Puts the robot at the true pose `pose` (m, m, rad): the command in force and any
+    /// contact are dropped.
+    fn teleport(&mut self, pose: State) {
         self.robot.teleport(pose);
         self.cmd = None;
     }
@@ -196,7 +258,10 @@ mod tests {
         assert_eq!(stamps, (0..=26).map(|k| k * 20_000_000).collect::<Vec<_>>());
         // Each sample has the pose on the arc at its stamp.
         for e in &ev {
-            if let Event::Odom { t, pose, velocity } = e {
+            if let Event::Odom {
+                t, pose, velocity, ..
+            } = e
+            {
                 let s = (secs(*t) - 0.0123).max(0.0);
                 let u = if secs(*t) >= 0.0123 {
                     Vector2::new(0.5, 0.4)
@@ -301,5 +366,149 @@ mod tests {
             "{:?}",
             p.robot.pose()
         );
+    }
+
+    /// The odometry samples of `ev`: (stamp, pose in odom, map -> odom).
+    fn odom_samples(ev: &[Event]) -> Vec<(i64, State, State)> {
+        ev.iter()
+            .filter_map(|e| match e {
+                Event::Odom {
+                    t,
+                    pose,
+                    map_to_odom,
+                    ..
+                } => Some((*t, *pose, *map_to_odom)),
+                _ => None,
+            })
+            .collect()
+    }
+
+    #[test]
+    fn planar_transforms_compose_in_order_and_invert() {
+        use std::f64::consts::FRAC_PI_2;
+        let t = State::new(1.0, 2.0, FRAC_PI_2);
+        let q = State::new(1.0, 0.0, 0.25);
+        // q's x axis is t's y axis: one step along it from (1, 2).
+        let c = compose(&t, &q);
+        assert!(
+            (c - State::new(1.0, 3.0, FRAC_PI_2 + 0.25)).norm() < 1e-12,
+            "{c:?}"
+        );
+        assert!((compose(&q, &t) - State::new(2.0, 2.0, FRAC_PI_2 + 0.25)).norm() > 0.5);
+        assert!(compose(&t, &inverse(&t)).norm() < 1e-12);
+        assert!(compose(&inverse(&t), &t).norm() < 1e-12);
+        assert!((compose(&inverse(&t), &c) - q).norm() < 1e-12);
+    }
+
+    #[test]
+    fn odometry_is_continuous_across_an_initialpose_in_map() {
+        let mut p = phys(200.0, 50.0, false);
+        let mut ev = Vec::new();
+        p.command(0.5, 0.4).unwrap();
+        p.advance(nanos(1.0), &mut ev);
+        let before = p.odom_pose();
+        assert_eq!(
+            before,
+            p.robot.pose(),
+            "map -> odom is the identity at the start"
+        );
+        assert!(odom_samples(&ev).iter().all(|s| s.2 == State::zeros()));
+
+        let want = State::new(-2.0, 3.0, 2.5);
+        p.place(PlacementFrame::Map, &want);
+        assert_eq!(p.robot.pose(), want);
+        assert!(
+            (p.odom_pose() - before).norm() < 1e-12,
+            "the odometry jumped"
+        );
+        let t = p.map_to_odom();
+        assert!((compose(&t, &p.odom_pose()) - want).norm() < 1e-12);
+        assert!((t.z - (2.5 - 0.4)).abs() < 1e-12, "{t:?}");
+
+        // The next samples: the odometry where it was (the command is dropped), the new map -> odom.
+        ev.clear();
+        p.advance(nanos(1.1), &mut ev);
+        let s = odom_samples(&ev);
+        assert_eq!(s.len(), 5);
+        assert!(s
+            .iter()
+            .all(|(_, z, m)| (z - before).norm() < 1e-12 && *m == t));
+
+        // Driving on: the same body motion in both frames, from where each was.
+        let u = Vector2::new(0.3, -0.2);
+        p.command(u.x, u.y).unwrap();
+        p.advance(nanos(1.6), &mut ev);
+        assert!((p.odom_pose() - arc(&before, &u, 0.5)).norm() < 1e-9);
+        assert!((p.robot.pose() - arc(&want, &u, 0.5)).norm() < 1e-9);
+    }
+
+    #[test]
+    fn an_initialpose_in_odom_teleports_through_a_rotated_map_to_odom() {
+        use std::f64::consts::FRAC_PI_2;
+        let mut p = phys(200.0, 50.0, false);
+        let t = State::new(1.0, 2.0, FRAC_PI_2);
+        p.place(PlacementFrame::Map, &t); // from the odometry's origin: map -> odom = t
+        assert!((p.map_to_odom() - t).norm() < 1e-12);
+
+        let q = State::new(1.0, 0.0, 0.25);
+        let truth = State::new(1.0, 3.0, FRAC_PI_2 + 0.25);
+        assert!((p.true_pose(PlacementFrame::Odom, &q) - truth).norm() < 1e-12);
+        p.place(PlacementFrame::Odom, &q);
+        assert!(
+            (p.robot.pose() - truth).norm() < 1e-12,
+            "{:?}",
+            p.robot.pose()
+        );
+        assert!(
+            (p.map_to_odom() - t).norm() < 1e-12,
+            "a teleport in odom moved map -> odom"
+        );
+        let mut ev = Vec::new();
+        p.advance(nanos(0.1), &mut ev);
+        let s = odom_samples(&ev);
+        assert!(!s.is_empty());
+        assert!(s
+            .iter()
+            .all(|(_, z, m)| (z - q).norm() < 1e-12 && (m - t).norm() < 1e-12));
+
+        // ~/reset: back to the start, map -> odom the identity again.
+        let z0 = State::new(0.5, -0.5, 0.1);
+        p.reset(&z0);
+        assert_eq!(
+            (p.map_to_odom(), p.robot.pose(), p.odom_pose()),
+            (State::zeros(), z0, z0)
+        );
+    }
+
+    #[test]
+    fn contact_is_judged_on_the_true_pose_in_the_map() {
+        let w = World::from_yaml(include_str!("../../config/worlds/case1.yaml")).unwrap();
+        let start = w.start.unwrap(); // (-3.85, 0, 0), facing the pillar O1 around (-1.5, 0)
+        let mut p = Physics::new(
+            SimRobot::new(RobotParams::default(), start, Some(&w)),
+            200.0,
+            50.0,
+            false,
+        );
+        // The robot is 1.5 m further left in the map than its odometry says.
+        p.place(PlacementFrame::Map, &State::new(-3.85, 1.5, 0.0));
+        assert!((p.map_to_odom() - State::new(0.0, 1.5, 0.0)).norm() < 1e-12);
+        // A placement in odom: free where the odometry puts it, in O1 in the map.
+        let q = State::new(-1.5, -1.5, 0.0);
+        assert!(p.robot.check_placement("x", &q).is_ok());
+        let truth = p.true_pose(PlacementFrame::Odom, &q);
+        let e = p.robot.check_placement("initialpose", &truth).unwrap_err();
+        assert!(
+            matches!(&e, RobotError::PoseInObstacle { obstacle, .. } if obstacle == "O1"),
+            "{e}"
+        );
+        // Driving 3 m along +x passes O1 in the map, though the odometry's path crosses it.
+        let mut ev = Vec::new();
+        p.robot.params.cmd_vel_timeout = 10.0;
+        p.command(1.0, 0.0).unwrap();
+        p.advance(nanos(3.0), &mut ev);
+        assert!(!ev.iter().any(|e| matches!(e, Event::Contact { .. })));
+        assert!((p.odom_pose() - State::new(-0.85, 0.0, 0.0)).norm() < 1e-9);
+        assert!(p.robot.touching(&p.odom_pose()).is_some());
     }
 }

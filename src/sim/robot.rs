@@ -1,10 +1,10 @@
 //! The simulated robot's logic without ROS: a unicycle with speed limits, a command timeout,
-//! teleports, and contact with obstacles.
+//! teleports, contact with obstacles, and the frames it publishes.
 
 use crate::model::obstacle::{Side, Superellipse};
 use crate::model::unicycle::arc;
 use crate::model::world::World;
-use crate::params::{Param, Parameters, Rule, RuleBroken, Value};
+use crate::params::{Param, ParamError, Parameters, Rule, RuleBroken, Value};
 use crate::sim::base::{Base, RobotProfile};
 use crate::State;
 use nalgebra::{Point2, Vector2};
@@ -38,6 +38,19 @@ pub enum RobotError {
         pose: State,
         /// The obstacle's name.
         obstacle: String,
+    },
+    /// A placement in a frame that is neither the odometry's nor the map's.
+    #[error("initialpose header.frame_id '{frame}' is neither '{odom}' (or empty){}", match map {
+        Some(m) => format!(" nor '{m}'"),
+        None => " (map_frame is empty: there is no map frame)".into(),
+    })]
+    FrameUnknown {
+        /// The frame given.
+        frame: String,
+        /// The odometry frame (with `frame_prefix`).
+        odom: String,
+        /// The map frame, if there is one.
+        map: Option<String>,
     },
 }
 
@@ -80,6 +93,10 @@ pub struct SimRobotConfig {
     pub base_frame: String,
     /// Publish `odom_frame` -> `base_frame` on `tf` with each odometry message.
     pub publish_tf: bool,
+    /// The world's frame, parent of `odom_frame` on `tf`; empty: none.
+    pub map_frame: String,
+    /// Put before `odom_frame` and `base_frame` in everything published.
+    pub frame_prefix: String,
     /// Own a simulated time and publish `/clock`.
     pub publish_clock: bool,
     /// Simulated seconds per wall-clock second, with `publish_clock`.
@@ -98,6 +115,8 @@ impl Default for SimRobotConfig {
             odom_frame: "odom".into(),
             base_frame: "base_link".into(),
             publish_tf: true,
+            map_frame: "map".into(),
+            frame_prefix: String::new(),
             publish_clock: false,
             speed_factor: 1.0,
         }
@@ -115,6 +134,22 @@ fn frame_id(v: &Value) -> Result<(), RuleBroken> {
             Err("must not contain whitespace".into())
         }
         _ => Ok(()),
+    }
+}
+
+/// Empty, or a frame id.
+fn frame_id_or_empty(v: &Value) -> Result<(), RuleBroken> {
+    match v {
+        Value::Text(s) if s.is_empty() => Ok(()),
+        _ => frame_id(v).map_err(|e| RuleBroken(format!("{e} (empty: no map frame)"))),
+    }
+}
+
+/// Empty, or the start of a frame id: no whitespace, no leading `/`.
+fn frame_prefix(v: &Value) -> Result<(), RuleBroken> {
+    match v {
+        Value::Text(s) if s.is_empty() => Ok(()),
+        _ => frame_id(v),
     }
 }
 
@@ -143,10 +178,12 @@ impl Parameters for SimRobotConfig {
             Param::new("odom_rate", Positive, true, "Odometry (and TF) messages per second of ROS time (Hz); at most physics_rate.", |s: &S| &s.odom_rate, |s| &mut s.odom_rate),
             robot(Param::new("cmd_vel_timeout", Positive, false, "The robot stops when no cmd_vel has arrived for this long (s of ROS time).", |r: &RobotParams| &r.cmd_vel_timeout, |r| &mut r.cmd_vel_timeout)),
             Param::new("stamped_cmd_vel", Any, true, "Subscribe cmd_vel as geometry_msgs/TwistStamped (Nav2 from Kilted) instead of geometry_msgs/Twist.", |s: &S| &s.stamped_cmd_vel, |s| &mut s.stamped_cmd_vel),
-            Param::new("initial_pose", Check(pose_or_empty), false, "Start pose [x, y, yaw] (m, m, rad) in odom_frame, also where ~/reset returns to; [] = the world file's start, else [0, 0, 0]. Changing it moves the robot only at the next reset.", |s: &S| &s.initial_pose, |s| &mut s.initial_pose),
-            Param::new("odom_frame", Check(frame_id), false, "header.frame_id of odom and the parent frame of the TF.", |s: &S| &s.odom_frame, |s| &mut s.odom_frame),
-            Param::new("base_frame", Check(frame_id), false, "child_frame_id of odom and the child frame of the TF.", |s: &S| &s.base_frame, |s| &mut s.base_frame),
+            Param::new("initial_pose", Check(pose_or_empty), false, "Start pose [x, y, yaw] (m, m, rad) in map_frame (where odom_frame starts too), also where ~/reset returns to; [] = the world file's start, else [0, 0, 0]. Changing it moves the robot only at the next reset.", |s: &S| &s.initial_pose, |s| &mut s.initial_pose),
+            Param::new("odom_frame", Check(frame_id), false, "header.frame_id of odom and the parent frame of the TF (after frame_prefix).", |s: &S| &s.odom_frame, |s| &mut s.odom_frame),
+            Param::new("base_frame", Check(frame_id), false, "child_frame_id of odom and the child frame of the TF (after frame_prefix).", |s: &S| &s.base_frame, |s| &mut s.base_frame),
             Param::new("publish_tf", Any, false, "Publish odom_frame -> base_frame on tf (relative to the namespace) with each odometry message.", |s: &S| &s.publish_tf, |s| &mut s.publish_tf),
+            Param::new("map_frame", Check(frame_id_or_empty), false, "The world's frame (the world file, the true pose, contact): map_frame -> odom_frame is published on tf with each odometry message, identity at start and at ~/reset; an initialpose in map_frame moves it. Empty: no map frame, the world is in odom_frame.", |s: &S| &s.map_frame, |s| &mut s.map_frame),
+            Param::new("frame_prefix", Check(frame_prefix), false, "Put verbatim before odom_frame and base_frame in odom and tf, and expected on initialpose (e.g. robot1/); not before map_frame.", |s: &S| &s.frame_prefix, |s| &mut s.frame_prefix),
             Param::new("publish_clock", Any, true, "Own a simulated time starting at 0 and publish it on /clock (rosgraph_msgs/Clock); other nodes then need use_sim_time. The sim robot itself ignores use_sim_time.", |s: &S| &s.publish_clock, |s| &mut s.publish_clock),
             Param::new("speed_factor", Positive, true, "With publish_clock: simulated seconds per wall-clock second (> 0).", |s: &S| &s.speed_factor, |s| &mut s.speed_factor),
         ];
@@ -164,6 +201,75 @@ impl SimRobotConfig {
             [x, y, yaw] => State::new(x, y, yaw),
             _ => world.and_then(|w| w.start).unwrap_or_else(State::zeros),
         }
+    }
+}
+
+/// The frame ids of what the simulated robot publishes.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Frames {
+    /// `map_frame`, unless empty.
+    pub map: Option<String>,
+    /// `frame_prefix` + `odom_frame`.
+    pub odom: String,
+    /// `frame_prefix` + `base_frame`.
+    pub base: String,
+}
+
+/// The frame a placement (`initialpose`) is given in.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PlacementFrame {
+    /// The odometry frame: the robot is teleported, the odometry jumps with it.
+    Odom,
+    /// The map frame: the true pose is set, map -> odom follows so that odometry goes on.
+    Map,
+}
+
+impl Frames {
+    /// The frame of a placement with this `header.frame_id`: empty or the odometry frame,
+    /// else the map frame; any other is refused.
+    pub fn placement(&self, frame_id: &str) -> Result<PlacementFrame, RobotError> {
+        if frame_id.is_empty() || frame_id == self.odom {
+            Ok(PlacementFrame::Odom)
+        } else if self.map.as_deref() == Some(frame_id) {
+            Ok(PlacementFrame::Map)
+        } else {
+            Err(RobotError::FrameUnknown {
+                frame: frame_id.into(),
+                odom: self.odom.clone(),
+                map: self.map.clone(),
+            })
+        }
+    }
+}
+
+impl SimRobotConfig {
+    /// The frames published (`frame_prefix` applied), checked to be distinct: the error names
+    /// `base_frame` when odom and base are one frame, else `map_frame`, with its value.
+    pub fn frames(&self) -> Result<Frames, ParamError> {
+        let f = Frames {
+            map: Some(self.map_frame.clone()).filter(|m| !m.is_empty()),
+            odom: format!("{}{}", self.frame_prefix, self.odom_frame),
+            base: format!("{}{}", self.frame_prefix, self.base_frame),
+        };
+        let (name, value) = if f.odom == f.base {
+            ("base_frame", &self.base_frame)
+        } else if f.map.as_ref().is_some_and(|m| *m == f.odom || *m == f.base) {
+            ("map_frame", &self.map_frame)
+        } else {
+            return Ok(f);
+        };
+        Err(ParamError::Rule {
+            name: name.into(),
+            value: Value::Text(value.clone()),
+            rule: format!(
+                "gives the frames odom '{}', base '{}'{} (frame_prefix applied): they must differ",
+                f.odom,
+                f.base,
+                f.map
+                    .as_ref()
+                    .map_or(String::new(), |m| format!(", map '{m}'"))
+            ),
+        })
     }
 }
 
@@ -417,5 +523,93 @@ mod tests {
         assert_eq!(r.velocity(0.5), Vector2::zeros());
         r.teleport(State::new(1.0, 1.0, 0.0));
         assert!(r.contact().is_none());
+    }
+
+    #[test]
+    fn initialpose_frames_are_odom_empty_or_map_with_the_prefix() {
+        let c = SimRobotConfig::default();
+        let f = c.frames().unwrap();
+        assert_eq!(
+            f,
+            Frames {
+                map: Some("map".into()),
+                odom: "odom".into(),
+                base: "base_link".into()
+            }
+        );
+        assert_eq!(f.placement(""), Ok(PlacementFrame::Odom));
+        assert_eq!(f.placement("odom"), Ok(PlacementFrame::Odom));
+        assert_eq!(f.placement("map"), Ok(PlacementFrame::Map));
+        let e = f.placement("elsewhere").unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "initialpose header.frame_id 'elsewhere' is neither 'odom' (or empty) nor 'map'"
+        );
+
+        let c = SimRobotConfig {
+            frame_prefix: "robot1/".into(),
+            ..SimRobotConfig::default()
+        };
+        let f = c.frames().unwrap();
+        assert_eq!(
+            (f.odom.as_str(), f.base.as_str()),
+            ("robot1/odom", "robot1/base_link")
+        );
+        assert_eq!(
+            f.map.as_deref(),
+            Some("map"),
+            "the map is shared: no prefix"
+        );
+        assert_eq!(f.placement("robot1/odom"), Ok(PlacementFrame::Odom));
+        assert_eq!(f.placement("map"), Ok(PlacementFrame::Map));
+        assert!(f.placement("odom").is_err());
+
+        let c = SimRobotConfig {
+            map_frame: String::new(),
+            ..SimRobotConfig::default()
+        };
+        let f = c.frames().unwrap();
+        assert_eq!(f.map, None);
+        let e = f.placement("map").unwrap_err();
+        assert!(e.to_string().contains("no map frame"), "{e}");
+    }
+
+    #[test]
+    fn frames_must_differ_and_their_rules_name_the_value() {
+        let c = SimRobotConfig {
+            map_frame: "odom".into(),
+            ..SimRobotConfig::default()
+        };
+        let e = c.frames().unwrap_err();
+        assert!(
+            matches!(&e, ParamError::Rule { name, value: Value::Text(v), .. } if name == "map_frame" && v == "odom"),
+            "{e:?}"
+        );
+        assert!(e.to_string().contains("must differ"), "{e}");
+        let c = SimRobotConfig {
+            base_frame: "odom".into(),
+            ..SimRobotConfig::default()
+        };
+        let e = c.frames().unwrap_err();
+        assert_eq!(e.name(), "base_frame", "{e}");
+        // A prefix keeps the robot's frames apart from a map of the same name.
+        let c = SimRobotConfig {
+            map_frame: "odom".into(),
+            frame_prefix: "r1_".into(),
+            ..SimRobotConfig::default()
+        };
+        assert!(c.frames().is_ok());
+
+        let rule = |name: &str, v: &str| {
+            let p = SimRobotConfig::params();
+            let p = p.iter().find(|p| p.name == name).unwrap();
+            p.check(&Value::Text(v.into())).map(|_| ())
+        };
+        assert!(rule("map_frame", "").is_ok());
+        assert!(rule("map_frame", "/map").is_err());
+        assert!(rule("frame_prefix", "").is_ok());
+        assert!(rule("frame_prefix", "robot1/").is_ok());
+        assert!(rule("frame_prefix", "/robot1/").is_err());
+        assert!(rule("frame_prefix", "robot 1/").is_err());
     }
 }
