@@ -1,5 +1,6 @@
 """The simulated robot alone, driven by rclpy: exact arcs, speed limits, the command timeout,
-initialpose, ~/reset, contact with obstacles, and TwistStamped commands."""
+initialpose, ~/reset, contact with obstacles, TwistStamped commands, and its frames (tf
+relative to the namespace, map -> odom, frame_prefix, initialpose in odom and in map)."""
 
 from __future__ import annotations
 
@@ -12,6 +13,7 @@ from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
 from std_msgs.msg import Bool
 from std_srvs.srv import Empty
+from tf2_msgs.msg import TFMessage
 
 from conftest import (
     CASE1,
@@ -24,6 +26,7 @@ from conftest import (
     stamp_ns,
     twist,
     wrap,
+    yaw_of,
 )
 
 ODOM_PERIOD_NS = 20_000_000  # odom_rate 50 Hz
@@ -339,3 +342,205 @@ def test_twist_stamped_mode(nodes, peer):
     runs = [r for r in segments(ss, (0.5, -0.25)) if r[0] >= n0]
     assert len(runs) == 1 and len(runs[0]) >= 60, f"runs at (0.5, -0.25): {[len(r) for r in runs]}"
     check_arc([ss[i] for i in runs[0]], ss[runs[0][0] - 1], 0.5, -0.25)
+
+
+# ------------------------------------------------------------------------------------------
+# Frames: tf relative to the namespace, map -> odom, frame_prefix, initialpose frames.
+
+def compose(a, b):
+    """The planar transform a ∘ b, (x, y, yaw)."""
+    c, s = math.cos(a[2]), math.sin(a[2])
+    return (a[0] + c * b[0] - s * b[1], a[1] + s * b[0] + c * b[1], a[2] + b[2])
+
+
+def inverse(a):
+    c, s = math.cos(a[2]), math.sin(a[2])
+    return (-(c * a[0] + s * a[1]), s * a[0] - c * a[1], -a[2])
+
+
+def pose_err(a, b):
+    return max(abs(a[0] - b[0]), abs(a[1] - b[1]), abs(wrap(a[2] - b[2])))
+
+
+def transforms(msg):
+    """{(parent, child): (stamp ns, (x, y, yaw))} of one TFMessage."""
+    out = {}
+    for t in msg.transforms:
+        tr = t.transform
+        out[(t.header.frame_id, t.child_frame_id)] = (
+            stamp_ns(t.header.stamp), (tr.translation.x, tr.translation.y, yaw_of(tr.rotation)))
+    return out
+
+
+def wait_logged(peer, proc, text, since, timeout=5.0):
+    """Waits for `text` in the node's log after offset `since`; returns the line."""
+    def found():
+        return text in proc.log_text()[since:]
+    peer.wait_for(found, timeout, lambda: f"no log line with {text!r}:\n{proc.tail(10)}")
+    return next(line for line in proc.log_text()[since:].splitlines() if text in line)
+
+
+def check_tf_follows_odometry(peer, robot, tf, odom, base, map_frame, n=10):
+    """Each of the last `n` odometry messages has a tf message of its stamp with
+    odom -> base = its pose and, with a map frame, map -> odom; returns the latest map -> odom."""
+    odoms = robot.odom.msgs[-n:]
+    # The two topics arrive independently: wait (briefly) for tf to catch up with odometry.
+    stamps = {stamp_ns(m.header.stamp) for m in odoms}
+    peer.spin_until(lambda: stamps <= {stamp_ns(m.transforms[0].header.stamp) for m in tf.msgs}, 2.0)
+    by_stamp = {}
+    for m in tf.msgs:
+        tr = transforms(m)
+        assert all(s == stamp_ns(m.transforms[0].header.stamp) for s, _ in tr.values()), \
+            f"transforms of one tf message at different stamps: {tr}"
+        by_stamp[stamp_ns(m.transforms[0].header.stamp)] = tr
+    want = {(odom, base)} | ({(map_frame, odom)} if map_frame else set())
+    last = None
+    for m in odoms:
+        t = stamp_ns(m.header.stamp)
+        assert t in by_stamp, f"no tf at the odometry stamp {t}"
+        tr = by_stamp[t]
+        assert set(tr) == want, f"tf at {t}: {sorted(tr)}, want {sorted(want)}"
+        assert pose_err(tr[(odom, base)][1], pose_of_odom(m)) < 1e-12, f"odom -> base {tr[(odom, base)]} vs odometry {pose_of_odom(m)}"
+        last = tr.get((map_frame, odom), (None, None))[1]
+    return last
+
+
+@pytest.mark.time_limit(60)
+def test_namespaced_sim_with_a_frame_prefix_publishes_on_its_own_tf(nodes, peer):
+    z_init = (1.0, -0.5, 0.3)
+    sim = nodes.sim_robot(None, "--namespace", "robot1", frame_prefix="robot1/", initial_pose=list(z_init))
+    peer.discover(nodes.running_nodes())
+    robot = Robot(peer, ns="robot1", navigator=False)
+    tf = peer.record(TFMessage, "/robot1/tf", qos_reliable(1000))
+    root_tf = peer.record(TFMessage, "/tf", qos_reliable(1000))
+    ip = peer.publisher(PoseWithCovarianceStamped, "/robot1/initialpose", qos_reliable(5))
+    robot.wait_ready()
+    peer.wait_for_subscribers(ip, what="(the sim's /robot1/initialpose subscription)")
+    peer.wait_for(lambda: len(tf) >= 20, 10, lambda: f"{len(tf)} messages on /robot1/tf; {peer.graph('/robot1/tf')}")
+
+    m = robot.odom.last
+    assert (m.header.frame_id, m.child_frame_id) == ("robot1/odom", "robot1/base_link")
+    # The map is shared: not prefixed; identity at the start.
+    t = check_tf_follows_odometry(peer, robot, tf, "robot1/odom", "robot1/base_link", "map")
+    assert t == (0.0, 0.0, 0.0), f"map -> robot1/odom at the start: {t}"
+    # Nothing on the global /tf, and no publisher there.
+    assert len(root_tf) == 0, f"{len(root_tf)} messages on /tf: {transforms(root_tf.last)}"
+    pubs = [(e.node_name, e.node_namespace) for e in peer.node.get_publishers_info_by_topic("/tf")]
+    assert not pubs, f"publishers of /tf: {pubs}"
+
+    # initialpose frames carry the prefix: the bare 'odom' is refused, 'robot1/odom' taken.
+    since = len(sim.log_text())
+    ip.publish(initialpose(2.0, 1.0, -1.0, frame="odom"))
+    line = wait_logged(peer, sim, "header.frame_id 'odom'", since)
+    assert "'robot1/odom'" in line and "'map'" in line and "WARN" in line.upper(), line
+    peer.spin_for(0.3)
+    assert pose_err(robot.pose(), z_init) < 1e-12, f"moved by a refused initialpose: {robot.pose()}"
+    ip.publish(initialpose(2.0, 1.0, -1.0, frame="robot1/odom"))
+    peer.wait_for(lambda: pose_err(robot.pose(), (2.0, 1.0, -1.0)) < 1e-12, 5,
+                  lambda: f"initialpose in robot1/odom: at {robot.pose()}")
+
+    # At run time: a map frame that is the robot's odom frame is refused; another one is taken.
+    client = AsyncParameterClient(peer.node, "/robot1/sim_robot")
+    peer.wait_for(client.services_are_ready, 20, "sim_robot parameter services")
+    res = peer.wait_future(client.set_parameters([Parameter("map_frame", value="robot1/odom")]), 10, "set")
+    assert not res.results[0].successful and "must differ" in res.results[0].reason, res.results[0].reason
+    res = peer.wait_future(client.set_parameters([Parameter("map_frame", value="world")]), 10, "set")
+    assert res.results[0].successful, res.results[0].reason
+    peer.wait_for(lambda: ("world", "robot1/odom") in transforms(tf.last), 5,
+                  lambda: f"tf after map_frame := world: {sorted(transforms(tf.last))}")
+    assert sim.alive()
+
+
+@pytest.mark.time_limit(60)
+def test_without_a_map_frame_tf_has_odom_to_base_only(nodes, peer):
+    sim = nodes.sim_robot(None, map_frame="")
+    peer.discover(nodes.running_nodes())
+    robot = Robot(peer, navigator=False)
+    tf = peer.record(TFMessage, "/tf", qos_reliable(1000))
+    ip = peer.publisher(PoseWithCovarianceStamped, "/initialpose", qos_reliable(5))
+    robot.wait_ready()
+    peer.wait_for_subscribers(ip)
+    peer.wait_for(lambda: len(tf) >= 20, 10, lambda: f"{len(tf)} messages on /tf")
+    check_tf_follows_odometry(peer, robot, tf, "odom", "base_link", None)
+    # No map frame: an initialpose in 'map' is one in an unknown frame.
+    since = len(sim.log_text())
+    ip.publish(initialpose(2.0, 1.0, -1.0, frame="map"))
+    line = wait_logged(peer, sim, "header.frame_id 'map'", since)
+    assert "no map frame" in line, line
+    peer.spin_for(0.3)
+    assert pose_err(robot.pose(), (0.0, 0.0, 0.0)) < 1e-12, f"moved: {robot.pose()}"
+
+
+@pytest.mark.time_limit(90)
+def test_initialpose_in_map_moves_map_to_odom_and_in_odom_teleports(nodes, peer):
+    start = (-3.85, 0.0, 0.0)  # the world's start, facing the pillar O1 (x + 1.5)^4 + y^4 <= 1
+    sim = nodes.sim_robot(CASE1)
+    peer.discover(nodes.running_nodes())
+    robot = Robot(peer, navigator=False)
+    tf = peer.record(TFMessage, "/tf", qos_reliable(2000))
+    ip = peer.publisher(PoseWithCovarianceStamped, "/initialpose", qos_reliable(5))
+    cmd = peer.publisher(Twist, "/cmd_vel", qos_reliable(10))
+    robot.wait_ready()
+    peer.wait_for_subscribers(ip)
+    peer.wait_for_subscribers(cmd)
+    peer.wait_for(lambda: len(tf) >= 20, 10, lambda: f"{len(tf)} messages on /tf")
+
+    # 1. At the start map -> odom is the identity, at every odometry stamp.
+    t0 = check_tf_follows_odometry(peer, robot, tf, "odom", "base_link", "map")
+    assert t0 == (0.0, 0.0, 0.0), f"map -> odom at the start: {t0}"
+
+    # 2. initialpose in map: the odometry does not jump; map -> odom ∘ odom -> base = the request.
+    want = (-3.0, 1.5, 0.5)
+    n = len(robot.odom)
+    ip.publish(initialpose(*want, frame="map"))
+
+    def map_to_odom_moved():
+        return tf.last is not None and transforms(tf.last)[("map", "odom")][1] != (0.0, 0.0, 0.0)
+
+    peer.wait_for(map_to_odom_moved, 5, "map -> odom did not change after an initialpose in map")
+    peer.spin_for(0.3)
+    jumps = [pose_of_odom(m) for m in robot.odom.msgs[n:] if pose_err(pose_of_odom(m), start) > 1e-9]
+    assert not jumps, f"the odometry jumped at an initialpose in map: {jumps[:3]}"
+    t1 = check_tf_follows_odometry(peer, robot, tf, "odom", "base_link", "map")
+    assert pose_err(compose(t1, robot.pose()), want) < 1e-9, \
+        f"map -> odom {t1} ∘ odom -> base {robot.pose()} = {compose(t1, robot.pose())}, requested {want}"
+
+    # 3. The world is in map: an initialpose in odom that is free in odom coordinates but
+    # lands in O1 through map -> odom is refused.
+    q_in_o1 = (-3.0, -2.5, 0.0)
+    x, y, _ = compose(t1, q_in_o1)
+    assert (x + 1.5) ** 4 + y ** 4 < 1.0 and (q_in_o1[0] + 1.5) ** 4 + q_in_o1[1] ** 4 > 1.0
+    since = len(sim.log_text())
+    ip.publish(initialpose(*q_in_o1, frame="odom"))
+    line = wait_logged(peer, sim, "touches obstacle 'O1'", since)
+    assert "refused" in line, line
+    peer.spin_for(0.3)
+    assert pose_err(robot.pose(), start) < 1e-12, f"moved by a refused initialpose: {robot.pose()}"
+
+    # 4. initialpose in odom (and with an empty frame): a teleport as before, map -> odom kept.
+    for frame, q in (("odom", (-2.0, -3.0, 0.2)), ("", (-2.5, -3.2, -0.4))):
+        ip.publish(initialpose(*q, frame=frame))
+        peer.wait_for(lambda: pose_err(robot.pose(), q) < 1e-12, 5,
+                      lambda: f"initialpose in {frame!r}: odometry at {robot.pose()}, want {q}")
+        peer.spin_for(0.1)
+        t = check_tf_follows_odometry(peer, robot, tf, "odom", "base_link", "map", n=3)
+        assert pose_err(t, t1) < 1e-12, f"map -> odom changed on a teleport in odom: {t} vs {t1}"
+
+    # 5. A frame that is neither: refused with a warning naming it and both accepted; the
+    # robot stays and the node goes on.
+    z = robot.pose()
+    since = len(sim.log_text())
+    ip.publish(initialpose(1.0, 1.0, 0.0, frame="elsewhere"))
+    line = wait_logged(peer, sim, "header.frame_id 'elsewhere'", since)
+    assert "'odom'" in line and "'map'" in line and "refused" in line and "WARN" in line.upper(), line
+    n = len(robot.odom)
+    peer.spin_for(0.5)
+    assert sim.alive() and len(robot.odom) >= n + 15, "odometry stopped after a refused initialpose"
+    assert pose_err(robot.pose(), z) < 1e-12, f"moved by an initialpose in 'elsewhere': {robot.pose()}"
+
+    # 6. ~/reset: back at the world's start, map -> odom the identity.
+    peer.call(Empty, "/sim_robot/reset", Empty.Request())
+    peer.wait_for(lambda: pose_err(robot.pose(), start) < 1e-12, 5, lambda: f"reset: at {robot.pose()}")
+    peer.spin_for(0.1)
+    t = check_tf_follows_odometry(peer, robot, tf, "odom", "base_link", "map", n=3)
+    assert t == (0.0, 0.0, 0.0), f"map -> odom after ~/reset: {t}"
