@@ -63,12 +63,14 @@ use crate::ros::msg::nav_msgs::Odometry;
 use crate::ros::msg::rosgraph_msgs::Clock;
 use crate::ros::msg::std_msgs::{Bool, Header};
 use crate::ros::msg::std_srvs::{Empty, EmptyResponse};
+use crate::ros::msg::diagnostic_msgs::{DiagnosticArray, DiagnosticStatus};
 use crate::ros::msg::tf2_msgs::TFMessage;
 use crate::ros::msg::RosServiceType;
+use crate::ros::names::Names;
 use crate::ros::params::{self, ParamExt, ParamSpec};
 use crate::ros::{
-    best_effort, context, latched, namespace, private_topic, publisher, relative_name, reliable,
-    report, shutdown_signal, subscription, NodeArgs, RosClock, RosError,
+    best_effort, context, latched, namespace, publisher, reliable, report, shutdown_signal,
+    subscription, NodeArgs, RosClock, RosError,
 };
 use crate::sim::base::RobotProfile;
 use crate::sim::physics::{nanos, secs, Event, Physics};
@@ -88,6 +90,9 @@ use std::sync::{mpsc, Arc, Mutex};
 use std::time::Duration;
 use tokio::task::JoinHandle;
 use tokio::time::MissedTickBehavior;
+
+/// How often `/diagnostics` is published (wall time).
+pub const DIAGNOSTICS_PERIOD: Duration = Duration::from_secs(1);
 
 /// The node's spinner, running.
 type SpinTask = JoinHandle<Result<(), ros2_client::CreateError>>;
@@ -142,6 +147,7 @@ struct Pubs {
     tf: Publisher<TFMessage>,
     collision: Publisher<Bool>,
     clock: Option<Publisher<Clock>>,
+    diagnostics: Publisher<DiagnosticArray>,
 }
 
 impl Pubs {
@@ -194,9 +200,8 @@ impl Pubs {
 
 /// A sim robot configured from its arguments (parameter file, world, start), not yet on DDS.
 pub struct SimRobotSetup {
-    ns: String,
+    names: Names,
     node_name: NodeName,
-    base_name: String,
     fqn: String,
     config: SimRobotConfig,
     applied: Arc<Mutex<SimRobotConfig>>,
@@ -288,9 +293,8 @@ pub fn configure(args: &NodeArgs) -> Result<SimRobotSetup, RosError> {
     }
 
     Ok(SimRobotSetup {
-        ns,
+        names: Names::new(&ns, &args.node_name, args.remaps.clone()),
         node_name,
-        base_name: args.node_name.clone(),
         fqn,
         config,
         applied,
@@ -331,6 +335,19 @@ struct SimRobotNode {
 }
 
 impl SimRobotNode {
+    /// `/diagnostics`: the simulated base's health ([`Physics::diagnosis`]).
+    fn publish_diagnostics(&self) {
+        let name = format!("{}: simulated base", self.node.fully_qualified_name());
+        let hardware = self.world.as_ref().map_or("", |w| w.name.as_str());
+        let msg = DiagnosticArray {
+            header: Header::new(self.timebase.stamp(self.phys.t), ""),
+            status: vec![DiagnosticStatus::of(&name, hardware, &self.phys.diagnosis())],
+        };
+        if let Err(e) = self.pubs.diagnostics.publish(msg) {
+            log::warn!("/diagnostics not sent: {e}");
+        }
+    }
+
     /// ROS time now, in ns since the origin, never before what is integrated.
     fn now(&self) -> i64 {
         match &self.timebase {
@@ -527,9 +544,9 @@ struct Inputs {
 }
 
 impl Inputs {
-    fn new(node: &mut Node, ns: &str, base_name: &str, stamped: bool) -> Result<Self, RosError> {
-        let cmd_name = relative_name(ns, "cmd_vel")?;
-        let reset_name = private_topic(ns, base_name, "reset");
+    fn new(node: &mut Node, names: &Names, stamped: bool) -> Result<Self, RosError> {
+        let cmd_name = names.resolve("cmd_vel")?;
+        let reset_name = names.resolve("~/reset")?;
         Ok(Inputs {
             twist: match stamped {
                 false => Some(subscription(node, &cmd_name, best_effort(1))?),
@@ -539,7 +556,7 @@ impl Inputs {
                 true => Some(subscription(node, &cmd_name, best_effort(1))?),
                 false => None,
             },
-            pose: subscription(node, &relative_name(ns, "initialpose")?, reliable(5))?,
+            pose: subscription(node, &names.resolve("initialpose")?, reliable(5))?,
             reset: node
                 .create_server(
                     ServiceMapping::Enhanced,
@@ -554,22 +571,14 @@ impl Inputs {
 }
 
 impl Pubs {
-    fn new(
-        node: &mut Node,
-        ns: &str,
-        base_name: &str,
-        publish_clock: bool,
-    ) -> Result<Self, RosError> {
+    fn new(node: &mut Node, names: &Names, publish_clock: bool) -> Result<Self, RosError> {
         Ok(Pubs {
-            odom: publisher(node, &relative_name(ns, "odom")?, reliable(10))?,
-            tf: publisher(node, &relative_name(ns, "tf")?, reliable(100))?,
-            collision: publisher(node, &private_topic(ns, base_name, "collision"), latched())?,
+            odom: publisher(node, &names.resolve("odom")?, reliable(10))?,
+            tf: publisher(node, &names.resolve("tf")?, reliable(100))?,
+            collision: publisher(node, &names.resolve("~/collision")?, latched())?,
+            diagnostics: publisher(node, &names.resolve("/diagnostics")?, reliable(10))?,
             clock: match publish_clock {
-                true => Some(publisher(
-                    node,
-                    &relative_name("/", "clock")?,
-                    reliable(10),
-                )?),
+                true => Some(publisher(node, &names.resolve("/clock")?, reliable(10))?),
                 false => None,
             },
         })
@@ -624,10 +633,13 @@ pub async fn serve(
     let mut pose_stream = std::pin::pin!(inputs.pose.async_stream());
     let mut reset_stream = std::pin::pin!(inputs.reset.receive_request_stream());
     let mut shutdown = std::pin::pin!(shutdown);
+    let mut diagnostics_tick = tokio::time::interval(DIAGNOSTICS_PERIOD);
+    diagnostics_tick.set_missed_tick_behavior(MissedTickBehavior::Skip);
     loop {
         tokio::select! {
             _ = &mut shutdown => break,
             _ = tick.tick() => n.on_tick(),
+            _ = diagnostics_tick.tick() => n.publish_diagnostics(),
             Some(m) = cmd_stream.next() => match m {
                 Ok(tw) => n.on_cmd_vel(&tw),
                 Err(e) => log::warn!("cmd_vel: {e}"),
@@ -659,9 +671,8 @@ impl SimRobotNode {
         ctx: &Context,
     ) -> Result<(Self, Inputs, tokio::time::Interval, SpinTask), RosError> {
         let SimRobotSetup {
-            ns,
+            names,
             node_name,
-            base_name,
             fqn,
             config,
             applied,
@@ -677,8 +688,8 @@ impl SimRobotNode {
             .new_node(node_name, options)
             .map_err(RosError::dds(format!("cannot create node {fqn}")))?;
         started.store(true, Ordering::SeqCst);
-        let inputs = Inputs::new(&mut node, &ns, &base_name, config.stamped_cmd_vel)?;
-        let pubs = Pubs::new(&mut node, &ns, &base_name, config.publish_clock)?;
+        let inputs = Inputs::new(&mut node, &names, config.stamped_cmd_vel)?;
+        let pubs = Pubs::new(&mut node, &names, config.publish_clock)?;
         let spinner = node
             .spinner()
             .map_err(RosError::dds("cannot start the node's spinner"))?;

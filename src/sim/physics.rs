@@ -8,6 +8,7 @@
 //! a placement in the map frame moves the robot and map -> odom together, so the odometry
 //! does not jump.
 
+use crate::diagnostics::{Diagnosis, Level};
 use crate::sim::base::{Odometry, RobotProfile};
 use crate::sim::robot::{Contact, PlacementFrame, RobotError, SimRobot};
 use crate::State;
@@ -83,6 +84,8 @@ pub struct Physics {
     odometry: Odometry,
     /// map -> odom: where the odometry frame lies in the map (x, y, yaw).
     map_to_odom: State,
+    /// Odometry samples sent and lost (the profile's drops).
+    odom_counts: (u64, u64),
 }
 
 impl Physics {
@@ -101,6 +104,7 @@ impl Physics {
             skip_stale_odom,
             cmd: None,
             map_to_odom: State::zeros(),
+            odom_counts: (0, 0),
         }
     }
 
@@ -123,7 +127,12 @@ impl Physics {
         }
         loop {
             if self.odom_time(self.odom_k) == self.t {
-                if let Some(pose) = self.odometry.measure(&self.odom_pose()) {
+                let sample = self.odometry.measure(&self.odom_pose());
+                match sample {
+                    Some(_) => self.odom_counts.0 += 1,
+                    None => self.odom_counts.1 += 1,
+                }
+                if let Some(pose) = sample {
                     out.push(Event::Odom {
                         t: self.t,
                         pose,
@@ -152,6 +161,46 @@ impl Physics {
             }
             self.t = end;
         }
+    }
+
+    /// The simulated robot's health now: ERROR in contact with an obstacle, WARN when the
+    /// base stopped because no `cmd_vel` came for `cmd_vel_timeout`; the command's age, the
+    /// odometry sent and lost, the true pose and map -> odom.
+    pub fn diagnosis(&self) -> Diagnosis {
+        let mut d = Diagnosis::default();
+        let age = self.cmd.map(|(at, _, _)| secs(self.t - at));
+        d.value(
+            "command age (s)",
+            age.map_or("none".into(), |a| format!("{a:.3}")),
+        );
+        let (sent, lost) = self.odom_counts;
+        d.value("odometry sent", sent);
+        d.value("odometry dropped", lost);
+        let z = self.robot.pose();
+        d.value(
+            "pose (map)",
+            format!("({:.3}, {:.3}, {:.3})", z.x, z.y, z.z),
+        );
+        let m = self.map_to_odom;
+        d.value(
+            "map -> odom",
+            format!("({:.3}, {:.3}, {:.3})", m.x, m.y, m.z),
+        );
+        if let (Some(a), true) = (age, self.robot.timed_out()) {
+            let msg = format!(
+                "no cmd_vel for {a:.1} s (cmd_vel_timeout {} s): the base stopped",
+                self.robot.params.cmd_vel_timeout
+            );
+            d.check(Level::Warn, msg);
+        }
+        if let Some(c) = self.robot.contact() {
+            d.value("contact", &c.obstacle);
+            d.check(
+                Level::Error,
+                format!("in contact with obstacle '{}'", c.obstacle),
+            );
+        }
+        d
     }
 
     /// Takes a command now (at `self.t`; advance first).
@@ -285,6 +334,33 @@ mod tests {
         p.advance(nanos(2.0), &mut ev);
         let want = arc(&State::zeros(), &Vector2::new(1.0, -0.7), 0.3333);
         assert!((p.robot.pose() - want).norm() < 1e-12);
+    }
+
+    #[test]
+    fn the_diagnosis_warns_of_a_timed_out_command_and_counts_odometry() {
+        let mut p = phys(200.0, 50.0, false);
+        let mut ev = Vec::new();
+        let d = p.diagnosis();
+        assert_eq!(d.level, Level::Ok);
+        assert!(d
+            .values
+            .contains(&("command age (s)".into(), "none".into())));
+        p.command(0.2, 0.0).unwrap();
+        p.advance(nanos(0.5), &mut ev);
+        assert_eq!(p.diagnosis().level, Level::Ok);
+        p.advance(nanos(1.5), &mut ev);
+        let d = p.diagnosis();
+        assert_eq!(d.level, Level::Warn);
+        assert!(
+            d.message.starts_with("no cmd_vel for 1.5 s"),
+            "{}",
+            d.message
+        );
+        assert!(
+            d.values.contains(&("odometry sent".into(), "76".into())),
+            "{d:?}"
+        );
+        assert!(d.values.contains(&("odometry dropped".into(), "0".into())));
     }
 
     #[test]

@@ -350,6 +350,11 @@ impl SimRobot {
         self.z
     }
 
+    /// Whether the base stopped the last command for its timeout (until the next command).
+    pub fn timed_out(&self) -> bool {
+        self.timed_out
+    }
+
     /// The contact that stopped the robot, until the next teleport.
     pub fn contact(&self) -> Option<&Contact> {
         self.contact.as_ref()

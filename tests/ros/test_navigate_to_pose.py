@@ -15,7 +15,7 @@ from geometry_msgs.msg import Twist
 from nav2_msgs.action import NavigateToPose
 from rclpy.action import ActionClient
 
-from conftest import CASE2, Robot, pose_stamped, qos_latched, wrap
+from conftest import CASE2, Robot, pose_stamped, qos_latched, qos_reliable, wrap
 
 from test_navigator import FakeRobot, WALL_TOL, cancel, is_zero, sim_time_params
 
@@ -244,3 +244,59 @@ def test_stale_odometry_aborts_the_goal_after_failure_tolerance(nodes, peer):
     assert 0.5 + tolerance - 0.1 < dt < 0.5 + tolerance + 1.0, f"aborted {dt:.2f} s after odometry stopped"
     robot.wait_state(lambda s: s.startswith("aborted: odometry stale"), 2)
     assert is_zero(robot.cmd.last)
+
+
+@pytest.mark.time_limit(150)
+def test_in_the_map_frame_through_tf_the_robot_reaches_a_map_goal(nodes, peer):
+    """Localisation as with AMCL: the navigator's global_frame is `map`, odometry is in `odom`,
+    and map -> odom is not the identity (an initialpose in map moved it, as a localiser's
+    correction does). The pose comes through TF, the goal is in map, and the robot's true pose
+    in the map (the sim's diagnostics) arrives there."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from geometry_msgs.msg import PoseWithCovarianceStamped
+
+    nodes.sim_robot(CASE2, **sim_time_params())
+    nodes.navigator(CASE2, use_sim_time=True, global_frame="map", xy_goal_tolerance=0.02,
+                    yaw_goal_tolerance=0.02)
+    peer.discover(nodes.running_nodes())
+    robot = Robot(peer)
+    diags = peer.record(DiagnosticArray, "/diagnostics", qos_reliable(100))
+    robot.wait_ready()
+    # The true pose becomes (3.0, 3.0, 0.5) in the map; odometry stays at (3.5, 3.5, 0).
+    ip = peer.publisher(PoseWithCovarianceStamped, "/initialpose", qos_reliable(5))
+    peer.wait_for_subscribers(ip)
+    m = PoseWithCovarianceStamped()
+    m.header.frame_id = "map"
+    m.pose.pose.position.x, m.pose.pose.position.y = 3.0, 3.0
+    m.pose.pose.orientation.z, m.pose.pose.orientation.w = math.sin(0.25), math.cos(0.25)
+    ip.publish(m)
+
+    def sim_values():
+        for d in reversed(diags.msgs):
+            for st in d.status:
+                if st.name == "/sim_robot: simulated base":
+                    return {kv.key: kv.value for kv in st.values}
+        return {}
+
+    def map_pose():
+        v = sim_values().get("pose (map)")
+        return None if v is None else tuple(float(c) for c in v.strip("()").split(","))
+
+    peer.wait_for(lambda: map_pose() is not None and abs(map_pose()[0] - 3.0) < 1e-3, 5,
+                  lambda: f"the initialpose in map was not taken: {sim_values()}")
+    assert math.dist(robot.pose()[:2], START[:2]) < 1e-6, f"odometry jumped: {robot.pose()}"
+    assert sim_values()["map -> odom"] != "(0.000, 0.000, 0.000)"
+    nav = Navigation(peer)
+    goal = (1.0, 1.0, 0.0)
+    handle = nav.send(*goal, frame="map")
+    assert handle.accepted
+    res = nav.result(handle, 120)
+    assert res.status == GoalStatus.STATUS_SUCCEEDED, res
+    peer.spin_for(2.5)  # the next sim diagnostics
+    x, y, th = map_pose()
+    assert math.hypot(x - goal[0], y - goal[1]) < 0.03 and abs(wrap(th - goal[2])) < 0.03, (x, y, th)
+    # In odom the robot is elsewhere: the map goal was not taken as an odom one.
+    ox, oy, _ = robot.pose()
+    assert math.hypot(ox - goal[0], oy - goal[1]) > 0.2, robot.pose()
+    fb = nav.feedback[-1][1]
+    assert fb.current_pose.header.frame_id == "map"

@@ -544,3 +544,34 @@ def test_initialpose_in_map_moves_map_to_odom_and_in_odom_teleports(nodes, peer)
     peer.spin_for(0.1)
     t = check_tf_follows_odometry(peer, robot, tf, "odom", "base_link", "map", n=3)
     assert t == (0.0, 0.0, 0.0), f"map -> odom after ~/reset: {t}"
+
+
+@pytest.mark.time_limit(60)
+def test_diagnostics_warn_when_commands_stop(nodes, peer):
+    """`/diagnostics` every second: OK at rest with the odometry counted; WARN "no cmd_vel"
+    once a command has timed out (cmd_vel_timeout), with the command's age."""
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+
+    nodes.sim_robot(None, cmd_vel_timeout=0.5)
+    peer.discover(nodes.running_nodes())
+    robot = Robot(peer, navigator=False)
+    diags = peer.record(DiagnosticArray, "/diagnostics", qos_reliable(100))
+    cmd = peer.publisher(Twist, "/cmd_vel", qos_reliable(10))
+    robot.wait_ready()
+
+    def mine():
+        return [st for m in diags.msgs for st in m.status if st.name == "/sim_robot: simulated base"]
+
+    peer.wait_for(lambda: mine(), 5, "no /diagnostics from the sim robot")
+    st = mine()[-1]
+    values = {kv.key: kv.value for kv in st.values}
+    assert st.level == DiagnosticStatus.OK, st
+    assert values["command age (s)"] == "none" and int(values["odometry sent"]) > 0, values
+    peer.wait_for_subscribers(cmd)
+    cmd.publish(twist(0.2, 0.0))
+    n = len(mine())
+    peer.wait_for(lambda: len(mine()) > n and mine()[-1].level == DiagnosticStatus.WARN, 4,
+                  lambda: f"no WARN after the command timed out: {mine()[-1] if mine() else None}")
+    st = mine()[-1]
+    assert st.message.startswith("no cmd_vel for ") and "cmd_vel_timeout 0.5 s" in st.message, st.message
+    assert float({kv.key: kv.value for kv in st.values}["command age (s)"]) > 0.5
