@@ -123,7 +123,8 @@ REJECTED = [
     ("zero quaternion", dict(x=0.0, y=0.0, quaternion=(0.0, 0.0, 0.0, 0.0)), ["orientation", "not a rotation"]),
     ("in an obstacle", dict(x=-1.5, y=0.0), ["inside obstacle"]),
     ("outside the workspace", dict(x=7.0, y=0.0), ["outside"]),
-    ("another frame", dict(x=0.0, y=0.0, frame="map"), ["frame 'map'"]),
+    ("a frame TF does not know", dict(x=0.0, y=0.0, frame="elsewhere"),
+     ["frame 'elsewhere' cannot be brought into global_frame 'odom'", "unknown"]),
 ]
 
 
@@ -287,7 +288,7 @@ def test_in_the_map_frame_through_tf_the_robot_reaches_a_map_goal(nodes, peer):
     assert math.dist(robot.pose()[:2], START[:2]) < 1e-6, f"odometry jumped: {robot.pose()}"
     assert sim_values()["map -> odom"] != "(0.000, 0.000, 0.000)"
     nav = Navigation(peer)
-    goal = (1.0, 1.0, 0.0)
+    goal = (0.0, 0.0, 0.0)
     handle = nav.send(*goal, frame="map")
     assert handle.accepted
     res = nav.result(handle, 120)

@@ -813,7 +813,7 @@ def test_stale_odometry_stops_the_robot_and_good_odometry_resumes(fault, nodes, 
 
 # (what, goal, frame, words the refusal must say)
 REFUSED_GOALS = [
-    ("frame map", GOAL0, "map", ["'map'", "global_frame"]),
+    ("frame elsewhere", GOAL0, "elsewhere", ["'elsewhere'", "global_frame"]),
     ("inside O1", (-1.5, 0.0, 0.0), "odom", ["obstacle", "O1"]),
     ("outside", (7.0, 0.0, 0.0), "odom", ["outside"]),
     ("NaN", (float("nan"), 0.0, 0.0), "odom", ["not finite"]),
