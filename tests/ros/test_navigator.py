@@ -466,7 +466,7 @@ def test_parameters_are_described(nodes, peer):
     """`ros2 param describe`: each parameter's description, type, read-only flag and rule, as navfield defines them."""
     client, names = navigator_parameters(nodes, peer)
     described = {}
-    # One name per request: replies above ~1.7 kB do not reach rclpy (the xfail below).
+    # One name per request, as `ros2 param describe NAME` asks.
     for name in names:
         r = peer.wait_future(client.describe_parameters([name]), 10, f"describe_parameters {name}")
         assert [d.name for d in r.descriptors] == [name]
@@ -483,14 +483,21 @@ def test_parameters_are_described(nodes, peer):
     assert described["saddle_escape"].type == ParameterType.PARAMETER_BOOL
 
 
-@pytest.mark.xfail(strict=True, reason="navigator: parameter-service replies above ~1.7 kB never reach an rclpy "
-                   "client (DescribeParameters of all 30 names, GetParameters of 40); see the suite's report")
 @pytest.mark.time_limit(60)
 def test_describe_all_navigator_parameters(nodes, peer):
-    """What `rqt_reconfigure` and `ros2 param dump` ask for: every parameter's descriptor in one request."""
+    """What `rqt_reconfigure` and `ros2 param dump` ask for: every parameter's descriptor in one request.
+    The reply (several kB) goes out as DATA_FRAG with the request's identity in its inline QoS."""
     client, names = navigator_parameters(nodes, peer)
     r = peer.wait_future(client.describe_parameters(names), 5, "describe_parameters for all parameters")
     assert [d.name for d in r.descriptors] == names
+    for name, d in zip(names, r.descriptors):
+        one = peer.wait_future(client.describe_parameters([name]), 5, f"describe_parameters {name}")
+        assert d == one.descriptors[0], name
+    g = peer.wait_future(client.get_parameters(names), 5, "get_parameters for all parameters")
+    assert len(g.values) == len(names)
+    for name, v in zip(names, g.values):
+        one = peer.wait_future(client.get_parameters([name]), 5, f"get_parameters {name}")
+        assert v == one.values[0], name
 
 
 @pytest.mark.time_limit(60)
