@@ -1,7 +1,8 @@
 //! Does a sample reach a reader of the same DDS participant? With localhost-only discovery
-//! (`ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`), rustdds 0.15 matches the two endpoints but
-//! sends nothing: the reader proxy of its own participant has only a loopback locator, which
-//! it uses only for peers it has observed on loopback, and it never observes itself.
+//! (`ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`), rustdds 0.15.1 matched the two endpoints but
+//! sent nothing: the reader proxy of its own participant has only a loopback locator, which
+//! it used only for peers it had observed on loopback, and it never observes itself
+//! (fixed by `patches/rustdds/0003-own-participant-is-same-host.patch`: all three modes receive).
 //!
 //! ```sh
 //! ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST ROS_DOMAIN_ID=60 \

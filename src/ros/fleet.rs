@@ -5,8 +5,8 @@
 //! computer is how a multi-robot deployment runs, so all navigators share one DDS participant
 //! (one [`Context`](ros2_client::Context)), all simulated robots a second one and the
 //! supervisor a third: three participants whatever the number of robots. (Not one: rustdds
-//! 0.15 with localhost-only discovery delivers nothing between a writer and a reader of the
-//! same participant; `examples/same_participant.rs` shows it.) Robot `i` lives in the namespace `/robot_i`: `/robot_i/navigator` and `/robot_i/sim_robot`,
+//! 0.15.1 with localhost-only discovery delivered nothing between a writer and a reader of the
+//! same participant, until `patches/rustdds/0003`; `examples/same_participant.rs` shows it.) Robot `i` lives in the namespace `/robot_i`: `/robot_i/navigator` and `/robot_i/sim_robot`,
 //! the same nodes `navfield navigator` and `navfield sim-robot` run, talking over DDS
 //! (`/robot_i/odom`, `/robot_i/cmd_vel`). A supervisor node `/fleet` publishes each goal on
 //! `/robot_i/goal_pose` and follows `/robot_i/navigator/state` and
@@ -484,10 +484,10 @@ impl Robots {
     /// Configures and starts a navigator and a simulated robot per mission.
     ///
     /// Two participants: one for every navigator, one for every simulated robot (the
-    /// supervisor has a third). rustdds (0.15) with localhost-only discovery does not deliver
+    /// supervisor has a third). rustdds 0.15.1 with localhost-only discovery did not deliver
     /// samples between a writer and a reader of the same participant
-    /// (`examples/same_participant.rs` shows it), so each pair's navigator and robot must sit
-    /// on different participants.
+    /// (`examples/same_participant.rs` shows it; fixed by `patches/rustdds/0003`), so each
+    /// pair's navigator and robot were put on different participants.
     fn spawn(a: &FleetArgs, missions: &[Mission], late_after: Duration) -> Result<Self, RosError> {
         let nav_context = super::context()?;
         let sim_context = super::context()?;
