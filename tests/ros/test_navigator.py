@@ -501,6 +501,22 @@ def test_describe_all_navigator_parameters(nodes, peer):
 
 
 @pytest.mark.time_limit(60)
+def test_rustdds_finds_a_route_to_every_reader(nodes, peer):
+    """With RUST_LOG=warn, a navigator that talks to rclpy logs no rustdds 'No locators for
+    RtpsReaderProxy': its writers reach every matched reader, its own participant's readers
+    (loopback only) too. It logged about 30 a second before rustdds patch 0003."""
+    nodes.env = {**nodes.env, "RUST_LOG": "warn"}
+    client, names = navigator_parameters(nodes, peer)
+    peer.wait_future(client.describe_parameters(names), 5, "describe_parameters for all parameters")
+    peer.spin_for(3.0)
+    nav = nodes.procs[-1]
+    assert nav.alive(), nav.tail()
+    bad = [line for line in nav.log_text().splitlines()
+           if "No locators for" in line or "resolved route has no destination" in line]
+    assert not bad, f"{len(bad)} lines, the first: {bad[0][:400]}"
+
+
+@pytest.mark.time_limit(60)
 def test_ros_args_set_parameters_namespace_and_node_name(nodes, peer):
     """`navfield navigator ... --ros-args -p NAME:=VALUE -r __ns:=... -r __node:=...`, as with any ROS 2 node."""
     nodes.navigator(CASE2, "--ros-args", "-p", "control_trigger:=timer", "-p", "k_l:=0.5",
