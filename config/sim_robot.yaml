@@ -27,3 +27,4 @@
     frame_prefix: ""          # put before odom_frame and base_frame in odom and tf (e.g. robot1/); not before map_frame
     publish_clock: false      # (read-only) own a simulated time from 0 and publish /clock (others then need use_sim_time)
     speed_factor: 1.0         # (read-only) with publish_clock: simulated seconds per wall-clock second, > 0
+    autostart: true           # (read-only) configure and activate at start; false: wait for a lifecycle manager (paused until active)

@@ -51,19 +51,22 @@
 //! the next physics tick reaches its stamp (at most one tick late); after a stall only the
 //! latest due sample is sent.
 
+use crate::lifecycle::{self, Transition};
 use crate::model::world::World;
 use crate::params::Parameters;
 use crate::params::{ParamError, Value};
+use crate::ros::lifecycle::{LifecycleServers, ManagedNode};
 use crate::ros::msg::builtin_interfaces::Time;
+use crate::ros::msg::diagnostic_msgs::{DiagnosticArray, DiagnosticStatus};
 use crate::ros::msg::geometry_msgs::{
     Pose, PoseWithCovariance, PoseWithCovarianceStamped, Quaternion, Transform, TransformStamped,
     Twist, TwistStamped, TwistWithCovariance, Vector3,
 };
+use crate::ros::msg::lifecycle_msgs::{ChangeStateRequest, ChangeStateResponse};
 use crate::ros::msg::nav_msgs::Odometry;
 use crate::ros::msg::rosgraph_msgs::Clock;
 use crate::ros::msg::std_msgs::{Bool, Header};
 use crate::ros::msg::std_srvs::{Empty, EmptyResponse};
-use crate::ros::msg::diagnostic_msgs::{DiagnosticArray, DiagnosticStatus};
 use crate::ros::msg::tf2_msgs::TFMessage;
 use crate::ros::msg::RosServiceType;
 use crate::ros::names::Names;
@@ -90,6 +93,13 @@ use std::sync::{mpsc, Arc, Mutex};
 use std::time::Duration;
 use tokio::task::JoinHandle;
 use tokio::time::MissedTickBehavior;
+
+/// Logs a response that could not be sent.
+fn sent<E: std::fmt::Display>(what: &str, r: Result<(), E>) {
+    if let Err(e) = r {
+        log::warn!("{what}: response not sent: {e}");
+    }
+}
 
 /// How often `/diagnostics` is published (wall time).
 pub const DIAGNOSTICS_PERIOD: Duration = Duration::from_secs(1);
@@ -332,6 +342,10 @@ struct SimRobotNode {
     events: Vec<Event>,
     nan_warn: Throttle,
     rx: mpsc::Receiver<(String, ParameterValue)>,
+    /// The lifecycle state and `~/transition_event`.
+    managed: ManagedNode,
+    /// The lifecycle services (their request streams are read by [`serve`]).
+    lifecycle: Arc<LifecycleServers>,
 }
 
 impl SimRobotNode {
@@ -341,7 +355,11 @@ impl SimRobotNode {
         let hardware = self.world.as_ref().map_or("", |w| w.name.as_str());
         let msg = DiagnosticArray {
             header: Header::new(self.timebase.stamp(self.phys.t), ""),
-            status: vec![DiagnosticStatus::of(&name, hardware, &self.phys.diagnosis())],
+            status: vec![DiagnosticStatus::of(
+                &name,
+                hardware,
+                &self.phys.diagnosis(),
+            )],
         };
         if let Err(e) = self.pubs.diagnostics.publish(msg) {
             log::warn!("/diagnostics not sent: {e}");
@@ -409,9 +427,58 @@ impl SimRobotNode {
         }
     }
 
+    /// Whether the lifecycle state is active (else the simulation is paused).
+    fn active(&self) -> bool {
+        self.managed.state() == lifecycle::State::Active
+    }
+
+    /// Runs lifecycle transition `t`: activate runs the simulation from now, deactivate and
+    /// shutdown stop the robot and pause it; configure and cleanup change nothing else (the
+    /// world is loaded at start). The reason if it failed.
+    fn transition(&mut self, t: Transition) -> Result<(), String> {
+        if t != Transition::Activate {
+            // Up to now, then the robot stops where it is.
+            self.advance(self.now());
+            self.phys.halt();
+        }
+        let r = self.managed.run(t, |_| Ok(()));
+        if self.active() {
+            // Resume from now: the paused time is not simulated.
+            if let Timebase::Wall { clock, origin } = &mut self.timebase {
+                *origin = wall_ns(clock) - self.phys.t;
+            }
+        }
+        report(
+            &self.node,
+            Level::Info,
+            &format!(
+                "lifecycle: {} -> {}",
+                t.label(),
+                self.managed.state().label()
+            ),
+        );
+        r
+    }
+
+    /// A `~/change_state` request.
+    fn on_change_state(&mut self, req: &ChangeStateRequest) -> ChangeStateResponse {
+        let r = self.managed.requested(req).and_then(|t| self.transition(t));
+        if let Err(e) = &r {
+            report(
+                &self.node,
+                Level::Warn,
+                &format!("change_state refused: {e}"),
+            );
+        }
+        ManagedNode::change_response(&r)
+    }
+
     /// The physics tick: parameter changes, then time moves on.
     fn on_tick(&mut self) {
         self.on_parameters();
+        if !self.active() {
+            return;
+        }
         let to = match &self.timebase {
             Timebase::Wall { .. } => self.now(),
             Timebase::Sim { per_tick } => self.phys.t + per_tick,
@@ -458,6 +525,9 @@ impl SimRobotNode {
 
     /// A `cmd_vel`: held from now.
     fn on_cmd_vel(&mut self, tw: &Twist) {
+        if !self.active() {
+            return;
+        }
         self.advance(self.now());
         if let Err(e) = self.phys.command(tw.linear.x, tw.angular.z) {
             if let Some(n) = self.nan_warn.ready(secs(self.now())) {
@@ -632,6 +702,12 @@ pub async fn serve(
     };
     let mut pose_stream = std::pin::pin!(inputs.pose.async_stream());
     let mut reset_stream = std::pin::pin!(inputs.reset.receive_request_stream());
+    let lc = n.lifecycle.clone();
+    let mut change_stream = Box::pin(lc.change_state.receive_request_stream());
+    let mut get_state_stream = Box::pin(lc.get_state.receive_request_stream());
+    let mut states_stream = Box::pin(lc.get_available_states.receive_request_stream());
+    let mut transitions_stream = Box::pin(lc.get_available_transitions.receive_request_stream());
+    let mut graph_stream = Box::pin(lc.get_transition_graph.receive_request_stream());
     let mut shutdown = std::pin::pin!(shutdown);
     let mut diagnostics_tick = tokio::time::interval(DIAGNOSTICS_PERIOD);
     diagnostics_tick.set_missed_tick_behavior(MissedTickBehavior::Skip);
@@ -656,6 +732,29 @@ pub async fn serve(
                     }
                 }
                 Err(e) => log::warn!("~/reset: {e:?}"),
+            },
+            Some(r) = change_stream.next() => match r {
+                Ok((q, req)) => {
+                    let resp = n.on_change_state(&req);
+                    sent("~/change_state", lc.change_state.send_response(q, resp));
+                }
+                Err(e) => log::warn!("~/change_state: {e:?}"),
+            },
+            Some(r) = get_state_stream.next() => match r {
+                Ok((q, _)) => sent("~/get_state", lc.get_state.send_response(q, n.managed.get_state())),
+                Err(e) => log::warn!("~/get_state: {e:?}"),
+            },
+            Some(r) = states_stream.next() => match r {
+                Ok((q, _)) => sent("~/get_available_states", lc.get_available_states.send_response(q, n.managed.get_available_states())),
+                Err(e) => log::warn!("~/get_available_states: {e:?}"),
+            },
+            Some(r) = transitions_stream.next() => match r {
+                Ok((q, _)) => sent("~/get_available_transitions", lc.get_available_transitions.send_response(q, n.managed.get_transitions(false))),
+                Err(e) => log::warn!("~/get_available_transitions: {e:?}"),
+            },
+            Some(r) = graph_stream.next() => match r {
+                Ok((q, _)) => sent("~/get_transition_graph", lc.get_transition_graph.send_response(q, n.managed.get_transitions(true))),
+                Err(e) => log::warn!("~/get_transition_graph: {e:?}"),
             },
         }
     }
@@ -690,6 +789,8 @@ impl SimRobotNode {
         started.store(true, Ordering::SeqCst);
         let inputs = Inputs::new(&mut node, &names, config.stamped_cmd_vel)?;
         let pubs = Pubs::new(&mut node, &names, config.publish_clock)?;
+        let managed = ManagedNode::new(&mut node, &names)?;
+        let lifecycle = Arc::new(LifecycleServers::new(&mut node, &names)?);
         let spinner = node
             .spinner()
             .map_err(RosError::dds("cannot start the node's spinner"))?;
@@ -722,11 +823,24 @@ impl SimRobotNode {
             events: Vec::new(),
             nan_warn: Throttle::new(2.0),
             rx,
+            managed,
+            lifecycle,
         };
         n.pubs.collision(false);
         n.pubs.clock(n.timebase.stamp(0));
         n.advance(0);
         n.report_start(&start, use_sim_time);
+        if n.config.autostart {
+            for t in [Transition::Configure, Transition::Activate] {
+                n.transition(t).map_err(|e| {
+                    RosError::setting(
+                        "parameter autostart",
+                        true,
+                        format!("{} failed: {e}", t.label()),
+                    )
+                })?;
+            }
+        }
         Ok((n, inputs, tick, spin_task))
     }
 

@@ -257,6 +257,13 @@ impl Physics {
         self.teleport(*z);
     }
 
+    /// Stops the robot at once where it is (a lifecycle deactivate): the command in force is
+    /// dropped, a contact stays.
+    pub fn halt(&mut self) {
+        self.robot.halt();
+        self.cmd = None;
+    }
+
     /// Puts the robot at the true pose `pose` (m, m, rad): the command in force and any
     /// contact are dropped.
     fn teleport(&mut self, pose: State) {

@@ -101,6 +101,8 @@ pub struct SimRobotConfig {
     pub publish_clock: bool,
     /// Simulated seconds per wall-clock second, with `publish_clock`.
     pub speed_factor: f64,
+    /// Configure and activate at start (else wait for a lifecycle manager).
+    pub autostart: bool,
 }
 
 impl Default for SimRobotConfig {
@@ -119,6 +121,7 @@ impl Default for SimRobotConfig {
             frame_prefix: String::new(),
             publish_clock: false,
             speed_factor: 1.0,
+            autostart: true,
         }
     }
 }
@@ -186,6 +189,7 @@ impl Parameters for SimRobotConfig {
             Param::new("frame_prefix", Check(frame_prefix), false, "Put verbatim before odom_frame and base_frame in odom and tf, and expected on initialpose (e.g. robot1/); not before map_frame.", |s: &S| &s.frame_prefix, |s| &mut s.frame_prefix),
             Param::new("publish_clock", Any, true, "Own a simulated time starting at 0 and publish it on /clock (rosgraph_msgs/Clock); other nodes then need use_sim_time. The sim robot itself ignores use_sim_time.", |s: &S| &s.publish_clock, |s| &mut s.publish_clock),
             Param::new("speed_factor", Positive, true, "With publish_clock: simulated seconds per wall-clock second (> 0).", |s: &S| &s.speed_factor, |s| &mut s.speed_factor),
+            Param::new("autostart", Any, true, "Configure and activate at start (false: wait for a lifecycle manager; while not active the simulation is paused).", |s: &S| &s.autostart, |s| &mut s.autostart),
         ];
         // The base's profile (config/robots/*.yaml), one parameter per key.
         let mut params = params;
@@ -467,12 +471,17 @@ impl SimRobot {
         }
     }
 
-    /// Teleports (initialpose, reset): clears the command and any contact.
-    pub fn teleport(&mut self, pose: State) {
-        self.z = pose;
+    /// Stops at once where it is: no command in force, the wheels still (a contact stays).
+    pub fn halt(&mut self) {
         self.cmd = None;
         self.timed_out = false;
         self.base.halt();
+    }
+
+    /// Teleports (initialpose, reset): clears the command and any contact.
+    pub fn teleport(&mut self, pose: State) {
+        self.z = pose;
+        self.halt();
         self.contact = None;
     }
 }

@@ -575,3 +575,45 @@ def test_diagnostics_warn_when_commands_stop(nodes, peer):
     st = mine()[-1]
     assert st.message.startswith("no cmd_vel for ") and "cmd_vel_timeout 0.5 s" in st.message, st.message
     assert float({kv.key: kv.value for kv in st.values}["command age (s)"]) > 0.5
+
+
+@pytest.mark.time_limit(60)
+def test_lifecycle_pauses_the_simulation_until_active(nodes, peer):
+    """autostart false: no odometry until a lifecycle manager configures and activates the sim;
+    then commands move it; deactivate stops it at once and pauses odometry; activate again
+    resumes where it stopped."""
+    from lifecycle_msgs.msg import Transition
+    from lifecycle_msgs.srv import ChangeState, GetState
+
+    nodes.sim_robot(None, autostart=False, initial_pose=[1.0, 2.0, 0.0])
+    peer.discover(nodes.running_nodes())
+    robot = Robot(peer, navigator=False)
+    cmd = peer.publisher(Twist, "/cmd_vel", qos_reliable(10))
+
+    def change(tid):
+        return peer.call(ChangeState, "/sim_robot/change_state",
+                         ChangeState.Request(transition=Transition(id=tid))).success
+
+    assert peer.call(GetState, "/sim_robot/get_state", GetState.Request()).current_state.label == "unconfigured"
+    peer.spin_for(0.5)
+    assert len(robot.odom) == 0, "odometry before the sim is active"
+    assert change(Transition.TRANSITION_CONFIGURE) and change(Transition.TRANSITION_ACTIVATE)
+    peer.wait_for(lambda: len(robot.odom) > 5, 5, "no odometry once active")
+    assert math.dist(robot.pose()[:2], (1.0, 2.0)) < 1e-9
+    peer.wait_for_subscribers(cmd)
+    drive = peer.every(0.05, lambda: cmd.publish(twist(0.3, 0.0)))
+    peer.wait_for(lambda: robot.pose()[0] > 1.1, 5, "the robot does not move")
+    drive.cancel()
+    assert change(Transition.TRANSITION_DEACTIVATE)
+    peer.spin_for(0.3)
+    n, paused_at = len(robot.odom), robot.pose()
+    peer.spin_for(0.5)
+    assert len(robot.odom) == n, "odometry while inactive"
+    assert change(Transition.TRANSITION_ACTIVATE)
+    peer.wait_for(lambda: len(robot.odom) > n + 5, 5, "no odometry after activating again")
+    # It stopped at once at the deactivate (within one odometry period of the last sample
+    # before it, at 0.3 m/s) and did not move while paused or after.
+    after = [pose_of_odom(m) for m in robot.odom.msgs[n:]]
+    assert math.dist(after[0][:2], paused_at[:2]) < 0.3 * 0.02 + 1e-9, (after[0], paused_at)
+    assert all(p == after[0] for p in after), after
+    assert robot.odom.last.twist.twist.linear.x == 0.0
