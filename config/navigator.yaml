@@ -39,3 +39,4 @@ navigator:
     plan_horizon: 30.0         # s ahead in ~/plan
     map_resolution: 0.05       # m: cell size of ~/map, the inflated free space (read-only)
     autostart: true            # configure and activate at start; false: wait for a lifecycle manager (read-only)
+    collision_topic: ""        # std_msgs/Bool topic whose true reports a collision: the robot stops, the goal is aborted; "": none (read-only)

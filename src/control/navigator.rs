@@ -58,6 +58,9 @@ pub struct NavigatorParams {
     pub map_resolution: f64,
     /// Configure and activate at start (else wait for a lifecycle manager).
     pub autostart: bool,
+    /// A `std_msgs/Bool` topic whose `true` reports a collision (a bumper, the simulated
+    /// robot's `~/collision`); empty: none.
+    pub collision_topic: String,
 }
 
 /// What starts a control cycle.
@@ -111,6 +114,7 @@ impl Default for NavigatorParams {
             plan_horizon: 30.0,
             map_resolution: 0.05,
             autostart: true,
+            collision_topic: String::new(),
         }
     }
 }
@@ -143,6 +147,7 @@ impl Parameters for NavigatorParams {
             Param::new("plan_horizon", NonNegative, false, "how far ~/plan looks ahead, s", |n: &N| &n.plan_horizon, |n| &mut n.plan_horizon),
             Param::new("map_resolution", Positive, true, "cell size of ~/map (the inflated free space), m", |n: &N| &n.map_resolution, |n| &mut n.map_resolution),
             Param::new("autostart", Any, true, "configure and activate at start (false: wait for a lifecycle manager)", |n: &N| &n.autostart, |n| &mut n.autostart),
+            Param::new("collision_topic", Any, true, "std_msgs/Bool topic whose true reports a collision: the robot stops, a navigate_to_pose goal is aborted (empty: none)", |n: &N| &n.collision_topic, |n| &mut n.collision_topic),
         ];
         let controller = ControllerConfig::params()
             .into_iter()
@@ -210,6 +215,12 @@ pub enum Failure {
         seconds: f64,
         /// `failure_tolerance`, s.
         tolerance: f64,
+    },
+    /// A collision was reported on `collision_topic`.
+    #[error("collision reported on {topic}")]
+    Collision {
+        /// The topic.
+        topic: String,
     },
     /// The navigator was deactivated (or shut down) while the goal was driven.
     #[error("the navigator was deactivated")]
@@ -832,6 +843,17 @@ impl Navigator {
             (None, None) => return false,
         };
         self.ended.push(Ended { seq, end });
+        true
+    }
+
+    /// A collision report (`collision_topic`): the goal, whatever its origin, is given up and
+    /// the robot stops. Whether a goal was driven.
+    pub fn on_collision(&mut self) -> bool {
+        if self.goal.is_none() {
+            return false;
+        }
+        let topic = self.params.collision_topic.clone();
+        self.abort(Failure::Collision { topic });
         true
     }
 
@@ -1797,6 +1819,29 @@ mod tests {
         n.set_inactive(None);
         n.on_goal(GoalOrigin::Topic, "odom", 0.0, 0.0, 0.0).unwrap();
         assert!(n.tick(0.03).u.norm() > 0.0);
+    }
+
+    #[test]
+    fn a_reported_collision_aborts_the_goal() {
+        let mut n = nav();
+        n.on_odom(0.0, 3.5, 3.5, 0.0).unwrap();
+        assert!(!n.on_collision(), "no goal, nothing to abort");
+        n.on_goal(GoalOrigin::Topic, "odom", 0.0, 0.0, 0.0).unwrap();
+        assert!(n.tick(0.01).u.norm() > 0.0);
+        assert!(n.on_collision());
+        assert!(matches!(
+            n.state(),
+            NavState::Aborted(Failure::Collision { .. })
+        ));
+        assert_eq!(n.tick(0.02).u, Vector2::zeros());
+        let ended = n.take_ended();
+        let o = crate::control::action::Outcome::of(&ended[0].end);
+        assert_eq!(o.error_code, crate::control::action::error_code::UNKNOWN);
+        assert!(
+            o.error_msg.starts_with("collision reported on"),
+            "{}",
+            o.error_msg
+        );
     }
 
     #[test]

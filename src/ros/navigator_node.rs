@@ -14,7 +14,7 @@ use super::msg::nav2_msgs::{
 };
 use super::msg::nav_msgs::{MapMetaData, OccupancyGrid, Odometry, Path};
 use super::msg::rosgraph_msgs::Clock;
-use super::msg::std_msgs::{ColorRGBA, Float64, Header, String as RosString};
+use super::msg::std_msgs::{Bool, ColorRGBA, Float64, Header, String as RosString};
 use super::msg::std_srvs::{Trigger, TriggerResponse};
 use super::msg::tf2_msgs::TFMessage;
 use super::msg::visualization_msgs::{Marker, MarkerArray};
@@ -266,6 +266,18 @@ impl NavigatorNode {
                     self.control(now, ControlTrigger::Odometry);
                 }
             }
+        }
+    }
+
+    /// `collision_topic`: `true` stops the robot and gives up the goal.
+    fn on_collision(&mut self, collided: bool) {
+        if collided && self.nav.on_collision() {
+            self.pending = None;
+            self.stop();
+            let topic = &self.nav.params().collision_topic;
+            let msg = format!("collision reported on {topic}: goal aborted, robot stopped");
+            report(&self.node, Level::Warn, &msg);
+            self.show_state();
         }
     }
 
@@ -676,6 +688,8 @@ struct Inputs {
     goal: Subscription<PoseStamped>,
     /// `/clock`, with `use_sim_time`.
     clock: Option<Subscription<Clock>>,
+    /// `collision_topic`, if set.
+    collision: Option<Subscription<Bool>>,
     /// `tf` and `tf_static` (relative to the namespace).
     tf: Subscription<TFMessage>,
     tf_static: Subscription<TFMessage>,
@@ -683,11 +697,20 @@ struct Inputs {
 }
 
 impl Inputs {
-    fn new(node: &mut Node, names: &Names, use_sim_time: bool) -> Result<Self, RosError> {
+    fn new(
+        node: &mut Node,
+        names: &Names,
+        use_sim_time: bool,
+        collision_topic: &str,
+    ) -> Result<Self, RosError> {
         let clock_name = names.resolve("/clock")?;
         Ok(Inputs {
             odom: super::subscription(node, &names.resolve("odom")?, best_effort(5))?,
             goal: super::subscription(node, &names.resolve("goal_pose")?, reliable(5))?,
+            collision: match collision_topic {
+                "" => None,
+                t => Some(super::subscription(node, &names.resolve(t)?, latched())?),
+            },
             tf: super::subscription(node, &names.resolve("tf")?, best_effort(100))?,
             tf_static: super::subscription(
                 node,
@@ -736,7 +759,8 @@ impl NavigatorNode {
                 .map_err(|e| RosError::setting("parameter use_sim_time", true, e))?;
         }
         started.store(true, Ordering::SeqCst);
-        let inputs = Inputs::new(&mut node, &names, use_sim_time)?;
+        let collision_topic = nav.params().collision_topic.clone();
+        let inputs = Inputs::new(&mut node, &names, use_sim_time, &collision_topic)?;
         let out = Outputs::new(&mut node, &names, nav.params().stamped_cmd_vel)?;
         let action_name = names.resolve("navigate_to_pose")?;
         let action = Arc::new(NavigateToPoseServer::new(&mut node, &action_name)?);
@@ -820,6 +844,7 @@ pub async fn serve(
     let mut odom_stream = Box::pin(inputs.odom.async_stream());
     let mut goal_stream = Box::pin(inputs.goal.async_stream());
     let mut tf_stream = Box::pin(inputs.tf.async_stream());
+    let mut collision_stream = inputs.collision.as_ref().map(|s| s.async_stream().boxed());
     let mut tf_static_stream = Box::pin(inputs.tf_static.async_stream());
     let mut clock_stream = inputs.clock.as_ref().map(|s| s.async_stream().boxed());
     let mut cancel_stream = Box::pin(inputs.cancel.receive_request_stream());
@@ -850,6 +875,10 @@ pub async fn serve(
             Some(m) = odom_stream.next() => match m {
                 Ok((o, info)) => n.on_odom(&o, &info),
                 Err(e) => log::warn!("odom: {e:?}"),
+            },
+            Some(m) = async { match collision_stream.as_mut() { Some(s) => s.next().await, None => None } } => match m {
+                Ok((b, _)) => n.on_collision(b.data),
+                Err(e) => log::warn!("collision: {e:?}"),
             },
             Some(m) = tf_stream.next() => match m {
                 Ok((t, _)) => n.on_tf(&t, false),

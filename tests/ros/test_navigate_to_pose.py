@@ -301,3 +301,31 @@ def test_in_the_map_frame_through_tf_the_robot_reaches_a_map_goal(nodes, peer):
     assert math.hypot(ox - goal[0], oy - goal[1]) > 0.2, robot.pose()
     fb = nav.feedback[-1][1]
     assert fb.current_pose.header.frame_id == "map"
+
+
+@pytest.mark.time_limit(60)
+def test_a_reported_collision_aborts_the_goal_and_stops_the_robot(nodes, peer):
+    """collision_topic: a `true` on it (a bumper) stops the robot at once and aborts the goal."""
+    from std_msgs.msg import Bool
+
+    nodes.navigator(CASE2, collision_topic="/bumper", **WALL_TOL)
+    peer.discover(nodes.running_nodes())
+    fake = FakeRobot(peer)
+    robot = Robot(peer, odom=False, cmd=True, sim=False)
+    bumper = peer.publisher(Bool, "/bumper", qos_latched())
+    robot.wait_ready()
+    fake.hold(START, settle=0.3)
+    nav = Navigation(peer)
+    handle = nav.send(0.0, 0.0)
+    assert handle.accepted
+    peer.wait_for(lambda: any(not is_zero(c) for c in robot.cmd.msgs), 10, "no command")
+    peer.wait_for_subscribers(bumper)
+    n = len(robot.cmd)
+    bumper.publish(Bool(data=True))
+    res = nav.result(handle, 10)
+    assert res.status == GoalStatus.STATUS_ABORTED, res
+    assert res.result.error_code == NavigateToPose.Result.UNKNOWN, res.result
+    assert res.result.error_msg == "collision reported on /bumper", res.result
+    peer.wait_for(lambda: any(is_zero(c) for c in robot.cmd.since(n)), 2, "no stop")
+    peer.spin_for(0.3)
+    assert is_zero(robot.cmd.last)
