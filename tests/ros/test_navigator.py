@@ -445,7 +445,9 @@ def test_parameters_list_get_set_refuse(nodes, peer, tmp_path):
     assert robot.state_now() == "navigating", robot.states()
 
 
-READ_ONLY = {"world_file", "global_frame", "robot_base_frame", "map_resolution", "autostart", "control_rate", "control_trigger", "stamped_cmd_vel"}
+# The read-only parameters: those config/navigator.yaml marks "(read-only)".
+READ_ONLY = {line.split(":")[0].strip() for line in (REPO / "config" / "navigator.yaml").read_text().splitlines()
+             if "(read-only)" in line and not line.lstrip().startswith("#")}
 
 
 def navigator_parameters(nodes, peer):
