@@ -11,13 +11,13 @@ import time
 
 import pytest
 import yaml
-from geometry_msgs.msg import Twist
+from geometry_msgs.msg import PoseStamped, Twist
 from nav_msgs.msg import Odometry, Path as NavPath
 from rcl_interfaces.msg import ParameterType
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile
 from rclpy.parameter_client import AsyncParameterClient
-from std_msgs.msg import Float64
+from std_msgs.msg import Float64, String
 from std_srvs.srv import Trigger
 from visualization_msgs.msg import Marker, MarkerArray
 
@@ -28,6 +28,7 @@ from conftest import (
     navfield_control,
     odometry,
     pose_of_odom,
+    pose_stamped,
     qos_latched,
     qos_reliable,
     stamp_s,
@@ -641,6 +642,48 @@ def test_map_is_the_inflated_free_space_and_markers_reach_a_late_volatile_subscr
     n = len(markers)
     peer.wait_for(lambda: len(markers) >= n + 2, 3, "~/markers not republished every second")
     assert any(m.ns == "obstacles" for m in markers.last.markers)
+
+
+@pytest.mark.time_limit(90)
+def test_a_late_state_subscriber_gets_only_the_last_state(nodes, peer):
+    """`ros2 topic echo --once /navigator/state` after some goals: ~/state is reliable, transient
+    local, keep last 1, so a late subscriber, even one that keeps 10, gets the last state and
+    nothing older, whether or not another subscriber followed the states as they were published.
+    It got all the states published since the writer last cleaned its history (rustdds patch 0004)."""
+    from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
+
+    nav = nodes.navigator(CASE2)
+    peer.discover(nodes.running_nodes())
+    goals = peer.publisher(PoseStamped, "/goal_pose", qos_reliable(5))
+    peer.wait_for_subscribers(goals, what="/goal_pose")
+    keeps_10 = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+    def go_through_states(refused_x: float) -> str:
+        """Refused, then planning and navigating (no odometry: stale_odom), then refused again."""
+        for x in (7.0, 0.0, refused_x):
+            goals.publish(pose_stamped(x, 0.0, 0.0))
+            peer.spin_for(1.0)
+        last = f"state: refused: goal = [{refused_x}, 0.0, 0.0]"
+        peer.wait_for(lambda: last in nav.log_text(), 5, f"the navigator did not log '{last}'")
+        return last.removeprefix("state: ")
+
+    # Nobody follows ~/state while the navigator publishes its states.
+    last = go_through_states(8.0)
+    late = peer.record(String, "/navigator/state", keeps_10)
+    peer.spin_for(2.0)
+    got = [m.data for m in late.msgs]
+    assert len(got) == 1 and got[0].startswith(last), got
+
+    # A subscriber follows (and acknowledges) every state; then another one comes late.
+    follower = peer.record(String, "/navigator/state", qos_latched())
+    peer.wait_for(lambda: follower.last is not None, 5, "no ~/state for the follower")
+    last = go_through_states(9.0)
+    peer.wait_for(lambda: follower.last.data.startswith(last), 5, "the follower missed the last state")
+    late = peer.record(String, "/navigator/state", keeps_10)
+    peer.spin_for(2.0)
+    got = [m.data for m in late.msgs]
+    assert len(got) == 1 and got[0].startswith(last), got
 
 
 @pytest.mark.time_limit(60)
