@@ -329,3 +329,41 @@ def test_a_reported_collision_aborts_the_goal_and_stops_the_robot(nodes, peer):
     peer.wait_for(lambda: any(is_zero(c) for c in robot.cmd.since(n)), 2, "no stop")
     peer.spin_for(0.3)
     assert is_zero(robot.cmd.last)
+
+
+@pytest.mark.time_limit(150)
+def test_with_a_map_to_odom_published_by_the_test_the_robot_reaches_the_map_goal(nodes, peer):
+    """TF mode with map -> odom published by the test on /tf_static (as a localiser would): the
+    sim robot (no world: free space, no map frame of its own) reports odometry in odom; the
+    navigator in map drives to the map goal, which is (map -> odom)^-1 of it in odom."""
+    from geometry_msgs.msg import TransformStamped
+    from tf2_msgs.msg import TFMessage
+
+    mx, my, myaw = 0.4, -0.3, 0.2  # map -> odom
+    c, s_ = math.cos(myaw), math.sin(myaw)
+    # Odometry starts where the map has Case 2's start (3.5, 3.5, 0).
+    ox, oy = c * (3.5 - mx) + s_ * (3.5 - my), -s_ * (3.5 - mx) + c * (3.5 - my)
+    nodes.sim_robot(None, map_frame="", initial_pose=[ox, oy, -myaw], **sim_time_params())
+    nodes.navigator(CASE2, use_sim_time=True, global_frame="map", xy_goal_tolerance=0.02,
+                    yaw_goal_tolerance=0.02)
+    peer.discover(nodes.running_nodes())
+    static = peer.publisher(TFMessage, "/tf_static", qos_latched())
+    t = TransformStamped()
+    t.header.frame_id, t.child_frame_id = "map", "odom"
+    t.transform.translation.x, t.transform.translation.y = mx, my
+    t.transform.rotation.z, t.transform.rotation.w = math.sin(myaw / 2), math.cos(myaw / 2)
+    static.publish(TFMessage(transforms=[t]))
+    robot = Robot(peer, sim=False)
+    robot.wait_ready()
+    nav = Navigation(peer)
+    handle = nav.send(0.0, 0.0, 0.0, frame="map")
+    assert handle.accepted
+    first = nav.feedback
+    res = nav.result(handle, 120)
+    assert res.status == GoalStatus.STATUS_SUCCEEDED, res
+    fb0 = first[0][1].current_pose.pose.position
+    assert math.hypot(fb0.x - 3.5, fb0.y - 3.5) < 0.05, f"first pose in map ({fb0.x}, {fb0.y})"
+    peer.spin_for(0.3)
+    x, y, th = robot.pose()  # odometry, in odom
+    want = (c * (0 - mx) + s_ * (0 - my), -s_ * (0 - mx) + c * (0 - my), -myaw)
+    assert math.hypot(x - want[0], y - want[1]) < 0.03 and abs(wrap(th - want[2])) < 0.03, ((x, y, th), want)
