@@ -143,9 +143,9 @@ def test_invalid_goals_are_rejected_at_send_goal(nodes, peer):
         n = len(robot.state)
         handle = nav.send(**goal)
         assert not handle.accepted, f"goal {what} was accepted"
-        s = robot.wait_state(lambda s: s.startswith("refused"), 10, since=n)
-        for w in words:
-            assert w in s, f"goal {what}: state {s!r} does not say {w!r}"
+        # The state of the goal before may still be on its way (another writer than the
+        # SendGoal response): wait for this goal's reason.
+        robot.wait_state(lambda s: s.startswith("refused") and all(w in s for w in words), 10, since=n)
         assert math.dist(robot.pose()[:2], START[:2]) < 1e-9, f"the robot moved: {robot.pose()}"
     assert "navigate_to_pose goal" in navigator.log_text() and "refused" in navigator.log_text()
     handle = nav.send(1.0, 1.0, behavior_tree="navigate_w_replanning.xml")
