@@ -11,6 +11,7 @@ running side by side do not see each other. Every subprocess has a timeout and
 is killed in a finally block; every wait is bounded.
 """
 
+import fcntl
 import math
 import os
 from pathlib import Path
@@ -130,15 +131,33 @@ def peer_factory(monkeypatch):
     # rcl reads the discovery range when a context is initialised.
     monkeypatch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     monkeypatch.delenv('ROS_LOCALHOST_ONLY', raising=False)
-    peers = []
+    peers, locks = [], []
 
     def make(domain, name):
+        # Another test run on this machine may use the same fixed domain: take it in turn
+        # (the same lock files as conftest's domains).
+        if domain not in [d for d, _ in locks]:
+            f = open('/tmp/navfield-rostest-domain-%d.lock' % domain, 'w')
+            end = time.monotonic() + 120
+            while True:
+                try:
+                    fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                    break
+                except OSError:
+                    if time.monotonic() > end:
+                        f.close()
+                        pytest.fail('ROS_DOMAIN_ID %d stayed locked by another test run for 120 s' % domain)
+                    time.sleep(0.1)
+            locks.append((domain, f))
         peer = Peer(domain, name)
         peers.append(peer)
         return peer
     yield make
     for peer in peers:
         peer.close()
+    for _, f in locks:
+        fcntl.flock(f, fcntl.LOCK_UN)
+        f.close()
 
 
 def example(name):
