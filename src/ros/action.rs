@@ -97,9 +97,7 @@ impl<A: RosActionType> ActionEndpoints<A> {
     }
 
     fn sent<E: std::fmt::Display>(&self, what: &str, r: Result<(), E>) {
-        if let Err(e) = r {
-            log::warn!("{}: {what} not sent: {e}", self.name);
-        }
+        super::sent(&format!("{}: {what}", self.name), r);
     }
 
     /// Answers SendGoal request `q`.

@@ -289,6 +289,13 @@ pub fn latched() -> QosProfile {
     reliable(1).durability(ros2_client::qos::Durability::TransientLocal)
 }
 
+/// Logs a reply or sample that could not be sent (`what` names it); the node goes on.
+pub fn sent<E: std::fmt::Display>(what: &str, r: Result<(), E>) {
+    if let Err(e) = r {
+        log::warn!("{what}: not sent: {e}");
+    }
+}
+
 /// A publisher on `name` of type `M`.
 pub fn publisher<M: msg::RosMessageType>(
     node: &mut Node,

@@ -919,24 +919,24 @@ pub async fn serve(
             Some(r) = change_stream.next() => match r {
                 Ok((q, req)) => {
                     let resp = n.on_change_state(&req);
-                    sent("~/change_state", lc.change_state.send_response(q, resp));
+                    super::sent("~/change_state", lc.change_state.send_response(q, resp));
                 }
                 Err(e) => log::warn!("~/change_state: {e:?}"),
             },
             Some(r) = get_state_stream.next() => match r {
-                Ok((q, _)) => sent("~/get_state", lc.get_state.send_response(q, n.managed.get_state())),
+                Ok((q, _)) => super::sent("~/get_state", lc.get_state.send_response(q, n.managed.get_state())),
                 Err(e) => log::warn!("~/get_state: {e:?}"),
             },
             Some(r) = states_stream.next() => match r {
-                Ok((q, _)) => sent("~/get_available_states", lc.get_available_states.send_response(q, n.managed.get_available_states())),
+                Ok((q, _)) => super::sent("~/get_available_states", lc.get_available_states.send_response(q, n.managed.get_available_states())),
                 Err(e) => log::warn!("~/get_available_states: {e:?}"),
             },
             Some(r) = transitions_stream.next() => match r {
-                Ok((q, _)) => sent("~/get_available_transitions", lc.get_available_transitions.send_response(q, n.managed.get_transitions(false))),
+                Ok((q, _)) => super::sent("~/get_available_transitions", lc.get_available_transitions.send_response(q, n.managed.get_transitions(false))),
                 Err(e) => log::warn!("~/get_available_transitions: {e:?}"),
             },
             Some(r) = graph_stream.next() => match r {
-                Ok((q, _)) => sent("~/get_transition_graph", lc.get_transition_graph.send_response(q, n.managed.get_transitions(true))),
+                Ok((q, _)) => super::sent("~/get_transition_graph", lc.get_transition_graph.send_response(q, n.managed.get_transitions(true))),
                 Err(e) => log::warn!("~/get_transition_graph: {e:?}"),
             },
         }
@@ -972,13 +972,6 @@ fn publish_map(
     };
     if let Err(e) = map.publish(grid) {
         log::warn!("~/map not sent: {e}");
-    }
-}
-
-/// Logs a response that could not be sent.
-fn sent<E: std::fmt::Display>(what: &str, r: Result<(), E>) {
-    if let Err(e) = r {
-        log::warn!("{what}: response not sent: {e}");
     }
 }
 

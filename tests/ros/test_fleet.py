@@ -67,8 +67,9 @@ def test_two_namespaced_robots_reach_their_own_goals(nodes, peer):
             f"{ns} succeeded at {(x, y, th)}, its goal is {goal}"
         assert r.collisions() and not any(r.collisions()), f"{ns}: collisions {r.collisions()}"
         assert not any(s.startswith("refused") for s in r.states()), r.states()
-        # Each navigator took its own goal only.
-        assert r.states().count("planning") == 1, f"{ns}: {r.states()}"
+        # Each navigator took its own goal only. (~/state keeps its last sample: a reliable
+        # reader may miss the short `planning`, as it may with any ROS 2 publisher of depth 1.)
+        assert r.states().count("planning") <= 1 and r.states().count("succeeded") == 1, f"{ns}: {r.states()}"
     # Each navigator's success came while the other robot was still on its way or done too:
     # the two runs overlapped in time.
     t_nav = {ns: next(t for t, m in r.state.items if m.data == "navigating") for ns, r in robots.items()}
