@@ -3,6 +3,7 @@
 //! `~/get_transition_graph` and `~/transition_event`. The states and transitions are
 //! [`crate::lifecycle::Lifecycle`]'s; what a transition does is the node's callback.
 
+use super::action::RmwRequestId;
 use super::msg::lifecycle_msgs::{
     ChangeState, ChangeStateRequest, ChangeStateResponse, GetAvailableStates,
     GetAvailableStatesResponse, GetAvailableTransitions, GetAvailableTransitionsResponse, GetState,
@@ -12,6 +13,7 @@ use super::msg::RosServiceType;
 use super::names::Names;
 use super::{reliable, RosError};
 use crate::lifecycle::{Lifecycle, State, Step, Transition};
+use futures::stream::{self, Stream, StreamExt};
 use ros2_client::{Node, Publisher, Server, ServiceMapping};
 
 type ServerOf<S> = Server<<S as RosServiceType>::Request, <S as RosServiceType>::Response>;
@@ -45,7 +47,122 @@ fn server<S: RosServiceType>(
     .map_err(RosError::dds(format!("service ~/{name}")))
 }
 
+/// A request to one of the five services.
+pub enum LifecycleRequest {
+    /// `~/change_state`.
+    Change(RmwRequestId, ChangeStateRequest),
+    /// `~/get_state`.
+    State(RmwRequestId),
+    /// `~/get_available_states`.
+    States(RmwRequestId),
+    /// `~/get_available_transitions`.
+    Transitions(RmwRequestId),
+    /// `~/get_transition_graph`.
+    Graph(RmwRequestId),
+}
+
+/// A node with a life cycle: its transitions, and the `~/change_state` handling every such
+/// node shares.
+pub trait Managed {
+    /// Its lifecycle state.
+    fn managed(&self) -> &ManagedNode;
+    /// Runs transition `t` (the node's callbacks); the reason if it failed.
+    fn transition(&mut self, t: Transition) -> Result<(), String>;
+    /// Logs a refused change.
+    fn refused(&self, msg: &str);
+
+    /// A `~/change_state` request: the transition it names, run.
+    fn on_change_state(&mut self, req: &ChangeStateRequest) -> ChangeStateResponse {
+        let r = self
+            .managed()
+            .requested(req)
+            .and_then(|t| self.transition(t));
+        if let Err(e) = &r {
+            self.refused(&format!("change_state refused: {e}"));
+        }
+        ManagedNode::change_response(&r)
+    }
+
+    /// Answers `req` (`~/change_state` through [`on_change_state`](Self::on_change_state)).
+    fn on_lifecycle(&mut self, servers: &LifecycleServers, req: LifecycleRequest) {
+        let sent = |what: &str, r: Result<(), _>| super::sent(what, r);
+        let m = self.managed();
+        match req {
+            LifecycleRequest::State(q) => sent(
+                "~/get_state",
+                servers.get_state.send_response(q, m.get_state()),
+            ),
+            LifecycleRequest::States(q) => sent(
+                "~/get_available_states",
+                servers
+                    .get_available_states
+                    .send_response(q, m.get_available_states()),
+            ),
+            LifecycleRequest::Transitions(q) => sent(
+                "~/get_available_transitions",
+                servers
+                    .get_available_transitions
+                    .send_response(q, m.get_transitions(false)),
+            ),
+            LifecycleRequest::Graph(q) => sent(
+                "~/get_transition_graph",
+                servers
+                    .get_transition_graph
+                    .send_response(q, m.get_transitions(true)),
+            ),
+            LifecycleRequest::Change(q, req) => {
+                let resp = self.on_change_state(&req);
+                sent(
+                    "~/change_state",
+                    servers.change_state.send_response(q, resp),
+                );
+            }
+        }
+    }
+}
+
 impl LifecycleServers {
+    /// The five services' requests as one stream (a read error is logged and skipped).
+    pub fn requests(&self) -> impl Stream<Item = LifecycleRequest> + '_ {
+        fn ok<T>(
+            what: &'static str,
+        ) -> impl FnMut(ros2_client::ReadResult<T>) -> futures::future::Ready<Option<T>> {
+            move |r| {
+                if let Err(e) = &r {
+                    log::warn!("{what}: {e:?}");
+                }
+                futures::future::ready(r.ok())
+            }
+        }
+        stream::select_all([
+            self.change_state
+                .receive_request_stream()
+                .filter_map(ok("~/change_state"))
+                .map(|(q, r)| LifecycleRequest::Change(q, r))
+                .boxed(),
+            self.get_state
+                .receive_request_stream()
+                .filter_map(ok("~/get_state"))
+                .map(|(q, _)| LifecycleRequest::State(q))
+                .boxed(),
+            self.get_available_states
+                .receive_request_stream()
+                .filter_map(ok("~/get_available_states"))
+                .map(|(q, _)| LifecycleRequest::States(q))
+                .boxed(),
+            self.get_available_transitions
+                .receive_request_stream()
+                .filter_map(ok("~/get_available_transitions"))
+                .map(|(q, _)| LifecycleRequest::Transitions(q))
+                .boxed(),
+            self.get_transition_graph
+                .receive_request_stream()
+                .filter_map(ok("~/get_transition_graph"))
+                .map(|(q, _)| LifecycleRequest::Graph(q))
+                .boxed(),
+        ])
+    }
+
     /// The five services of a node.
     pub fn new(node: &mut Node, names: &Names) -> Result<Self, RosError> {
         Ok(LifecycleServers {

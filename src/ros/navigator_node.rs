@@ -3,12 +3,11 @@
 //! and time.
 
 use super::action::{cancel_target, ActionEndpoints, ActionGoals, RmwRequestId};
-use super::lifecycle::{LifecycleServers, ManagedNode};
+use super::lifecycle::{LifecycleServers, Managed, ManagedNode};
 use super::msg::action_msgs::CancelGoalRequest;
 use super::msg::builtin_interfaces::{Duration as RosDuration, Time, TimeExt};
 use super::msg::diagnostic_msgs::{DiagnosticArray, DiagnosticStatus};
 use super::msg::geometry_msgs::{Point, Pose, PoseStamped, Twist, TwistStamped};
-use super::msg::lifecycle_msgs::{ChangeStateRequest, ChangeStateResponse};
 use super::msg::nav2_msgs::{
     NavigateToPose, NavigateToPoseFeedback, NavigateToPoseGoal, NavigateToPoseResult,
 };
@@ -553,7 +552,7 @@ impl NavigatorNode {
     /// Runs lifecycle transition `t`: configure reads the world file again, activate lets
     /// goals in, deactivate and shutdown stop the robot (a driven goal is aborted), cleanup
     /// goes back to unconfigured. The reason if it failed.
-    fn transition(&mut self, t: Transition) -> Result<(), String> {
+    fn apply_transition(&mut self, t: Transition) -> Result<(), String> {
         let world_file = self.nav.params().world_file.clone();
         let mut world = None;
         let r = self.managed.run(t, |t| match t {
@@ -590,19 +589,6 @@ impl NavigatorNode {
         report(&self.node, level, &msg);
         self.show_state();
         r
-    }
-
-    /// A `~/change_state` request.
-    fn on_change_state(&mut self, req: &ChangeStateRequest) -> ChangeStateResponse {
-        let r = self.managed.requested(req).and_then(|t| self.transition(t));
-        if let Err(e) = &r {
-            report(
-                &self.node,
-                Level::Warn,
-                &format!("change_state refused: {e}"),
-            );
-        }
-        ManagedNode::change_response(&r)
     }
 
     /// Parameter changes from `ros2 param set`, already validated.
@@ -853,11 +839,7 @@ pub async fn serve(
     let mut action_cancel_stream = Box::pin(action.cancel.receive_request_stream());
     let mut result_stream = Box::pin(action.get_result.receive_request_stream());
     let lc = n.lifecycle.clone();
-    let mut change_stream = Box::pin(lc.change_state.receive_request_stream());
-    let mut get_state_stream = Box::pin(lc.get_state.receive_request_stream());
-    let mut states_stream = Box::pin(lc.get_available_states.receive_request_stream());
-    let mut transitions_stream = Box::pin(lc.get_available_transitions.receive_request_stream());
-    let mut graph_stream = Box::pin(lc.get_transition_graph.receive_request_stream());
+    let mut lifecycle_stream = Box::pin(lc.requests());
     tokio::pin!(shutdown);
     loop {
         tokio::select! {
@@ -916,29 +898,7 @@ pub async fn serve(
                 Ok((q, req)) => n.on_result_request(q, req.goal_id),
                 Err(e) => log::warn!("navigate_to_pose result: {e:?}"),
             },
-            Some(r) = change_stream.next() => match r {
-                Ok((q, req)) => {
-                    let resp = n.on_change_state(&req);
-                    super::sent("~/change_state", lc.change_state.send_response(q, resp));
-                }
-                Err(e) => log::warn!("~/change_state: {e:?}"),
-            },
-            Some(r) = get_state_stream.next() => match r {
-                Ok((q, _)) => super::sent("~/get_state", lc.get_state.send_response(q, n.managed.get_state())),
-                Err(e) => log::warn!("~/get_state: {e:?}"),
-            },
-            Some(r) = states_stream.next() => match r {
-                Ok((q, _)) => super::sent("~/get_available_states", lc.get_available_states.send_response(q, n.managed.get_available_states())),
-                Err(e) => log::warn!("~/get_available_states: {e:?}"),
-            },
-            Some(r) = transitions_stream.next() => match r {
-                Ok((q, _)) => super::sent("~/get_available_transitions", lc.get_available_transitions.send_response(q, n.managed.get_transitions(false))),
-                Err(e) => log::warn!("~/get_available_transitions: {e:?}"),
-            },
-            Some(r) = graph_stream.next() => match r {
-                Ok((q, _)) => super::sent("~/get_transition_graph", lc.get_transition_graph.send_response(q, n.managed.get_transitions(true))),
-                Err(e) => log::warn!("~/get_transition_graph: {e:?}"),
-            },
+            Some(req) = lifecycle_stream.next() => n.on_lifecycle(&lc, req),
         }
         n.on_parameters();
         n.settle_goals();
@@ -1092,4 +1052,18 @@ fn certificate_text(mut m: Marker, world: &World, text: String) -> Marker {
     };
     m.text = text;
     m
+}
+
+impl Managed for NavigatorNode {
+    fn managed(&self) -> &ManagedNode {
+        &self.managed
+    }
+
+    fn transition(&mut self, t: Transition) -> Result<(), String> {
+        self.apply_transition(t)
+    }
+
+    fn refused(&self, msg: &str) {
+        report(&self.node, Level::Warn, msg);
+    }
 }

@@ -55,14 +55,13 @@ use crate::lifecycle::{self, Transition};
 use crate::model::world::World;
 use crate::params::Parameters;
 use crate::params::{ParamError, Value};
-use crate::ros::lifecycle::{LifecycleServers, ManagedNode};
+use crate::ros::lifecycle::{LifecycleServers, Managed, ManagedNode};
 use crate::ros::msg::builtin_interfaces::Time;
 use crate::ros::msg::diagnostic_msgs::{DiagnosticArray, DiagnosticStatus};
 use crate::ros::msg::geometry_msgs::{
     Pose, PoseWithCovariance, PoseWithCovarianceStamped, Quaternion, Transform, TransformStamped,
     Twist, TwistStamped, TwistWithCovariance, Vector3,
 };
-use crate::ros::msg::lifecycle_msgs::{ChangeStateRequest, ChangeStateResponse};
 use crate::ros::msg::nav_msgs::Odometry;
 use crate::ros::msg::rosgraph_msgs::Clock;
 use crate::ros::msg::std_msgs::{Bool, Header};
@@ -428,7 +427,7 @@ impl SimRobotNode {
     /// Runs lifecycle transition `t`: activate runs the simulation from now, deactivate and
     /// shutdown stop the robot and pause it; configure and cleanup change nothing else (the
     /// world is loaded at start). The reason if it failed.
-    fn transition(&mut self, t: Transition) -> Result<(), String> {
+    fn apply_transition(&mut self, t: Transition) -> Result<(), String> {
         if t != Transition::Activate {
             // Up to now, then the robot stops where it is.
             self.advance(self.now());
@@ -451,19 +450,6 @@ impl SimRobotNode {
             ),
         );
         r
-    }
-
-    /// A `~/change_state` request.
-    fn on_change_state(&mut self, req: &ChangeStateRequest) -> ChangeStateResponse {
-        let r = self.managed.requested(req).and_then(|t| self.transition(t));
-        if let Err(e) = &r {
-            report(
-                &self.node,
-                Level::Warn,
-                &format!("change_state refused: {e}"),
-            );
-        }
-        ManagedNode::change_response(&r)
     }
 
     /// The physics tick: parameter changes, then time moves on.
@@ -696,11 +682,7 @@ pub async fn serve(
     let mut pose_stream = std::pin::pin!(inputs.pose.async_stream());
     let mut reset_stream = std::pin::pin!(inputs.reset.receive_request_stream());
     let lc = n.lifecycle.clone();
-    let mut change_stream = Box::pin(lc.change_state.receive_request_stream());
-    let mut get_state_stream = Box::pin(lc.get_state.receive_request_stream());
-    let mut states_stream = Box::pin(lc.get_available_states.receive_request_stream());
-    let mut transitions_stream = Box::pin(lc.get_available_transitions.receive_request_stream());
-    let mut graph_stream = Box::pin(lc.get_transition_graph.receive_request_stream());
+    let mut lifecycle_stream = Box::pin(lc.requests());
     let mut shutdown = std::pin::pin!(shutdown);
     let mut diagnostics_tick = tokio::time::interval(DIAGNOSTICS_PERIOD);
     diagnostics_tick.set_missed_tick_behavior(MissedTickBehavior::Skip);
@@ -726,29 +708,7 @@ pub async fn serve(
                 }
                 Err(e) => log::warn!("~/reset: {e:?}"),
             },
-            Some(r) = change_stream.next() => match r {
-                Ok((q, req)) => {
-                    let resp = n.on_change_state(&req);
-                    crate::ros::sent("~/change_state", lc.change_state.send_response(q, resp));
-                }
-                Err(e) => log::warn!("~/change_state: {e:?}"),
-            },
-            Some(r) = get_state_stream.next() => match r {
-                Ok((q, _)) => crate::ros::sent("~/get_state", lc.get_state.send_response(q, n.managed.get_state())),
-                Err(e) => log::warn!("~/get_state: {e:?}"),
-            },
-            Some(r) = states_stream.next() => match r {
-                Ok((q, _)) => crate::ros::sent("~/get_available_states", lc.get_available_states.send_response(q, n.managed.get_available_states())),
-                Err(e) => log::warn!("~/get_available_states: {e:?}"),
-            },
-            Some(r) = transitions_stream.next() => match r {
-                Ok((q, _)) => crate::ros::sent("~/get_available_transitions", lc.get_available_transitions.send_response(q, n.managed.get_transitions(false))),
-                Err(e) => log::warn!("~/get_available_transitions: {e:?}"),
-            },
-            Some(r) = graph_stream.next() => match r {
-                Ok((q, _)) => crate::ros::sent("~/get_transition_graph", lc.get_transition_graph.send_response(q, n.managed.get_transitions(true))),
-                Err(e) => log::warn!("~/get_transition_graph: {e:?}"),
-            },
+            Some(req) = lifecycle_stream.next() => n.on_lifecycle(&lc, req),
         }
     }
     n.stop(spin_task).await;
@@ -905,6 +865,20 @@ fn name_seed(name: &str) -> u64 {
     name.bytes().fold(0xcbf2_9ce4_8422_2325, |h, b| {
         (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3)
     })
+}
+
+impl Managed for SimRobotNode {
+    fn managed(&self) -> &ManagedNode {
+        &self.managed
+    }
+
+    fn transition(&mut self, t: Transition) -> Result<(), String> {
+        self.apply_transition(t)
+    }
+
+    fn refused(&self, msg: &str) {
+        report(&self.node, Level::Warn, msg);
+    }
 }
 
 #[cfg(test)]
