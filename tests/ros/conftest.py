@@ -414,11 +414,6 @@ class Peer:
         self._timers = []
         self._clients: dict = {}
 
-    def restart(self) -> None:
-        """A new DDS participant for this peer (a new Context); every endpoint must be made again."""
-        self.close()
-        self._open()
-
     # Spinning
     def spin_once(self, timeout: float = 0.01) -> None:
         self.executor.spin_once(timeout_sec=timeout)
@@ -501,31 +496,18 @@ class Peer:
                     out.append(f"{want_ns.rstrip('/')}/{p.ros_node} {kind} {t}")
         return out
 
-    def discover(self, procs: list["NodeProcess"], timeout: float = 8.0, attempts: int = 3) -> int:
-        """Waits until this peer knows every endpoint of the navfield nodes `procs`; call it
-        before the test makes its own endpoints. Returns how often the peer's participant had to
-        be made anew.
-
-        Why: with navfield's rustdds participants and one Fast DDS participant on a domain,
-        Fast DDS sometimes never learns the endpoints of one navfield participant (it stays so
-        for over a minute), while that navfield node has matched Fast DDS's readers and the
-        navfield nodes see each other. A fresh Fast DDS participant has found everything every
-        time. Seen in about 2 of 15 start-ups with two robots and rarely with one; reported with
-        the suite. The nodes are not restarted: what the tests check is unchanged."""
-        for attempt in range(attempts):
-            if self.spin_until(lambda: not self.missing_endpoints(procs), timeout):
-                if attempt:
-                    print(f"peer: discovery complete after {attempt} new participant(s)")
-                return attempt
-            dead = [p.name for p in procs if not p.alive()]
-            if dead:
-                pytest.fail(f"node process(es) exited: {dead}", pytrace=False)
-            print(f"peer: after {timeout:.0f} s this DDS participant still lacks "
-                  f"{self.missing_endpoints(procs)}; {self.graph()}; making a new one")
-            if attempt + 1 < attempts:
-                self.restart()
-        pytest.fail(f"the rclpy peer did not discover the navfield nodes in {attempts} tries: "
-                    f"missing {self.missing_endpoints(procs)}; {self.graph()}", pytrace=False)
+    def discover(self, procs: list["NodeProcess"], timeout: float = 10.0) -> None:
+        """Waits until this peer knows every endpoint of the navfield nodes `procs` (the time
+        a node takes to start on a loaded machine, then well under a second: test_discovery.py
+        measures it); call it before the test makes its own endpoints. One participant, no
+        retries: a peer that cannot learn the nodes is a failure."""
+        if self.spin_until(lambda: not self.missing_endpoints(procs), timeout):
+            return
+        dead = [p.name for p in procs if not p.alive()]
+        if dead:
+            pytest.fail(f"node process(es) exited: {dead}", pytrace=False)
+        pytest.fail(f"after {timeout:.0f} s the rclpy peer still lacks {self.missing_endpoints(procs)}; "
+                    f"{self.graph()}", pytrace=False)
 
     def close(self) -> None:
         try:

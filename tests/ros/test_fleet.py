@@ -22,7 +22,6 @@ def test_two_namespaced_robots_reach_their_own_goals(nodes, peer):
     for ns, (start, _) in FLEET.items():
         nodes.sim_robot(CASE2, "--namespace", ns, name=f"{ns}_sim", initial_pose=list(start))
         nodes.navigator(CASE2, "--namespace", ns, name=f"{ns}_navigator")
-    # The peer's participant may have to be made anew (see Peer.discover); the robots are not.
     peer.discover(nodes.running_nodes())
     robots = {ns: Robot(peer, ns) for ns in FLEET}
     for r in robots.values():

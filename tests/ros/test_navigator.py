@@ -861,16 +861,9 @@ def test_stale_odometry_stops_the_robot_and_good_odometry_resumes(fault, nodes, 
 
     # The robot is where it stopped; a new sim there brings odometry back.
     here = robot.pose()
-    # A new sim there. The peer must see it to follow the run; its own participant cannot be
-    # made anew mid-test (see Peer.discover), so a sim the peer does not see is started again.
-    for attempt in range(3):
-        again = nodes.sim_robot(CASE2, name=f"sim_robot_again{attempt}", initial_pose=list(here))
-        if peer.spin_until(lambda: not peer.missing_endpoints([again]), 8):
-            break
-        print(f"the peer does not see the restarted sim: {peer.missing_endpoints([again])}; once more")
-        again.stop()
-    else:
-        pytest.fail("the peer never saw the restarted sim (see Peer.discover)", pytrace=False)
+    # A new sim there, which the peer (started before it) must learn like any other node.
+    again = nodes.sim_robot(CASE2, name="sim_robot_again", initial_pose=list(here))
+    peer.discover([again])
     robot.wait_state("navigating", 30, since=len(robot.state) - 1)
     robot.wait_state("succeeded", 60)
     peer.spin_for(0.2)
