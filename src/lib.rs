@@ -9,7 +9,8 @@
 //! - [`control`]: the law, the saddle escape, the sampled controller, a goal's [`Scenario`],
 //!   the navigator's decisions (the `navigate_to_pose` action's too), [`diagnostics`].
 //! - [`sim`]: the integrator, closed loops offline, sweeps, the simulated robot.
-//! - `ros` (feature `ros`): the two nodes and the tools over DDS; `plot` (feature `plot`).
+//! - `ros` (feature `ros`): the two nodes and the tools over DDS; `plot` (feature `plot`);
+//!   `cli` (feature `cli`): the command line the binaries run.
 //!
 //! The paper's concepts are also at the crate root by name: [`world`], [`obstacle`],
 //! [`navigation`] (the navigation function V), [`critical`], [`unicycle`], [`escape`],
@@ -38,6 +39,8 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
+#[cfg(feature = "cli")]
+pub mod cli;
 pub mod control;
 pub mod diagnostics;
 pub mod frames;

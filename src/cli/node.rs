@@ -1,8 +1,8 @@
 //! The ROS 2 commands' shared options: a node's parameter file, world, namespace, name and
 //! `--ros-args`.
 
+use crate::ros::params::{ParamSpec, RosArgs};
 use clap::Args;
-use navfield::ros::params::{ParamSpec, RosArgs};
 use std::path::PathBuf;
 
 #[derive(Args)]
@@ -35,7 +35,7 @@ impl NodeArgs {
         default_name: &str,
         specs: &[ParamSpec],
         ros: &[String],
-    ) -> Result<navfield::ros::NodeArgs, String> {
+    ) -> Result<crate::ros::NodeArgs, String> {
         let r = RosArgs::parse(ros).map_err(|e| e.to_string())?;
         let both = |what: &str| format!("{what} given twice: as an option and in --ros-args");
         let params_files = self
@@ -52,7 +52,7 @@ impl NodeArgs {
             (Some(_), Some(_)) => return Err(both("the node name (--node-name, __node)")),
             (a, b) => a.or(b).unwrap_or_else(|| default_name.into()),
         };
-        Ok(navfield::ros::NodeArgs {
+        Ok(crate::ros::NodeArgs {
             params_files,
             robot: self.robot,
             world: self.world,

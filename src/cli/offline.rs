@@ -1,20 +1,20 @@
 //! The offline commands: `world`, `simulate`, `sweep`, `control`.
 
-use crate::{bad, print_json, uncertified, Failure};
+use super::{bad, print_json, uncertified, Failure};
+use crate::control::scenario::GoalError;
+use crate::control::ControllerConfig;
+use crate::model::certificate::tune;
+use crate::ode::Tolerances;
+use crate::plot::WorldFigure;
+use crate::sampled::SampledDesign;
+use crate::sim::base::RobotProfile;
+use crate::sim::worlds::{random_world, random_world_file, BenchReport, BenchSpec};
+use crate::simulate::{simulate, Mode, Sample, Scenario, SimOptions};
+use crate::sweep::{random_starts, sweep, SweepSummary};
+use crate::world::World;
+use crate::{parse_pose, plot, State};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
-use navfield::control::scenario::GoalError;
-use navfield::control::ControllerConfig;
-use navfield::model::certificate::tune;
-use navfield::ode::Tolerances;
-use navfield::plot::WorldFigure;
-use navfield::sampled::SampledDesign;
-use navfield::sim::base::RobotProfile;
-use navfield::sim::worlds::{random_world, random_world_file, BenchReport, BenchSpec};
-use navfield::simulate::{simulate, Mode, Sample, Scenario, SimOptions};
-use navfield::sweep::{random_starts, sweep, SweepSummary};
-use navfield::world::World;
-use navfield::{parse_pose, plot, State};
 use serde_json::json;
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
@@ -431,7 +431,7 @@ pub fn bench_worlds(a: &BenchWorldsArgs) -> Result<(), Failure> {
     // On a terminal a bar; otherwise (a log file) one JSON line per world on stderr, so that a
     // long run shows its progress and what it found so far.
     let terminal = std::io::stderr().is_terminal();
-    let report = navfield::sim::worlds::bench_worlds(&spec, |w| {
+    let report = crate::sim::worlds::bench_worlds(&spec, |w| {
         if terminal {
             bar.inc(1);
         } else if let Ok(line) = serde_json::to_string(w) {

@@ -1,16 +1,18 @@
-//! The `navfield` command line: one subcommand per tool; offline ones in `offline`, the
-//! ROS 2 nodes' shared options in `node`.
+//! The `navfield` command line (feature `cli`): one subcommand per tool; offline ones in
+//! `offline`, the ROS 2 nodes' shared options in `node`. [`main`] is the `navfield` binary;
+//! [`main_as`] is each node's own executable (`navigator`, `sim_robot`, as a ROS 2 package
+//! installs them), which runs the same subcommand with the same arguments.
 
 mod node;
 mod offline;
 
-use clap::{Parser, Subcommand};
-use navfield::ros::fleet::FleetArgs;
-use navfield::ros::goal::GoalArgs;
-use navfield::ros::latency::LatencyArgs;
-use navfield::ros::watch::WatchArgs;
-use navfield::ros::{navigator_node, sim_robot_node};
-use navfield::{parse_pose, State};
+use crate::ros::fleet::FleetArgs;
+use crate::ros::goal::GoalArgs;
+use crate::ros::latency::LatencyArgs;
+use crate::ros::watch::WatchArgs;
+use crate::ros::{navigator_node, sim_robot_node};
+use crate::{parse_pose, State};
+use clap::{CommandFactory, FromArgMatches, Parser, Subcommand};
 use node::NodeArgs;
 use offline::{BenchWorldsArgs, ControlArgs, SimulateArgs, SweepArgs};
 use std::path::PathBuf;
@@ -103,25 +105,25 @@ impl Cmd {
 
 /// A failure of the command: exit code 2 for bad input, 3 for a world the certificate refuses
 /// for the goal, 1 otherwise.
-pub struct Failure(u8, String);
+pub(crate) struct Failure(u8, String);
 
 /// The world cannot be certified for the goal: exit code 3.
-pub fn uncertified(msg: impl std::fmt::Display) -> Failure {
+pub(crate) fn uncertified(msg: impl std::fmt::Display) -> Failure {
     Failure(3, msg.to_string())
 }
 
 /// Bad input: exit code 2.
-pub fn bad(msg: impl std::fmt::Display) -> Failure {
+pub(crate) fn bad(msg: impl std::fmt::Display) -> Failure {
     Failure(2, msg.to_string())
 }
 
 /// Any other failure: exit code 1.
-pub fn failed(msg: impl std::fmt::Display) -> Failure {
+pub(crate) fn failed(msg: impl std::fmt::Display) -> Failure {
     Failure(1, msg.to_string())
 }
 
 /// Prints one JSON line.
-pub fn print_json(v: &impl serde::Serialize) {
+pub(crate) fn print_json(v: &impl serde::Serialize) {
     println!(
         "{}",
         serde_json::to_string(v).expect("plain data serializes")
@@ -155,12 +157,12 @@ fn run(cli: Cli, ros: &[String]) -> Result<(), Failure> {
                 .map_err(bad)
         }
         Cmd::Goal(a) => ros_runtime()?
-            .block_on(navfield::ros::goal::run(a))
+            .block_on(crate::ros::goal::run(a))
             .map_err(failed),
         Cmd::Watch { args, world, plot } => {
             let goal = args.goal;
             let r = ros_runtime()?
-                .block_on(navfield::ros::watch::run(args))
+                .block_on(crate::ros::watch::run(args))
                 .map_err(failed)?;
             if let (Some(w), Some(p)) = (world, plot) {
                 offline::plot_path(&w, goal, &r.path, &p)?;
@@ -176,11 +178,11 @@ fn run(cli: Cli, ros: &[String]) -> Result<(), Failure> {
         }
         Cmd::Fleet { args, json } => {
             let r = ros_runtime()?
-                .block_on(navfield::ros::fleet::run(args))
+                .block_on(crate::ros::fleet::run(args))
                 .map_err(bad)?;
             match json {
                 true => print_json(&r),
-                false => print!("{}", navfield::ros::fleet::human(&r)),
+                false => print!("{}", crate::ros::fleet::human(&r)),
             }
             match r.arrived < r.robots {
                 true => Err(Failure(
@@ -197,7 +199,7 @@ fn run(cli: Cli, ros: &[String]) -> Result<(), Failure> {
         Cmd::Latency(a) => {
             let poses = a.poses().map_err(bad)?;
             let r = ros_runtime()?
-                .block_on(navfield::ros::latency::run(a, poses))
+                .block_on(crate::ros::latency::run(a, poses))
                 .map_err(failed)?;
             print_json(&r);
             Ok(())
@@ -233,12 +235,55 @@ fn ros_runtime() -> Result<tokio::runtime::Runtime, Failure> {
         .map_err(|e| Failure(1, format!("cannot start the async runtime: {e}")))
 }
 
-fn main() -> ExitCode {
+/// The `navfield` binary: `navfield <command> [options] [--ros-args ...]`.
+pub fn main() -> ExitCode {
+    match args("navfield") {
+        Ok(argv) => run_command_line(argv, None),
+        Err(code) => code,
+    }
+}
+
+/// A node's own executable, `exe` (`navigator`, `sim_robot`): runs exactly what `navfield
+/// <subcommand>` runs with the same arguments (the subcommand is put after the program name,
+/// then the command line is read as `navfield`'s), so that `ros2 run navfield navigator
+/// --ros-args ...` and launch_ros's command lines work; only the usage line names `exe`.
+pub fn main_as(subcommand: &str, exe: &str) -> ExitCode {
+    match args(exe) {
+        Ok(mut argv) => {
+            argv.insert(argv.len().min(1), subcommand.to_string());
+            run_command_line(argv, Some((subcommand, exe)))
+        }
+        Err(code) => code,
+    }
+}
+
+/// The command line; an argument that is not UTF-8 is refused by position.
+fn args(prog: &str) -> Result<Vec<String>, ExitCode> {
+    std::env::args_os()
+        .enumerate()
+        .map(|(i, a)| {
+            a.into_string().map_err(|a| {
+                eprintln!("{prog}: error: argument {i} ({a:?}) is not valid UTF-8");
+                ExitCode::from(2)
+            })
+        })
+        .collect()
+}
+
+/// Parses `argv` (program name first) and runs the command; `node`: the subcommand and the
+/// executable that runs it alone, for the usage line.
+fn run_command_line(argv: Vec<String>, node: Option<(&str, &str)>) -> ExitCode {
     // rcl's `--ros-args ... [--]` sections, anywhere on the line, are the nodes' (clap never
     // sees them).
-    let argv: Vec<String> = std::env::args().collect();
-    let (own, ros) = navfield::ros::params::split_ros_args(&argv);
-    let cli = match Cli::try_parse_from(own) {
+    let (own, ros) = crate::ros::params::split_ros_args(&argv);
+    let mut command = Cli::command();
+    if let Some((sub, exe)) = node {
+        command = command.mut_subcommand(sub, |c| c.override_usage(format!("{exe} [OPTIONS]")));
+    }
+    let cli = match command
+        .try_get_matches_from(own)
+        .and_then(|m| Cli::from_arg_matches(&m))
+    {
         Ok(c) => c,
         Err(e) => {
             let code = if e.use_stderr() { 2 } else { 0 };
@@ -247,12 +292,12 @@ fn main() -> ExitCode {
         }
     };
     let filter = match cli.cmd.is_ros() {
-        true => navfield::ros::DEFAULT_LOG_FILTER,
+        true => crate::ros::DEFAULT_LOG_FILTER,
         false => "warn",
     };
     // `--log-level` on the command line wins over RUST_LOG (an unreadable one is reported
     // when the node parses its arguments).
-    let levels = navfield::ros::params::RosArgs::parse(&ros).ok();
+    let levels = crate::ros::params::RosArgs::parse(&ros).ok();
     let mut logger = match levels.and_then(|r| r.log_filter(filter)) {
         Some(f) => {
             let mut b = env_logger::Builder::new();
@@ -265,7 +310,7 @@ fn main() -> ExitCode {
     match run(cli, &ros) {
         Ok(()) => ExitCode::SUCCESS,
         Err(Failure(code, msg)) => {
-            eprintln!("navfield: error: {msg}");
+            eprintln!("{}: error: {msg}", node.map_or("navfield", |(_, exe)| exe));
             ExitCode::from(code)
         }
     }
