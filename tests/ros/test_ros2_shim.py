@@ -558,3 +558,50 @@ def test_refuses_to_run_without_discovery_range(tmp_path):
     rc, out, err, _ = run_ros2(['topic', 'list'], domain, exe=link, cwd=tmp_path)
     assert rc == 0, err
     assert '/rosout' in out.splitlines()
+
+
+def test_run_finds_executables_through_the_ament_index(tmp_path, monkeypatch):
+    """`ros2 run PKG EXE [args]`: the executable PREFIX/lib/PKG/EXE of the package's prefix in
+    AMENT_PREFIX_PATH (as ros2run resolves it), its arguments passed on, its exit status
+    returned; ros2run's messages for an unknown package or executable. No DDS here."""
+    domain = 158
+    prefix = tmp_path / 'install' / 'demo_pkg'
+    (prefix / 'share' / 'ament_index' / 'resource_index' / 'packages').mkdir(parents=True)
+    (prefix / 'share' / 'ament_index' / 'resource_index' / 'packages' / 'demo_pkg').touch()
+    lib = prefix / 'lib' / 'demo_pkg'
+    (lib / '.hidden').mkdir(parents=True)
+    hello = lib / 'hello'
+    hello.write_text('#!/bin/sh\necho "hello from $0: $* FOO=$FOO"\nexit "${EXIT:-0}"\n')
+    hello.chmod(0o755)
+    (lib / 'not_executable').write_text('#!/bin/sh\necho never\n')
+    hidden = lib / '.hidden' / 'secret'
+    hidden.write_text('#!/bin/sh\necho never\n')
+    hidden.chmod(0o755)
+    other = tmp_path / 'other_prefix'
+    (other / 'share' / 'ament_index' / 'resource_index' / 'packages').mkdir(parents=True)
+    monkeypatch.setenv('AMENT_PREFIX_PATH', os.pathsep.join([str(other), str(prefix)]))
+
+    rc, out, err, _ = run_ros2(['run', 'demo_pkg', 'hello', 'a', '--ros-args', '-r', 'x:=y'], domain)
+    assert rc == 0, err
+    assert out.strip() == 'hello from %s: a --ros-args -r x:=y FOO=' % hello
+
+    rc, out, err, _ = run_ros2(['run', '--prefix', 'env FOO=1', 'demo_pkg', 'hello'], domain)
+    assert rc == 0, err
+    assert out.strip().endswith('FOO=1')
+
+    monkeypatch.setenv('EXIT', '3')
+    rc, out, err, _ = run_ros2(['run', 'demo_pkg', 'hello'], domain)
+    assert rc == 3
+    assert out.splitlines()[-1] == '[ros2run]: Process exited with failure 3'
+    monkeypatch.delenv('EXIT')
+
+    for exe in ('missing', 'not_executable', 'secret'):
+        rc, out, err, _ = run_ros2(['run', 'demo_pkg', exe], domain)
+        assert (rc, out, err.strip()) == (1, '', 'No executable found'), exe
+
+    rc, out, err, _ = run_ros2(['run', 'no_such_pkg', 'hello'], domain)
+    assert (rc, out, err.strip()) == (1, '', "Package 'no_such_pkg' not found")
+
+    # run starts a node: the same refusal as every command that touches DDS
+    rc, out, err, _ = run_ros2(['run', 'demo_pkg', 'hello'], domain, discovery=None)
+    assert rc == 2 and out == '' and 'ROS_AUTOMATIC_DISCOVERY_RANGE' in err
