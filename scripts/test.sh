@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # The whole test suite, from a fresh clone: sets up what it needs, then runs the Rust tests
-# (library, offline simulations, both nodes over DDS) and the rclpy suite (a real ROS 2 peer).
+# (library, offline simulations, both nodes over DDS), the ROS 2 package check (colcon) and the
+# rclpy suite (a real ROS 2 peer).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -50,6 +51,11 @@ if ! wait "$venv_pid"; then
   exit 1
 fi
 echo "test.sh: scripts/setup_ros_python.sh (alongside cargo) took $(cat "$venv_time") s" >&2
+
+# The ROS 2 package: colcon build (colcon-ros-cargo from PyPI, reusing the release build
+# above), the install space, ros2 run through the ament index, both installed nodes, and the
+# launch file as far as it can be checked without ros2 launch. Fails if any of it cannot run.
+phase scripts/check_ros_package.sh
 
 # The rclpy suite. No test collected (pytest's exit 5) is a failure, not a pass.
 status=0
