@@ -75,8 +75,8 @@ def ament_env(ros_env, prefix) -> dict:
 
 
 class Processes:
-    """Processes a test starts, each in its own session, stopped at teardown (SIGINT to
-    the session, then SIGKILL), their output in files under tmp."""
+    """Processes a test starts, each in a new process group, stopped at teardown (SIGINT to
+    the group, then SIGKILL), their output in files under tmp."""
 
     def __init__(self, env: dict, tmp: Path):
         self.env = env
