@@ -246,6 +246,12 @@ if git -C "$REPO_ROOT" rev-parse --git-dir >/dev/null 2>&1 \
   echo "setup_ros_python.sh: WARNING: $VENV is not git-ignored; add '/.venv-ros' to .gitignore" >&2
 fi
 
+# `venv --clear` empties a symlink's target and then refuses the link itself: never rebuild a
+# venv that .venv-ros only points to (rebuild it where it is, or replace the link).
+[[ ! -L "$VENV" ]] || die "$VENV is a symlink (to $(readlink -- "$VENV")) and is not up to date
+  for this checkout; refusing to rebuild what it points to. Rebuild that venv from its own
+  checkout, or remove the link and rerun this script."
+
 echo "setup_ros_python.sh: building $VENV (python $PY_VERSION)"
 rm -f "$STAMP"
 # --clear: start from an empty venv so that nothing from an older pin set
