@@ -18,8 +18,8 @@
 #
 # By default the workspace's build/navfield is the repository's cargo target directory
 # (CARGO_TARGET_DIR or target/), so colcon's `cargo build --release` finds what
-# `cargo build --release` built and takes seconds (colcon leaves its two
-# colcon_command_prefix_build.sh* files there). Then cargo runs in the repository itself,
+# `cargo build --release` built and takes seconds (colcon leaves its colcon_build.rc and
+# colcon_command_prefix_build.sh* there). Then cargo runs in the repository itself,
 # so it does not read the workspace's .cargo/config.toml; step 4 reads it.
 # `--copy` builds as a clone in ws/src would: the repository's files (those git tracks or
 # does not ignore) copied to target/ros-package/copy-ws/src/navfield, built in that
