@@ -15,7 +15,6 @@ import signal
 import subprocess
 import sys
 import time
-import warnings
 from pathlib import Path
 
 import pytest
@@ -154,12 +153,10 @@ def wait_alive(p: subprocess.Popen, seconds: float, what: str, log: str = "") ->
         time.sleep(0.05)
 
 
-def wait_for_endpoints(peer, procs: dict, wanted, timeout: float = 8.0, attempts: int = 3) -> None:
+def wait_for_endpoints(peer, procs: dict, wanted, timeout: float = 10.0) -> None:
     """Waits until the peer knows each endpoint of `wanted`, a list of (kind, name, node,
     namespace) with kind pub, sub or srv (a server); call it before the test makes its own
-    endpoints. As the rclpy suite's Peer.discover (tests/ros/conftest.py says why): when Fast
-    DDS has not learnt a navfield participant's endpoints after `timeout`, the peer gets a
-    fresh participant, with a warning in the test report."""
+    endpoints. One participant, no retries, as the rclpy suite's Peer.discover."""
     def known(kind, name, node, ns):
         if kind == "srv":
             return any(n == name for n, _ in peer.node.get_service_names_and_types_by_node(node, ns))
@@ -178,14 +175,9 @@ def wait_for_endpoints(peer, procs: dict, wanted, timeout: float = 8.0, attempts
                 out.append(f"{ns.rstrip('/')}/{node} {kind} {name}")
         return out
 
-    for attempt in range(attempts):
-        if peer.spin_until(lambda: not missing(), timeout):
-            return
-        dead = [name for name, p in procs.items() if p.poll() is not None]
-        if dead:
-            pytest.fail(f"process(es) exited: {dead}", pytrace=False)
-        if attempt + 1 < attempts:
-            warnings.warn(f"after {timeout:.0f} s the peer's participant lacks {missing()}; "
-                          "making a new one")
-            peer.restart()
-    pytest.fail(f"the peer did not discover {missing()}; {peer.graph()}", pytrace=False)
+    if peer.spin_until(lambda: not missing(), timeout):
+        return
+    dead = [name for name, p in procs.items() if p.poll() is not None]
+    if dead:
+        pytest.fail(f"process(es) exited: {dead}", pytrace=False)
+    pytest.fail(f"after {timeout:.0f} s the peer still lacks {missing()}; {peer.graph()}", pytrace=False)
