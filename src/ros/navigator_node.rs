@@ -746,12 +746,16 @@ impl NavigatorNode {
         }
         started.store(true, Ordering::SeqCst);
         let collision_topic = nav.params().collision_topic.clone();
+        // One ros_discovery_info update for all the endpoints below, not one per endpoint
+        // (each carries every node of the participant: quadratic in a fleet).
+        node.suppress_node_info_updates(true);
         let inputs = Inputs::new(&mut node, &names, use_sim_time, &collision_topic)?;
         let out = Outputs::new(&mut node, &names, nav.params().stamped_cmd_vel)?;
         let action_name = names.resolve("navigate_to_pose")?;
         let action = Arc::new(NavigateToPoseServer::new(&mut node, &action_name)?);
         let managed = ManagedNode::new(&mut node, &names)?;
         let lifecycle = Arc::new(LifecycleServers::new(&mut node, &names)?);
+        node.suppress_node_info_updates(false);
         let spinner = node.spinner().map_err(RosError::dds("spinner"))?;
         tokio::spawn(spinner.spin());
         let p = nav.params();

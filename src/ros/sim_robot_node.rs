@@ -740,10 +740,14 @@ impl SimRobotNode {
             .new_node(node_name, options)
             .map_err(RosError::dds(format!("cannot create node {fqn}")))?;
         started.store(true, Ordering::SeqCst);
+        // One ros_discovery_info update for all the endpoints below, not one per endpoint
+        // (each carries every node of the participant: quadratic in a fleet).
+        node.suppress_node_info_updates(true);
         let inputs = Inputs::new(&mut node, &names, config.stamped_cmd_vel)?;
         let pubs = Pubs::new(&mut node, &names, config.publish_clock)?;
         let managed = ManagedNode::new(&mut node, &names)?;
         let lifecycle = Arc::new(LifecycleServers::new(&mut node, &names)?);
+        node.suppress_node_info_updates(false);
         let spinner = node
             .spinner()
             .map_err(RosError::dds("cannot start the node's spinner"))?;
