@@ -35,6 +35,11 @@ const SPEED: f64 = 4.0;
 /// The navigator's default goal tolerances.
 const XY_TOL: f64 = 0.01;
 const YAW_TOL: f64 = 0.01;
+/// Where the robot comes to rest, against the tolerances: the navigator judges success on the
+/// odometry it has and then stops the robot, and its last command acts until the stop reaches
+/// the simulated robot (DDS both ways, times SPEED in simulated time). Seen: 0.0101 rad at rest
+/// after a success within 0.01 rad (preemption, Case 1, a loaded CI run).
+const REST_MARGIN: f64 = 1.5;
 /// How long discovery and start-up may take on a loaded 2-core machine.
 const STARTUP: Duration = Duration::from_secs(40);
 
@@ -726,7 +731,7 @@ fn assert_arrived(what: &str, status: ExitStatus, r: &Value, goal: [f64; 3]) -> 
         angle_diff(p[2], goal[2]).abs(),
     );
     assert!(
-        dp <= XY_TOL && dth <= YAW_TOL,
+        dp <= REST_MARGIN * XY_TOL && dth <= REST_MARGIN * YAW_TOL,
         "{what}: final pose {p:?} is {dp:.4} m / {dth:.4} rad from the goal {goal:?}"
     );
     [p[0], p[1], p[2]]
@@ -780,7 +785,7 @@ fn assert_settled_at(what: &str, probe: &Probe, goal: [f64; 3]) {
         angle_diff(b.yaw, goal[2]).abs(),
     );
     assert!(
-        dp <= XY_TOL && dth <= YAW_TOL,
+        dp <= REST_MARGIN * XY_TOL && dth <= REST_MARGIN * YAW_TOL,
         "{what}: settled {dp:.4} m / {dth:.4} rad from the goal {goal:?}: {b:?}"
     );
     assert_eq!(
