@@ -505,15 +505,12 @@ def test_node_topic_service_lists(peer_factory):
     peer.start()
 
     def listed(args, wanted):
-        # Each call is a fresh participant: on a loaded machine one spin time may end before
-        # it has learnt the peer's endpoints, so ask again (as a user would) for up to 20 s.
-        end = time.monotonic() + 20
-        while True:
-            rc, out, err, _ = run_ros2(args, domain)
-            assert rc == 0, err
-            lines = out.splitlines()
-            if all(w in lines for w in wanted) or time.monotonic() > end:
-                return out, lines
+        # Each call is a fresh participant, and a Fast DDS peer may be found only at its next
+        # periodic announcement, up to 3 s later (scripts/ros2 says so): one call that watches
+        # the graph for 5 s.
+        rc, out, err, _ = run_ros2([*args, '--spin-time', '5'], domain)
+        assert rc == 0, err
+        return out, out.splitlines()
 
     out, lines = listed(['node', 'list'], ['/navigator'])
     assert lines == ['/navigator'], out  # the CLI's own node is hidden
