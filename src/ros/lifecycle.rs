@@ -71,6 +71,20 @@ pub trait Managed {
     /// Logs a refused change.
     fn refused(&self, msg: &str);
 
+    /// Parameter `autostart`: configure, then activate; an error names the step that failed.
+    fn autostart(&mut self) -> Result<(), RosError> {
+        for t in [Transition::Configure, Transition::Activate] {
+            self.transition(t).map_err(|e| {
+                RosError::setting(
+                    "parameter autostart",
+                    true,
+                    format!("{} failed: {e}", t.label()),
+                )
+            })?;
+        }
+        Ok(())
+    }
+
     /// A `~/change_state` request: the transition it names, run.
     fn on_change_state(&mut self, req: &ChangeStateRequest) -> ChangeStateResponse {
         let r = self

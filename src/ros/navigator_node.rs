@@ -799,15 +799,7 @@ impl NavigatorNode {
         };
         n.nav.set_inactive(Some(n.managed.state().label()));
         if n.nav.params().autostart {
-            for t in [Transition::Configure, Transition::Activate] {
-                n.transition(t).map_err(|e| {
-                    RosError::setting(
-                        "parameter autostart",
-                        true,
-                        format!("{} failed: {e}", t.label()),
-                    )
-                })?;
-            }
+            n.autostart()?;
         }
         n.action.publish_statuses(&n.goals);
         n.publish_markers();

@@ -788,15 +788,7 @@ impl SimRobotNode {
         n.advance(0);
         n.report_start(&start, use_sim_time);
         if n.config.autostart {
-            for t in [Transition::Configure, Transition::Activate] {
-                n.transition(t).map_err(|e| {
-                    RosError::setting(
-                        "parameter autostart",
-                        true,
-                        format!("{} failed: {e}", t.label()),
-                    )
-                })?;
-            }
+            n.autostart()?;
         }
         Ok((n, inputs, tick, spin_task))
     }
