@@ -47,11 +47,15 @@ def summary(times: list[float]) -> str:
             f"not within {WATCH_S:.0f} s: {sum(t > WATCH_S for t in s)}")
 
 
-def time_to_learn(peer, procs, t0: float) -> float:
-    """Seconds from t0 until `peer` knows every endpoint of `procs` (inf after WATCH_S)."""
-    if peer.spin_until(lambda: not peer.missing_endpoints(procs), max(0.0, t0 + WATCH_S - time.monotonic())):
-        return time.monotonic() - t0
-    return float("inf")
+def learn(peer, procs, t0: float) -> tuple[list[str], float]:
+    """What `peer` still lacks of the endpoints of `procs` LIMIT_S after t0, and the seconds
+    from t0 until it knows them all (inf after WATCH_S)."""
+    known = lambda: not peer.missing_endpoints(procs)  # noqa: E731
+    missing = [] if peer.spin_until(known, max(0.0, t0 + LIMIT_S - time.monotonic())) \
+        else peer.missing_endpoints(procs)
+    if peer.spin_until(known, max(0.0, t0 + WATCH_S - time.monotonic())):
+        return missing, time.monotonic() - t0
+    return missing, float("inf")
 
 
 @pytest.mark.time_limit(600)
@@ -71,11 +75,10 @@ def test_a_participant_started_after_the_nodes_learns_every_endpoint(domain_id, 
         t0 = time.monotonic()
         peer = Peer(domain_id, f"discovery_after_{i}")
         try:
-            missing_at_limit = [] if peer.spin_until(lambda: not peer.missing_endpoints(procs), LIMIT_S) \
-                else peer.missing_endpoints(procs)
-            times.append(time_to_learn(peer, procs, t0))
-            if missing_at_limit:
-                failures.append(f"trial {i}: missing {missing_at_limit}")
+            missing, t = learn(peer, procs, t0)
+            times.append(t)
+            if missing:
+                failures.append(f"trial {i}: missing {missing}")
         finally:
             peer.close()
     print(f"\nparticipant after the nodes: {summary(times)}")
@@ -92,11 +95,10 @@ def test_a_participant_started_before_the_nodes_learns_every_endpoint(domain_id,
             t0 = time.monotonic()
             start_pairs(nodes, f"_{i}")
             procs = nodes.running_nodes()
-            missing_at_limit = [] if peer.spin_until(lambda: not peer.missing_endpoints(procs), LIMIT_S) \
-                else peer.missing_endpoints(procs)
-            times.append(time_to_learn(peer, procs, t0))
-            if missing_at_limit:
-                failures.append(f"trial {i}: missing {missing_at_limit}")
+            missing, t = learn(peer, procs, t0)
+            times.append(t)
+            if missing:
+                failures.append(f"trial {i}: missing {missing}")
         finally:
             peer.close()
             nodes.stop_all()
