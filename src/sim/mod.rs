@@ -5,6 +5,8 @@ pub mod base;
 pub mod ode;
 pub mod physics;
 pub mod robot;
+pub mod rodas;
 pub mod simulate;
 pub mod sweep;
+pub mod switching;
 pub mod worlds;

@@ -1,4 +1,6 @@
-//! Adaptive Dormand–Prince 5(4) integrator (DOPRI5) with dense output and event location.
+//! Adaptive Dormand–Prince 5(4) integrator (DOPRI5) with dense output and event location,
+//! and what it shares with the stiff integrator ([`crate::sim::rodas`]): [`Integrator`],
+//! [`AcceptedStep`], [`Tolerances`], the error norm and the initial step.
 //!
 //! Coefficients, error norm, step-size control, initial step (`hinit`) and dense output
 //! (`contd5`) follow Hairer's `dopri5.f` (Hairer, Nørsett & Wanner, Solving ODEs I).
@@ -94,7 +96,7 @@ pub struct AcceptedStep {
 }
 
 impl AcceptedStep {
-    fn constant(t: f64, y: V3) -> Self {
+    pub(crate) fn constant(t: f64, y: V3) -> Self {
         Self {
             t0: t,
             t1: t,
@@ -123,6 +125,57 @@ impl AcceptedStep {
     pub fn h(&self) -> f64 {
         self.t1 - self.t0
     }
+
+    /// The step with the cubic Hermite interpolant of its ends as dense output (`contd5`'s
+    /// form without its quartic term): f0 = f(t0, y0), f1 = f(t1, y1).
+    pub(crate) fn hermite(t0: f64, t1: f64, y0: V3, y1: V3, f0: &V3, f1: &V3) -> Self {
+        let h = t1 - t0;
+        let r2 = y1 - y0;
+        let r3 = f0 * h - r2;
+        let r4 = r2 - f1 * h - r3;
+        Self {
+            t0,
+            t1,
+            y0,
+            y1,
+            rcont: [r2, r3, r4, V3::zeros()],
+        }
+    }
+}
+
+/// An adaptive one-step integrator of y' = f(t, y) in R³ with dense output.
+pub trait Integrator {
+    /// Limit the step-size magnitude (non-positive or NaN means unlimited).
+    fn set_max_step(&mut self, h_max: f64);
+
+    /// Current time.
+    fn t(&self) -> f64;
+
+    /// Current state.
+    fn y(&self) -> Vector3<f64>;
+
+    /// Take one accepted step, never past `t_stop` (lands exactly on it when it would pass).
+    ///
+    /// Returns the accepted step with its dense output; `f(t, y)` is the right-hand side,
+    /// and its last evaluation is at the accepted step's end. Integrates backwards when
+    /// `t_stop < t`; `t_stop == t` gives a zero-length step. Err if the step size underflows
+    /// (h < 1e-14 * max(1, |t|)) or f returns a non-finite value (at the current point, or in
+    /// trial stages that persist down to underflow).
+    fn step<F: FnMut(f64, &Vector3<f64>) -> Vector3<f64>>(
+        &mut self,
+        f: &mut F,
+        t_stop: f64,
+    ) -> Result<AcceptedStep, OdeError>;
+
+    /// Restart at (t, y) after a discontinuity: keeps tolerances and step size, forgets f.
+    fn restart(&mut self, t: f64, y: Vector3<f64>);
+
+    /// (accepted steps, rejected steps, right-hand-side evaluations).
+    fn stats(&self) -> (usize, usize, usize);
+
+    /// Whether f depends on t explicitly from now on (a method that needs ∂f/∂t skips it
+    /// when it does not); default: it does.
+    fn set_time_dependent(&mut self, _yes: bool) {}
 }
 
 /// Integration failure.
@@ -148,6 +201,8 @@ pub enum OdeError {
 /// Stage derivatives and results of one trial step.
 struct Trial {
     y1: V3,
+    /// The argument of stage 6, for the stiffness estimate.
+    y6: V3,
     k3: V3,
     k4: V3,
     k5: V3,
@@ -168,6 +223,8 @@ pub struct Dopri5 {
     tol: Tolerances,
     h_max: f64,
     facold: f64,
+    /// h·|λ| of the last accepted step (see [`Dopri5::stiffness`]).
+    h_lambda: f64,
     n_accept: usize,
     n_reject: usize,
     n_eval: usize,
@@ -184,146 +241,11 @@ impl Dopri5 {
             tol,
             h_max: f64::INFINITY,
             facold: 1e-4,
+            h_lambda: 0.0,
             n_accept: 0,
             n_reject: 0,
             n_eval: 0,
         }
-    }
-
-    /// Limit the step-size magnitude (non-positive or NaN means unlimited).
-    pub fn set_max_step(&mut self, h_max: f64) {
-        self.h_max = if h_max > 0.0 { h_max } else { f64::INFINITY };
-    }
-
-    /// Current time.
-    pub fn t(&self) -> f64 {
-        self.t
-    }
-
-    /// Current state.
-    pub fn y(&self) -> Vector3<f64> {
-        self.y
-    }
-
-    /// Take one accepted step, never past `t_stop` (lands exactly on it when it would pass).
-    ///
-    /// Returns the accepted step with its dense output; `f(t, y)` is the right-hand side.
-    /// Integrates backwards when `t_stop < t`; `t_stop == t` gives a zero-length step.
-    /// Err if the step size underflows (h < 1e-14 * max(1, |t|)) or f returns a non-finite
-    /// value (at the current point, or in trial stages that persist down to underflow).
-    ///
-    /// Longer than most functions here, on purpose: the trial-step loop is the method itself
-    /// (seven stages of the Dormand–Prince tableau, the error norm, the step-size controller),
-    /// and split up it would no longer read against Hairer's `dopri5.f`.
-    pub fn step<F: FnMut(f64, &Vector3<f64>) -> Vector3<f64>>(
-        &mut self,
-        f: &mut F,
-        t_stop: f64,
-    ) -> Result<AcceptedStep, OdeError> {
-        assert!(!t_stop.is_nan(), "Dopri5::step: t_stop is NaN");
-        let t = self.t;
-        let y = self.y;
-        if t_stop == t {
-            return Ok(AcceptedStep::constant(t, y));
-        }
-        let dir = if t_stop > t { 1.0 } else { -1.0 };
-        let k1 = match self.k1 {
-            Some(k) => k,
-            None => {
-                let k = self.eval(f, t, &y);
-                if !is_finite(&k) {
-                    return Err(OdeError::NonFinite { t });
-                }
-                self.k1 = Some(k);
-                k
-            }
-        };
-        if self.h.is_nan() || self.h <= 0.0 {
-            self.h = self.hinit(f, t, &y, &k1, dir, (t_stop - t).abs());
-        }
-        let hmin = 1e-14 * t.abs().max(1.0);
-        let mut h = self.h.min(self.h_max);
-        let mut rejected = false;
-        let mut nonfinite_at: Option<f64> = None;
-        loop {
-            if h.is_nan() || h < hmin {
-                self.h = h;
-                return Err(match nonfinite_at {
-                    Some(tn) => OdeError::NonFinite { t: tn },
-                    None => OdeError::StepSizeUnderflow { t, h: dir * h },
-                });
-            }
-            let last = dir * (t + dir * 1.01 * h - t_stop) >= 0.0;
-            let t1 = if last { t_stop } else { t + dir * h };
-            let hs = t1 - t;
-            let trial = match self.trial(f, t, &y, &k1, hs, t1) {
-                Ok(tr) => tr,
-                Err(tn) => {
-                    nonfinite_at = Some(tn);
-                    self.n_reject += 1;
-                    rejected = true;
-                    h = hs.abs() / FACC1;
-                    continue;
-                }
-            };
-            let err = self.error_norm(&y, &trial.y1, &trial.err);
-            if !err.is_finite() {
-                self.n_reject += 1;
-                rejected = true;
-                h = hs.abs() / FACC1;
-                continue;
-            }
-            let fac11 = err.powf(EXPO1);
-            if err <= 1.0 {
-                let fac = (fac11 / self.facold.powf(BETA) / SAFE).clamp(FACC2, FACC1);
-                let mut hnew = hs.abs() / fac;
-                self.facold = err.max(1e-4);
-                if last {
-                    hnew = hnew.max(h);
-                }
-                if rejected {
-                    hnew = hnew.min(h);
-                }
-                self.h = hnew.min(self.h_max);
-                self.t = t1;
-                self.y = trial.y1;
-                self.k1 = Some(trial.k7);
-                self.n_accept += 1;
-                let r2 = trial.y1 - y;
-                let r3 = k1 * hs - r2;
-                let r4 = r2 - trial.k7 * hs - r3;
-                let r5 = (k1 * D1
-                    + trial.k3 * D3
-                    + trial.k4 * D4
-                    + trial.k5 * D5
-                    + trial.k6 * D6
-                    + trial.k7 * D7)
-                    * hs;
-                return Ok(AcceptedStep {
-                    t0: t,
-                    t1,
-                    y0: y,
-                    y1: trial.y1,
-                    rcont: [r2, r3, r4, r5],
-                });
-            }
-            self.n_reject += 1;
-            rejected = true;
-            h = hs.abs() / (fac11 / SAFE).min(FACC1);
-        }
-    }
-
-    /// Restart at (t, y) after a discontinuity: keeps tolerances and step size, drops FSAL.
-    pub fn restart(&mut self, t: f64, y: Vector3<f64>) {
-        self.t = t;
-        self.y = y;
-        self.k1 = None;
-        self.facold = 1e-4;
-    }
-
-    /// (accepted steps, rejected steps, right-hand-side evaluations).
-    pub fn stats(&self) -> (usize, usize, usize) {
-        (self.n_accept, self.n_reject, self.n_eval)
     }
 
     fn eval<F: FnMut(f64, &V3) -> V3>(&mut self, f: &mut F, t: f64, y: &V3) -> V3 {
@@ -357,16 +279,14 @@ impl Dopri5 {
             t + C5 * hs,
             y + (k1 * A51 + k2 * A52 + k3 * A53 + k4 * A54) * hs,
         )?;
-        let k6 = stage(
-            self,
-            t1,
-            y + (k1 * A61 + k2 * A62 + k3 * A63 + k4 * A64 + k5 * A65) * hs,
-        )?;
+        let y6 = y + (k1 * A61 + k2 * A62 + k3 * A63 + k4 * A64 + k5 * A65) * hs;
+        let k6 = stage(self, t1, y6)?;
         let y1 = y + (k1 * B1 + k3 * B3 + k4 * B4 + k5 * B5 + k6 * B6) * hs;
         let k7 = stage(self, t1, y1)?;
         let err = (k1 * E1 + k3 * E3 + k4 * E4 + k5 * E5 + k6 * E6 + k7 * E7) * hs;
         Ok(Trial {
             y1,
+            y6,
             k3,
             k4,
             k5,
@@ -375,55 +295,224 @@ impl Dopri5 {
             err,
         })
     }
+}
 
-    /// Hairer's RMS error norm with sk = atol + rtol * max(|y0|, |y1|).
-    fn error_norm(&self, y0: &V3, y1: &V3, err: &V3) -> f64 {
-        let mut sum = 0.0;
-        for i in 0..3 {
-            let sk = self.tol.atol + self.tol.rtol * y0[i].abs().max(y1[i].abs());
-            let e = err[i] / sk;
-            sum += e * e;
-        }
-        (sum / 3.0).sqrt()
+impl Dopri5 {
+    /// h·|λ| of the last accepted step, λ the dominant eigenvalue of ∂f/∂y as the last two
+    /// stages see it (Hairer's stiffness test): above 3.25 the step is at the edge of the
+    /// method's stability region, which is where a stiff method takes over.
+    pub fn stiffness(&self) -> f64 {
+        self.h_lambda
     }
 
-    /// Hairer's `hinit` initial step-size magnitude (one extra f evaluation).
-    fn hinit<F: FnMut(f64, &V3) -> V3>(
+    /// The next step-size magnitude to try.
+    pub(crate) fn set_step_size(&mut self, h: f64) {
+        self.h = h;
+    }
+
+    /// The next step-size magnitude to try (0 before the first step).
+    pub(crate) fn step_size(&self) -> f64 {
+        self.h
+    }
+}
+
+impl Integrator for Dopri5 {
+    /// Limit the step-size magnitude (non-positive or NaN means unlimited).
+    fn set_max_step(&mut self, h_max: f64) {
+        self.h_max = if h_max > 0.0 { h_max } else { f64::INFINITY };
+    }
+
+    /// Current time.
+    fn t(&self) -> f64 {
+        self.t
+    }
+
+    /// Current state.
+    fn y(&self) -> Vector3<f64> {
+        self.y
+    }
+
+    /// Longer than most functions here, on purpose: the trial-step loop is the method itself
+    /// (seven stages of the Dormand–Prince tableau, the error norm, the step-size controller),
+    /// and split up it would no longer read against Hairer's `dopri5.f`.
+    fn step<F: FnMut(f64, &Vector3<f64>) -> Vector3<f64>>(
         &mut self,
         f: &mut F,
-        t: f64,
-        y: &V3,
-        f0: &V3,
-        dir: f64,
-        span: f64,
-    ) -> f64 {
-        let hmax = self.h_max.min(span);
-        let sk = y.map(|yi| self.tol.atol + self.tol.rtol * yi.abs());
-        let dnf = f0.component_div(&sk).norm_squared();
-        let dny = y.component_div(&sk).norm_squared();
-        let mut h = if dnf <= 1e-10 || dny <= 1e-10 {
-            1e-6
-        } else {
-            (dny / dnf).sqrt() * 0.01
-        };
-        h = h.min(hmax);
-        let y1 = y + f0 * (dir * h);
-        let f1 = self.eval(f, t + dir * h, &y1);
-        let der2 = (f1 - f0).component_div(&sk).norm() / h;
-        let der12 = der2.abs().max(dnf.sqrt());
-        let h1 = if der12 <= 1e-15 {
-            (h * 1e-3).max(1e-6)
-        } else {
-            (0.01 / der12).powf(0.2)
-        };
-        let hn = (100.0 * h).min(h1).min(hmax);
-        if hn.is_finite() && hn > 0.0 {
-            hn
-        } else if h.is_finite() && h > 0.0 {
-            h
-        } else {
-            1e-6 * t.abs().max(1.0)
+        t_stop: f64,
+    ) -> Result<AcceptedStep, OdeError> {
+        assert!(!t_stop.is_nan(), "Dopri5::step: t_stop is NaN");
+        let t = self.t;
+        let y = self.y;
+        if t_stop == t {
+            return Ok(AcceptedStep::constant(t, y));
         }
+        let dir = if t_stop > t { 1.0 } else { -1.0 };
+        let k1 = match self.k1 {
+            Some(k) => k,
+            None => {
+                let k = self.eval(f, t, &y);
+                if !is_finite(&k) {
+                    return Err(OdeError::NonFinite { t });
+                }
+                self.k1 = Some(k);
+                k
+            }
+        };
+        if self.h.is_nan() || self.h <= 0.0 {
+            let (tol, span) = (self.tol, (t_stop - t).abs().min(self.h_max));
+            self.h = hinit(
+                |tt, yy| self.eval(f, tt, yy),
+                &tol,
+                t,
+                &y,
+                &k1,
+                dir,
+                span,
+                5,
+            );
+        }
+        let hmin = 1e-14 * t.abs().max(1.0);
+        let mut h = self.h.min(self.h_max);
+        let mut rejected = false;
+        let mut nonfinite_at: Option<f64> = None;
+        loop {
+            if h.is_nan() || h < hmin {
+                self.h = h;
+                return Err(match nonfinite_at {
+                    Some(tn) => OdeError::NonFinite { t: tn },
+                    None => OdeError::StepSizeUnderflow { t, h: dir * h },
+                });
+            }
+            let last = dir * (t + dir * 1.01 * h - t_stop) >= 0.0;
+            let t1 = if last { t_stop } else { t + dir * h };
+            let hs = t1 - t;
+            let trial = match self.trial(f, t, &y, &k1, hs, t1) {
+                Ok(tr) => tr,
+                Err(tn) => {
+                    nonfinite_at = Some(tn);
+                    self.n_reject += 1;
+                    rejected = true;
+                    h = hs.abs() / FACC1;
+                    continue;
+                }
+            };
+            let err = error_norm(&self.tol, &y, &trial.y1, &trial.err);
+            if !err.is_finite() {
+                self.n_reject += 1;
+                rejected = true;
+                h = hs.abs() / FACC1;
+                continue;
+            }
+            let fac11 = err.powf(EXPO1);
+            if err <= 1.0 {
+                let fac = (fac11 / self.facold.powf(BETA) / SAFE).clamp(FACC2, FACC1);
+                let mut hnew = hs.abs() / fac;
+                self.facold = err.max(1e-4);
+                if last {
+                    hnew = hnew.max(h);
+                }
+                if rejected {
+                    hnew = hnew.min(h);
+                }
+                self.h = hnew.min(self.h_max);
+                self.t = t1;
+                self.y = trial.y1;
+                self.k1 = Some(trial.k7);
+                self.n_accept += 1;
+                // h·|λ| estimated from the last two stages (both at t1), `dopri5.f`'s HLAMB.
+                let den = (trial.y1 - trial.y6).norm();
+                self.h_lambda = if den > 0.0 {
+                    hs.abs() * (trial.k7 - trial.k6).norm() / den
+                } else {
+                    0.0
+                };
+                let r2 = trial.y1 - y;
+                let r3 = k1 * hs - r2;
+                let r4 = r2 - trial.k7 * hs - r3;
+                let r5 = (k1 * D1
+                    + trial.k3 * D3
+                    + trial.k4 * D4
+                    + trial.k5 * D5
+                    + trial.k6 * D6
+                    + trial.k7 * D7)
+                    * hs;
+                return Ok(AcceptedStep {
+                    t0: t,
+                    t1,
+                    y0: y,
+                    y1: trial.y1,
+                    rcont: [r2, r3, r4, r5],
+                });
+            }
+            self.n_reject += 1;
+            rejected = true;
+            h = hs.abs() / (fac11 / SAFE).min(FACC1);
+        }
+    }
+
+    /// Restart at (t, y) after a discontinuity: keeps tolerances and step size, drops FSAL.
+    fn restart(&mut self, t: f64, y: Vector3<f64>) {
+        self.t = t;
+        self.y = y;
+        self.k1 = None;
+        self.facold = 1e-4;
+    }
+
+    /// (accepted steps, rejected steps, right-hand-side evaluations).
+    fn stats(&self) -> (usize, usize, usize) {
+        (self.n_accept, self.n_reject, self.n_eval)
+    }
+}
+
+/// Hairer's RMS error norm with sk = atol + rtol * max(|y0|, |y1|).
+pub(crate) fn error_norm(tol: &Tolerances, y0: &V3, y1: &V3, err: &V3) -> f64 {
+    let mut sum = 0.0;
+    for i in 0..3 {
+        let sk = tol.atol + tol.rtol * y0[i].abs().max(y1[i].abs());
+        let e = err[i] / sk;
+        sum += e * e;
+    }
+    (sum / 3.0).sqrt()
+}
+
+/// Hairer's `hinit` initial step-size magnitude for a method of order `order` (one
+/// evaluation of f through `eval`), at most `hmax`.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn hinit<E: FnMut(f64, &V3) -> V3>(
+    mut eval: E,
+    tol: &Tolerances,
+    t: f64,
+    y: &V3,
+    f0: &V3,
+    dir: f64,
+    hmax: f64,
+    order: i32,
+) -> f64 {
+    let sk = y.map(|yi| tol.atol + tol.rtol * yi.abs());
+    let dnf = f0.component_div(&sk).norm_squared();
+    let dny = y.component_div(&sk).norm_squared();
+    let mut h = if dnf <= 1e-10 || dny <= 1e-10 {
+        1e-6
+    } else {
+        (dny / dnf).sqrt() * 0.01
+    };
+    h = h.min(hmax);
+    let y1 = y + f0 * (dir * h);
+    let f1 = eval(t + dir * h, &y1);
+    let der2 = (f1 - f0).component_div(&sk).norm() / h;
+    let der12 = der2.abs().max(dnf.sqrt());
+    let h1 = if der12 <= 1e-15 {
+        (h * 1e-3).max(1e-6)
+    } else {
+        (0.01 / der12).powf(1.0 / order as f64)
+    };
+    let hn = (100.0 * h).min(h1).min(hmax);
+    if hn.is_finite() && hn > 0.0 {
+        hn
+    } else if h.is_finite() && h > 0.0 {
+        h
+    } else {
+        1e-6 * t.abs().max(1.0)
     }
 }
 

@@ -6,7 +6,8 @@ pub use crate::control::Scenario;
 use crate::control::{Feedback, Tolerance};
 use crate::model::unicycle::{arc, velocity};
 use crate::sim::base::{Base, Odometry, RobotProfile};
-use crate::sim::ode::{locate_crossing, Dopri5, Tolerances};
+use crate::sim::ode::{locate_crossing, Integrator, Tolerances};
+use crate::sim::switching::Switching;
 use crate::State;
 use nalgebra::{Point2, Vector2};
 use serde::Serialize;
@@ -14,7 +15,8 @@ use serde::Serialize;
 /// How the loop is closed.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Mode {
-    /// Continuous time, DOPRI5 with switches located on the dense output.
+    /// Continuous time: DOPRI5, and RODAS4 where the loop is stiff ([`Switching`]), with the
+    /// supervisor's switches located on the dense output.
     Adaptive(Tolerances),
     /// Command computed at `rate` Hz and held; the robot moves on exact arcs.
     Sampled {
@@ -317,7 +319,10 @@ pub fn simulate(sc: &Scenario, start: &State, opts: &SimOptions) -> (RunSummary,
     sup.advance(0.0, start, &sc.nf, |tr| rec.transition(tr));
     let (t, z, steps) = match opts.mode {
         Mode::Sampled { rate } => run_sampled(sc, opts, &mut rec, sup, *start, rate),
-        Mode::Adaptive(tol) => run_adaptive(sc, opts, &mut rec, sup, *start, tol),
+        Mode::Adaptive(tol) => {
+            let solver = Switching::new(0.0, *start, tol);
+            run_adaptive(sc, opts, &mut rec, sup, *start, solver)
+        }
     };
     rec.finish(t, &z, steps, started)
 }
@@ -419,28 +424,29 @@ fn run_sampled(
     (t, z, steps)
 }
 
-/// The continuous law, integrated by DOPRI5 with its switches located on the dense output;
+/// The continuous law, integrated by `solver` with its switches located on the dense output;
 /// returns the last time, state and the number of accepted steps.
-fn run_adaptive(
+fn run_adaptive<I: Integrator>(
     sc: &Scenario,
     opts: &SimOptions,
     rec: &mut Recorder,
     mut sup: SaddleEscape,
     mut z: State,
-    tol: Tolerances,
+    mut solver: I,
 ) -> (f64, State, usize) {
     let (mut t, mut steps) = (0.0, 0);
     let fb = sup.command(&sc.control, &sc.nf, t, &z);
     if !rec.visit(t, &z, &sup, t, &fb, true) {
         return (t, z, steps);
     }
-    let mut solver = Dopri5::new(t, z, tol);
     solver.set_max_step(0.05);
     let mut g0 = sup.switch_function(t, &z, &sc.nf);
     while t < opts.t_max && !rec.settled(&z) {
         let t_stop = sup
             .next_time_event()
             .map_or(opts.t_max, |te| te.min(opts.t_max));
+        // θ_d changes with time only in the turns (eqs 56-57).
+        solver.set_time_dependent(sup.next_time_event().is_some());
         // The law at the last stage evaluated: the accepted step's end (FSAL).
         let mut last: Option<(f64, State, Feedback)> = None;
         let step = {
@@ -497,4 +503,77 @@ fn run_adaptive(
         };
     }
     (t, z, steps)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::control::ControllerConfig;
+    use crate::model::world::World;
+    use crate::sim::ode::Dopri5;
+
+    fn paper_case(file: &str) -> (Scenario, State) {
+        let w = World::from_yaml(file).unwrap();
+        let (goal, start) = (w.goal.unwrap(), w.start.unwrap());
+        (
+            Scenario::from_config(w, goal, ControllerConfig::default()).unwrap(),
+            start,
+        )
+    }
+
+    fn adaptive_with<I: Integrator>(sc: &Scenario, start: &State, solver: I) -> RunSummary {
+        let opts = SimOptions::default();
+        let goal_heading = sc.goal_heading(start.z);
+        let mut rec = Recorder::new(sc, &opts, goal_heading);
+        let mut sup = sc.supervisor(goal_heading);
+        sup.advance(0.0, start, &sc.nf, |tr| rec.transition(tr));
+        let (t, z, steps) = run_adaptive(sc, &opts, &mut rec, sup, *start, solver);
+        rec.finish(t, &z, steps, std::time::Instant::now()).0
+    }
+
+    /// The switching integrator gives DOPRI5's run within the tolerances' reach, in Case 1
+    /// (stiff in step 3: RODAS4 takes most of it) and Case 2 (never stiff: DOPRI5 throughout,
+    /// the same steps), with far fewer steps where the loop is stiff.
+    #[test]
+    fn switching_to_rodas4_keeps_dopri5s_runs_with_fewer_steps() {
+        for (file, stiff) in [
+            (include_str!("../../config/worlds/case1.yaml"), true),
+            (include_str!("../../config/worlds/case2.yaml"), false),
+        ] {
+            let (sc, start) = paper_case(file);
+            let tol = Tolerances::default();
+            let explicit = adaptive_with(&sc, &start, Dopri5::new(0.0, start, tol));
+            let switching = adaptive_with(&sc, &start, Switching::new(0.0, start, tol));
+            assert!(explicit.reached && switching.reached);
+            assert_eq!(switching.v_tilde_increases, 0);
+            assert_eq!(explicit.saddle_entries, switching.saddle_entries);
+            let (a, b) = (
+                explicit.time_to_goal_s.unwrap(),
+                switching.time_to_goal_s.unwrap(),
+            );
+            assert!((a - b).abs() < 1e-2, "time to goal {a} vs {b}");
+            assert_eq!(
+                explicit.escape_intervals.len(),
+                switching.escape_intervals.len()
+            );
+            for (p, q) in explicit
+                .escape_intervals
+                .iter()
+                .zip(&switching.escape_intervals)
+            {
+                assert!((p[0] - q[0]).abs() < 1e-6, "escape starts {p:?} vs {q:?}");
+                assert!((p[1] - q[1]).abs() < 1e-2, "escape ends {p:?} vs {q:?}");
+            }
+            if stiff {
+                assert!(
+                    switching.steps * 10 < explicit.steps,
+                    "{} steps against DOPRI5's {}",
+                    switching.steps,
+                    explicit.steps
+                );
+            } else {
+                assert_eq!(switching.steps, explicit.steps);
+            }
+        }
+    }
 }
