@@ -2,14 +2,24 @@
 """Odometry -> cmd_vel latency of a running navfield navigator, measured from rclpy (Fast DDS).
 
 The same measurement as `navfield latency`, from a real ROS 2 client: send a goal, then publish
-odometry alternately at two poses A and B (B is A turned by --turn) whose commands differ, and
-time each pose from publishing it to receiving the first cmd_vel equal to its command (learned
-in a warm-up). Prints one JSON line: samples, lost, median/p90/p99/max/min in ms.
+odometry alternately at two poses A and B (B is A turned by --turn), and time each from
+publishing it to receiving the next cmd_vel (the navigator computes one command per odometry
+message; see `navfield latency` for why the value is not matched). Prints one JSON line:
+samples, lost, median/p90/p99/max/min in ms.
+
+With --measure goal, goal to motion instead (as `navfield latency --measure goal`): the robot
+stands at pose A (odometry every 20 ms throughout) and two goals G and G' (G turned by --turn)
+go out alternately on goal_pose, each timed from publishing it to the first cmd_vel equal to
+that goal's command at A, to the first non-zero cmd_vel in that command's direction (a start
+from rest is the law's command scaled down by the acceleration limits); the navigator certifies
+each goal anew.
 
     scripts/setup_ros_python.sh
     export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST ROS_DOMAIN_ID=60
     target/release/navfield navigator --world config/worlds/case2.yaml &
     .venv-ros/bin/python scripts/latency_rclpy.py --world config/worlds/case2.yaml --samples 1000
+    .venv-ros/bin/python scripts/latency_rclpy.py --world config/worlds/case2.yaml --measure goal \
+        --samples 100 --period-ms 300
 """
 
 from __future__ import annotations
@@ -65,6 +75,13 @@ def close(a, b) -> bool:
     return all(abs(x - y) <= 1e-9 * (1.0 + abs(x)) for x, y in zip(a, b))
 
 
+def same_direction(a, b) -> bool:
+    """Non-zero and along b up to round-off: the first command of a start from rest is the
+    law's scaled down by the acceleration limits."""
+    na, nb = math.hypot(*a), math.hypot(*b)
+    return na > 0 and nb > 0 and abs(a[0] * b[1] - a[1] * b[0]) <= 1e-9 * na * nb and a[0] * b[0] + a[1] * b[1] > 0
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--namespace", default="")
@@ -77,6 +94,7 @@ def main() -> int:
     ap.add_argument("--samples", type=int, default=1000)
     ap.add_argument("--period-ms", type=float, default=30.0)
     ap.add_argument("--timeout", type=float, default=30.0)
+    ap.add_argument("--measure", choices=("odometry", "goal"), default="odometry")
     a = ap.parse_args()
     if a.samples < 1:
         ap.error(f"--samples = {a.samples}: must be at least 1")
@@ -139,11 +157,15 @@ def main() -> int:
             sys.exit(f"latency_rclpy.py: no navigator subscribes {ns}/goal_pose and {ns}/odom on ROS_DOMAIN_ID={os.environ.get('ROS_DOMAIN_ID', '0')}")
         time.sleep(0.05)
     odom_pub.publish(odom(pose_a))
-    g = PoseStamped()
-    g.header.frame_id = a.frame
-    g.pose.position.x, g.pose.position.y = goal[0], goal[1]
-    g.pose.orientation.z, g.pose.orientation.w = math.sin(goal[2] / 2), math.cos(goal[2] / 2)
-    goal_pub.publish(g)
+    def goal_msg(q) -> PoseStamped:
+        g = PoseStamped()
+        g.header.stamp = node.get_clock().now().to_msg()
+        g.header.frame_id = a.frame
+        g.pose.position.x, g.pose.position.y = q[0], q[1]
+        g.pose.orientation.z, g.pose.orientation.w = math.sin(q[2] / 2), math.cos(q[2] / 2)
+        return g
+
+    goal_pub.publish(goal_msg(goal))
     while True:
         odom_pub.publish(odom(pose_a))
         with lock:
@@ -164,25 +186,54 @@ def main() -> int:
         with lock:
             return latest["cmd"]
 
-    cmd_a, cmd_b, cmd_a2 = learn(pose_a), learn(pose_b), learn(pose_a)
-    if cmd_a is None or not close(cmd_a, cmd_a2):
-        sys.exit(f"latency_rclpy.py: the command at pose A is not steady ({cmd_a}, {cmd_a2})")
-    if close(cmd_a, cmd_b):
-        sys.exit(f"latency_rclpy.py: the commands at A and B are equal ({cmd_a}): raise --turn")
+    cmd_a = cmd_b = None
+    if a.measure == "goal":
+        goal_b = (goal[0], goal[1], goal[2] + a.turn)
+        cmd_a = learn(pose_a)
+        goal_pub.publish(goal_msg(goal_b))
+        cmd_b = learn(pose_a)
+        goal_pub.publish(goal_msg(goal))
+        cmd_a2 = learn(pose_a)
+        if cmd_a is None or not close(cmd_a, cmd_a2):
+            sys.exit(f"latency_rclpy.py: the command at pose A is not steady ({cmd_a}, {cmd_a2})")
+        if same_direction(cmd_a, cmd_b):
+            sys.exit(f"latency_rclpy.py: the commands for the two goals have one direction ({cmd_a}, {cmd_b}): raise --turn")
+        samples = [(goal_b, cmd_b), (goal, cmd_a)]
+        alike, wait = same_direction, 2.0
+    else:
+        samples = [(pose_b, None), (pose_a, None)]
+        alike, wait = (lambda got, want: True), 0.5
+
+    # In goal mode the robot's odometry goes on every 20 ms, from a thread of its own.
+    odom_stop = threading.Event()
+
+    def odom_loop() -> None:
+        while not odom_stop.wait(0.02):
+            odom_pub.publish(odom(pose_a))
+
+    odom_thread = threading.Thread(target=odom_loop, daemon=True)
+    if a.measure == "goal":
+        odom_thread.start()
 
     rng = random.Random(1)
     lat, lost = [], 0
     for k in range(a.samples):
-        z, want = (pose_b, cmd_b) if k % 2 == 0 else (pose_a, cmd_a)
+        what, want = samples[k % 2]
+        # The pause comes first: the navigator answers odometry at most every 15 ms (at 50 Hz),
+        # and the odometry of the start went out just now.
+        time.sleep(a.period_ms * rng.uniform(0.6, 1.4) * 1e-3)
         with lock:
             n0 = latest["n"]
         t0 = time.perf_counter()
-        odom_pub.publish(odom(z))
+        if a.measure == "goal":
+            goal_pub.publish(goal_msg(what))
+        else:
+            odom_pub.publish(odom(what))
         got = None
         with lock:
-            end = time.monotonic() + 0.5
+            end = time.monotonic() + wait
             while got is None:
-                if latest["n"] != n0 and latest["cmd"] is not None and close(latest["cmd"], want):
+                if latest["n"] != n0 and latest["cmd"] is not None and alike(latest["cmd"], want):
                     got = latest["t"]
                     break
                 n0 = latest["n"]
@@ -194,10 +245,11 @@ def main() -> int:
             lost += 1
         else:
             lat.append((got - t0) * 1e3)
-        time.sleep(a.period_ms * rng.uniform(0.6, 1.4) * 1e-3)
+    odom_stop.set()
     lat.sort()
     print(json.dumps({
         "probe": "rclpy (Fast DDS)",
+        "measure": a.measure,
         "samples": a.samples,
         "lost": lost,
         "median_ms": quantile(lat, 0.5),

@@ -80,7 +80,8 @@ enum Cmd {
         json: bool,
     },
     /// Odometry -> cmd_vel latency of a running navigator through DDS: sends a goal, then
-    /// odometry alternately at two poses, and times each pose until its command arrives.
+    /// odometry alternately at two poses, and times each pose until its command arrives;
+    /// `--measure goal`: goal -> first cmd_vel, two goals alternately (certification included).
     Latency(LatencyArgs),
     /// The command (u1, u2) for one pose at the start of a goal, as JSON.
     Control(ControlArgs),

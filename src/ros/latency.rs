@@ -1,11 +1,24 @@
 //! `navfield latency`: odometry in, `cmd_vel` out, through DDS, timed from outside the navigator.
 //!
 //! The probe stands in for the robot of a running navigator: it sends a goal, then publishes
-//! odometry alternately at two poses A and B whose commands differ, and for each sample
-//! measures the time from publishing the pose to receiving the first `cmd_vel` equal to that
-//! pose's command (learned in a warm-up). So the figure is what a robot sees: DDS both ways
-//! plus however the navigator schedules its work (with `control_trigger: timer`, the wait for
-//! its next tick; by default the command is computed when the odometry arrives).
+//! odometry alternately at two poses A and B (B is A turned by `--turn`), and for each sample
+//! measures the time from publishing the pose to receiving the next `cmd_vel`. By default the
+//! navigator computes one command for each odometry message, so that is the answer to this
+//! one (nothing is in flight: the probe drops what came before and waits `--period-ms`
+//! between samples, more than the navigator's shortest time between commands). So the figure
+//! is what a robot sees: DDS both ways plus the navigator's work; with `control_trigger:
+//! timer` it is the wait for the next tick, whose command may still be from the odometry
+//! before. (The command is not matched by its value: a robot whose odometry never moves is
+//! stalled in the navigator's eyes, and its watchdog changes the command after
+//! `stall_time`.)
+//!
+//! With `--measure goal` it times goal to motion instead: the robot stands at pose A (odometry
+//! at 50 Hz throughout), and the probe sends two goals G and G' (G turned by `--turn`)
+//! alternately on `goal_pose`, each timed from publishing it to the first non-zero `cmd_vel`
+//! in the direction of that goal's command at A (the first command of a start from rest is
+//! the law's scaled down by the acceleration limits, so it is recognised by its direction).
+//! Each goal is certified anew (the navigator keeps no certificate), so the figure is DDS both
+//! ways, the certification of the goal, and the wait for the next odometry message.
 
 use super::msg::geometry_msgs::{
     Pose, PoseStamped, PoseWithCovariance, Twist, TwistWithCovariance,
@@ -39,7 +52,7 @@ pub struct LatencyArgs {
     /// Pose A x,y,theta (default: the world file's start); B is A turned by --turn.
     #[cfg_attr(feature = "cli", arg(long, value_parser = crate::parse_pose, allow_hyphen_values = true))]
     pub pose: Option<State>,
-    /// Heading of pose B minus that of A, rad.
+    /// Heading of pose B minus that of A (goal mode: of goal G' minus G), rad.
     #[cfg_attr(feature = "cli", arg(long, default_value_t = 0.05))]
     pub turn: f64,
     /// Goal x,y,theta (default: the world file's goal).
@@ -58,6 +71,20 @@ pub struct LatencyArgs {
     /// Seconds to wait for the navigator.
     #[cfg_attr(feature = "cli", arg(long, default_value_t = 30.0))]
     pub timeout: f64,
+    /// What is timed: `odometry` (odometry to command) or `goal` (goal to motion).
+    #[cfg_attr(feature = "cli", arg(long, value_enum, default_value_t = Measure::Odometry))]
+    pub measure: Measure,
+}
+
+/// What `navfield latency` times (see the module doc).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
+#[serde(rename_all = "snake_case")]
+pub enum Measure {
+    /// From an odometry message to the command for it.
+    Odometry,
+    /// From a `goal_pose` message to the first command for it (certification included).
+    Goal,
 }
 
 impl LatencyArgs {
@@ -97,11 +124,14 @@ fn topic(ns: &str, name: &str) -> String {
 /// What `navfield latency` prints.
 #[derive(Debug, Clone, Serialize)]
 pub struct LatencyReport {
+    /// What was timed.
+    pub measure: Measure,
     /// Samples sent.
     pub samples: usize,
-    /// Samples with no matching `cmd_vel` within 0.5 s.
+    /// Samples with no matching `cmd_vel` within [`ODOM_WAIT`] (odometry) or [`GOAL_WAIT`]
+    /// (goal).
     pub lost: usize,
-    /// Median odometry -> cmd_vel latency, ms.
+    /// Median latency, ms.
     pub median_ms: f64,
     /// 90th percentile, ms.
     pub p90_ms: f64,
@@ -111,11 +141,16 @@ pub struct LatencyReport {
     pub max_ms: f64,
     /// Smallest, ms.
     pub min_ms: f64,
-    /// The command (v, ω) at pose A.
-    pub cmd_a: [f64; 2],
-    /// The command (v, ω) at pose B.
-    pub cmd_b: [f64; 2],
+    /// Goal mode: the command (v, ω) at pose A for goal G.
+    pub cmd_a: Option<[f64; 2]>,
+    /// Goal mode: the command (v, ω) at pose A for goal G'.
+    pub cmd_b: Option<[f64; 2]>,
 }
+
+/// How long a sample waits for its command after odometry.
+pub const ODOM_WAIT: Duration = Duration::from_millis(500);
+/// How long a sample waits for its command after a goal (certification included).
+pub const GOAL_WAIT: Duration = Duration::from_secs(2);
 
 fn odom(frame: &str, z: &State) -> Odometry {
     Odometry {
@@ -165,6 +200,16 @@ fn close(a: &[f64; 2], b: &[f64; 2]) -> bool {
         .all(|(x, y)| (x - y).abs() <= 1e-9 * (1.0 + x.abs()))
 }
 
+/// Non-zero and the same direction as `b` up to round-off: the law's command scaled by a
+/// positive factor, as the acceleration limits scale it while the robot starts.
+fn same_direction(a: &[f64; 2], b: &[f64; 2]) -> bool {
+    let (na, nb) = (a[0].hypot(a[1]), b[0].hypot(b[1]));
+    na > 0.0
+        && nb > 0.0
+        && (a[0] * b[1] - a[1] * b[0]).abs() <= 1e-9 * na * nb
+        && a[0] * b[0] + a[1] * b[1] > 0.0
+}
+
 fn quantile(sorted: &[f64], q: f64) -> f64 {
     if sorted.is_empty() {
         return f64::NAN;
@@ -179,11 +224,23 @@ pub async fn run(a: LatencyArgs, (pose, goal): (State, State)) -> Result<Latency
     check(&a)?;
     let probe = Probe::start(&a).await?;
     probe.start_navigating(&pose, &goal).await?;
-    let b_pose = State::new(pose.x, pose.y, pose.z + a.turn);
-    let (cmd_a, cmd_b) = probe.warm_up(&pose, &b_pose).await?;
-    let (mut lat, lost) = probe.measure([(b_pose, cmd_b), (pose, cmd_a)]).await?;
+    let ((cmd_a, cmd_b), (mut lat, lost)) = match a.measure {
+        Measure::Odometry => {
+            let b_pose = State::new(pose.x, pose.y, pose.z + a.turn);
+            ((None, None), probe.measure([b_pose, pose]).await?)
+        }
+        Measure::Goal => {
+            let goal_b = State::new(goal.x, goal.y, goal.z + a.turn);
+            let (cmd_a, cmd_b) = probe.warm_up_goals(&pose, &goal, &goal_b).await?;
+            let timed = probe
+                .measure_goals(&pose, [(goal_b, cmd_b), (goal, cmd_a)])
+                .await?;
+            ((Some(cmd_a), Some(cmd_b)), timed)
+        }
+    };
     lat.sort_by(f64::total_cmp);
     Ok(LatencyReport {
+        measure: a.measure,
         samples: a.samples,
         lost,
         median_ms: quantile(&lat, 0.5),
@@ -266,15 +323,19 @@ impl Probe {
             .map_err(RosError::dds("odom"))
     }
 
-    /// Odometry at `pose`, the goal, and odometry at 50 Hz until the navigator drives.
-    async fn start_navigating(&self, pose: &State, goal: &State) -> Result<(), RosError> {
-        self.publish(pose)?;
+    fn send_goal(&self, goal: &State) -> Result<(), RosError> {
         self.goal
             .publish(PoseStamped {
                 header: Header::new(RosClock::wall().stamp(), self.args.frame.clone()),
                 pose: Pose::planar(goal.x, goal.y, goal.z),
             })
-            .map_err(RosError::dds("goal_pose"))?;
+            .map_err(RosError::dds("goal_pose"))
+    }
+
+    /// Odometry at `pose`, the goal, and odometry at 50 Hz until the navigator drives.
+    async fn start_navigating(&self, pose: &State, goal: &State) -> Result<(), RosError> {
+        self.publish(pose)?;
+        self.send_goal(goal)?;
         let mut states = std::pin::pin!(self.states.async_stream());
         loop {
             if Instant::now() > self.deadline {
@@ -304,50 +365,28 @@ impl Probe {
         }
     }
 
-    /// The steady command at A and at B, which must differ.
-    async fn warm_up(&self, a: &State, b: &State) -> Result<([f64; 2], [f64; 2]), RosError> {
-        let publish = |z: &State| self.publish(z);
-        let mut cmds = std::pin::pin!(self.cmds.async_stream());
-        let cmd_a = learn(&publish, &mut cmds, *a).await?;
-        let cmd_b = learn(&publish, &mut cmds, *b).await?;
-        let cmd_a2 = learn(&publish, &mut cmds, *a).await?;
-        if !close(&cmd_a, &cmd_a2) {
-            return Err(RosError::setting(
-                "--pose",
-                show_pose(a),
-                format!("the command at pose A is not steady ({cmd_a:?}, then {cmd_a2:?}): choose a --pose away from saddles"),
-            ));
-        }
-        let differ = (cmd_a[0] - cmd_b[0]).abs().max((cmd_a[1] - cmd_b[1]).abs());
-        if close(&cmd_a, &cmd_b) || differ < 1e-6 {
-            return Err(RosError::setting(
-                "--turn",
-                self.args.turn,
-                format!("the commands at A and B are equal ({cmd_a:?}): raise --turn"),
-            ));
-        }
-        Ok((cmd_a, cmd_b))
-    }
-
-    /// `--samples` latencies (ms), alternating between the two poses and their commands,
-    /// with random pauses around `--period-ms`; and how many got no command within 0.5 s.
-    async fn measure(&self, poses: [(State, [f64; 2]); 2]) -> Result<(Vec<f64>, usize), RosError> {
+    /// `--samples` latencies (ms), alternating between the two poses, each to the next
+    /// command, with random pauses around `--period-ms`; and how many got no command within
+    /// [`ODOM_WAIT`].
+    async fn measure(&self, poses: [State; 2]) -> Result<(Vec<f64>, usize), RosError> {
         let mut cmds = std::pin::pin!(self.cmds.async_stream());
         let mut rng = ChaCha8Rng::seed_from_u64(1);
         let mut lat = Vec::with_capacity(self.args.samples);
         let mut lost = 0;
         for k in 0..self.args.samples {
-            let (z, want) = poses[k % 2];
+            let z = poses[k % 2];
+            // The pause comes first: the navigator answers odometry at most every 15 ms (at
+            // 50 Hz), and the odometry of the start went out just now.
+            let pause = self.args.period_ms * rng.random_range(0.6..1.4);
+            tokio::time::sleep(Duration::from_secs_f64(pause * 1e-3)).await;
             // Drop what came before.
             while let Ok(Some(_)) = tokio::time::timeout(Duration::ZERO, cmds.next()).await {}
             let t0 = Instant::now();
             self.publish(&z)?;
-            let got = tokio::time::timeout(Duration::from_millis(500), async {
+            let got = tokio::time::timeout(ODOM_WAIT, async {
                 while let Some(m) = cmds.next().await {
-                    if let Ok((m, _)) = m {
-                        if close(&[m.linear.x, m.angular.z], &want) {
-                            return true;
-                        }
+                    if m.is_ok() {
+                        return true;
                     }
                 }
                 false
@@ -357,8 +396,93 @@ impl Probe {
                 Ok(true) => lat.push(t0.elapsed().as_secs_f64() * 1e3),
                 _ => lost += 1,
             }
-            let pause = self.args.period_ms * rng.random_range(0.6..1.4);
-            tokio::time::sleep(Duration::from_secs_f64(pause * 1e-3)).await;
+        }
+        Ok((lat, lost))
+    }
+
+    /// The steady command at pose A for goal G and for goal G', which must differ.
+    async fn warm_up_goals(
+        &self,
+        pose: &State,
+        g: &State,
+        g_b: &State,
+    ) -> Result<([f64; 2], [f64; 2]), RosError> {
+        let publish = |z: &State| self.publish(z);
+        let mut cmds = std::pin::pin!(self.cmds.async_stream());
+        let cmd_a = learn(&publish, &mut cmds, *pose).await?;
+        self.send_goal(g_b)?;
+        let cmd_b = learn(&publish, &mut cmds, *pose).await?;
+        self.send_goal(g)?;
+        let cmd_a2 = learn(&publish, &mut cmds, *pose).await?;
+        if !close(&cmd_a, &cmd_a2) {
+            return Err(RosError::setting(
+                "--goal",
+                show_pose(g),
+                format!("the command for this goal at pose A is not steady ({cmd_a:?}, then {cmd_a2:?}): choose a --pose away from saddles"),
+            ));
+        }
+        if same_direction(&cmd_a, &cmd_b) {
+            return Err(RosError::setting(
+                "--turn",
+                self.args.turn,
+                format!("the commands for the two goals have one direction ({cmd_a:?}, {cmd_b:?}): raise --turn"),
+            ));
+        }
+        Ok((cmd_a, cmd_b))
+    }
+
+    /// `--samples` goal-to-motion latencies (ms), alternating between the two goals (each
+    /// recognised by its command's direction, [`same_direction`]), with
+    /// odometry at `pose` every 20 ms throughout and random pauses around `--period-ms`
+    /// after each command; and how many got no command within [`GOAL_WAIT`].
+    async fn measure_goals(
+        &self,
+        pose: &State,
+        goals: [(State, [f64; 2]); 2],
+    ) -> Result<(Vec<f64>, usize), RosError> {
+        let mut cmds = std::pin::pin!(self.cmds.async_stream());
+        let mut rng = ChaCha8Rng::seed_from_u64(1);
+        let mut lat = Vec::with_capacity(self.args.samples);
+        let mut lost = 0;
+        let mut next_odom = Instant::now();
+        for k in 0..self.args.samples {
+            let (g, want) = goals[k % 2];
+            while let Ok(Some(_)) = tokio::time::timeout(Duration::ZERO, cmds.next()).await {}
+            let t0 = Instant::now();
+            self.send_goal(&g)?;
+            let mut got = None;
+            while t0.elapsed() < GOAL_WAIT {
+                if Instant::now() >= next_odom {
+                    self.publish(pose)?;
+                    next_odom += Duration::from_millis(20);
+                }
+                let wait = next_odom.saturating_duration_since(Instant::now());
+                if let Ok(Some(Ok((m, _)))) = tokio::time::timeout(wait, cmds.next()).await {
+                    if same_direction(&[m.linear.x, m.angular.z], &want) {
+                        got = Some(t0.elapsed());
+                        break;
+                    }
+                }
+            }
+            match got {
+                Some(d) => lat.push(d.as_secs_f64() * 1e3),
+                None => lost += 1,
+            }
+            let pause =
+                Duration::from_secs_f64(self.args.period_ms * rng.random_range(0.6..1.4) * 1e-3);
+            let until = Instant::now() + pause;
+            while Instant::now() < until {
+                if Instant::now() >= next_odom {
+                    self.publish(pose)?;
+                    next_odom += Duration::from_millis(20);
+                }
+                tokio::time::sleep(
+                    next_odom
+                        .min(until)
+                        .saturating_duration_since(Instant::now()),
+                )
+                .await;
+            }
         }
         Ok((lat, lost))
     }
