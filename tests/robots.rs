@@ -126,3 +126,24 @@ fn a_stall_manoeuvre_leaves_room_for_the_base_to_overrun_its_drive() {
     assert!(!r.collided && r.reached, "{r:?}");
     assert!(r.stall_escapes >= 1, "{r:?}");
 }
+
+#[test]
+fn noisy_odometry_keeps_its_margin_from_obstacles() {
+    // The fast AMR (5 mm odometry noise) in Case 2 to (1, -2, 2.5) at 20 Hz from this start:
+    // a stall manoeuvre's reverse drive grazed an obstacle's corner by 2 mm, which the noisy
+    // pose showed free. Arcs now keep pose_margin (3 σ of the noise) free around the pose.
+    let robot = profile("fast_amr");
+    assert!((robot.limits().pose_margin - 0.015).abs() < 1e-12);
+    let cfg = ControllerConfig {
+        limits: robot.limits(),
+        ..ControllerConfig::default()
+    };
+    let sc = Scenario::from_config(world("case2.yaml"), State::new(1.0, -2.0, 2.5), cfg).unwrap();
+    let start = State::new(4.917771616233457, 1.020940900126548, -0.2100269779038877);
+    let o = SimOptions {
+        seed: 0,
+        ..options(robot, 20.0, 0.05)
+    };
+    let (r, _) = simulate(&sc, &start, &o);
+    assert!(!r.collided && r.reached, "{r:?}");
+}

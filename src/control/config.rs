@@ -95,6 +95,7 @@ impl Parameters for ControllerConfig {
             limits(Param::new("max_linear_accel", NonNegative, false, "largest |Δv| per second between commands, m/s² (0: none; default Nav2's 2.5)", |l: &Limits| &l.max_linear_accel, |l| &mut l.max_linear_accel).at("limits.max_linear_accel")),
             limits(Param::new("max_angular_accel", NonNegative, false, "largest |Δω| per second between commands, rad/s² (0: none; default Nav2's 3.2)", |l: &Limits| &l.max_angular_accel, |l| &mut l.max_angular_accel).at("limits.max_angular_accel")),
             limits(Param::new("base_response_time", NonNegative, false, "how long the base goes on by a command after the next is sent (command latency + actuator time constant), s; each held arc leaves room to stop after it", |l: &Limits| &l.base_response_time, |l| &mut l.base_response_time).at("limits.base_response_time")),
+            limits(Param::new("pose_margin", NonNegative, false, "room kept free around the pose along each held arc and the arc on which the base stops, m: what the odometry may be off by (--robot: 3 standard deviations of its position noise)", |l: &Limits| &l.pose_margin, |l| &mut l.pose_margin).at("limits.pose_margin")),
         ];
         params
     }

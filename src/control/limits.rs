@@ -30,6 +30,10 @@ pub struct Limits {
     /// How long the base goes on moving by a command after the next one is sent (its command
     /// latency plus its actuator time constant), s.
     pub base_response_time: f64,
+    /// Room kept free around the pose along every held arc and the arc on which the base
+    /// then stops, m: what the odometry may be off by (0 for the paper's robot, whose pose
+    /// is exact).
+    pub pose_margin: f64,
 }
 
 impl Default for Limits {
@@ -40,6 +44,7 @@ impl Default for Limits {
             max_linear_accel: 2.5,
             max_angular_accel: 3.2,
             base_response_time: 0.0,
+            pose_margin: 0.0,
         }
     }
 }
@@ -55,6 +60,7 @@ impl Limits {
         max_linear_accel: 0.0,
         max_angular_accel: 0.0,
         base_response_time: 0.0,
+        pose_margin: 0.0,
     };
 
     /// The speed limits (v, ω); 0 for none.

@@ -104,18 +104,32 @@ pub fn arc_checkpoints(z: &State, u: &Vector2<f64>, h: f64) -> impl Iterator<Ite
     })
 }
 
-/// Whether holding `u` for `h` from `z` stays in the (inflated) free space, at [`ARC_CHECKS`] points.
-fn arc_is_free(world: &World, z: &State, u: &Vector2<f64>, h: f64) -> bool {
-    arc_checkpoints(z, u, h).all(|p| world.is_free(&p))
+/// Whether holding `u` for `h` from `z` stays in the (inflated) free space, at [`ARC_CHECKS`]
+/// points. With a `margin` (m), each point also keeps a disk of that radius free, or is at
+/// least as clear as `from` ([`World::clearance`]): a robot already within the margin of an
+/// obstacle may move, but not closer to it.
+fn arc_is_free(world: &World, z: &State, u: &Vector2<f64>, h: f64, margin: f64, from: f64) -> bool {
+    arc_checkpoints(z, u, h).all(|p| {
+        world.is_free(&p)
+            && (margin == 0.0 || world.disk_is_free(&p, margin) || world.clearance(&p) >= from)
+    })
 }
 
 /// Whether holding `u` for `h` from `z` stays in the free space ([`arc_is_free`]), and so does
 /// the arc on which the base then stops ([`Limits::stopping_time`]: its response time and its
 /// braking at the acceleration limits): a base that lags or cannot stop at once still stops in
-/// the free space. For the paper's robot, the held arc alone.
+/// the free space. Both keep [`Limits::pose_margin`] around them, or get no closer to an
+/// obstacle than `z` is: the robot is where its odometry says only up to that margin. For the
+/// paper's robot, the held arc alone.
 fn arc_is_safe(world: &World, limits: &Limits, z: &State, u: &Vector2<f64>, h: f64) -> bool {
-    let stop = limits.stopping_time(u);
-    arc_is_free(world, z, u, h) && (stop == 0.0 || arc_is_free(world, &arc(z, u, h), u, stop))
+    let (stop, m) = (limits.stopping_time(u), limits.pose_margin);
+    let from = if m > 0.0 {
+        world.clearance(&Point2::new(z.x, z.y))
+    } else {
+        0.0
+    };
+    arc_is_free(world, z, u, h, m, from)
+        && (stop == 0.0 || arc_is_free(world, &arc(z, u, h), u, stop, m, from))
 }
 
 /// One sample's result.
@@ -428,8 +442,9 @@ impl SampledController {
         let (nf, world, gh) = (&sc.nf, &sc.world, self.supervisor.goal_heading);
         let speed = self.limits.top_speed(sc.control.k_l);
         // The drive brakes within the limits by itself (Manoeuvre::command); a base that lags
-        // goes on for its response time after that: keep that much clear beyond its end.
-        let margin = speed[0] * self.limits.base_response_time;
+        // goes on for its response time after that: keep that much clear beyond its end, and
+        // the odometry's error.
+        let margin = speed[0] * self.limits.base_response_time + self.limits.pose_margin;
         let plan = Manoeuvre::plan(nf, world, &self.params, speed, margin, z, gh, bound);
         if let Some(m) = plan.filter(|m| m.v_start - m.v_end > rate * m.duration) {
             self.stalls += 1;
@@ -512,5 +527,40 @@ mod tests {
             assert_eq!(ctl.manoeuvring(), escaping, "escape {escape}");
             assert_eq!(ctl.stalls, usize::from(escaping));
         }
+    }
+
+    /// With a pose margin, an arc may not come closer to an obstacle than the margin, but a
+    /// robot already inside it may move away (and not closer).
+    #[test]
+    fn arcs_keep_the_pose_margin_or_move_away_from_the_obstacle() {
+        let w = World::from_yaml(include_str!("../../config/worlds/case2.yaml")).unwrap();
+        // A point 8 mm off an obstacle's corner (on its surface at (3.0944, -1.9182)).
+        let c = |x: f64, y: f64| w.clearance(&Point2::new(x, y));
+        let (x0, y0) = (3.0944, -1.9182);
+        let d = 1e-6;
+        let g = Vector2::new(c(x0 + d, y0) - c(x0 - d, y0), c(x0, y0 + d) - c(x0, y0 - d));
+        let n = g / g.norm();
+        let p = Point2::new(x0, y0) + n * 0.008;
+        let away = n.y.atan2(n.x);
+        let limits = Limits {
+            pose_margin: 0.015,
+            ..Limits::NONE
+        };
+        // 5 mm in 0.05 s, towards the obstacle and away from it.
+        let u = Vector2::new(0.1, 0.0);
+        let towards = State::new(p.x, p.y, away + std::f64::consts::PI);
+        let from = State::new(p.x, p.y, away);
+        let end = arc(&towards, &u, 0.05);
+        assert!(w.is_free(&Point2::new(end.x, end.y)));
+        assert!(arc_is_safe(&w, &Limits::NONE, &towards, &u, 0.05));
+        assert!(!arc_is_safe(&w, &limits, &towards, &u, 0.05));
+        assert!(arc_is_safe(&w, &limits, &from, &u, 0.05));
+        // Further out than the margin, towards it is fine again.
+        let far = State::new(
+            p.x + n.x * 0.03,
+            p.y + n.y * 0.03,
+            away + std::f64::consts::PI,
+        );
+        assert!(arc_is_safe(&w, &limits, &far, &u, 0.05));
     }
 }

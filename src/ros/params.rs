@@ -102,10 +102,15 @@ fn robot_values(
         .filter(|p| has(p.name))
         .map(|p| (p.name.to_string(), to_ros(&p.get(&profile))))
         .collect();
-    // The navigator's own view of the base: how long it responds.
-    if has("base_response_time") {
-        let t = profile.limits().base_response_time;
-        values.push(("base_response_time".into(), ParameterValue::Double(t)));
+    // The navigator's own view of the base: how long it responds, how far its odometry errs.
+    let limits = profile.limits();
+    for (name, v) in [
+        ("base_response_time", limits.base_response_time),
+        ("pose_margin", limits.pose_margin),
+    ] {
+        if has(name) {
+            values.push((name.into(), ParameterValue::Double(v)));
+        }
     }
     Ok(values)
 }

@@ -109,6 +109,10 @@ impl Parameters for RobotProfile {
     }
 }
 
+/// Standard deviations of the odometry's position noise that [`RobotProfile::limits`] keeps
+/// free around the pose (the odometry is off by more in 0.3 % of messages per axis).
+pub const POSE_MARGIN_SIGMAS: f64 = 3.0;
+
 impl RobotProfile {
     /// Reads and validates a profile (`config/robots/*.yaml`).
     pub fn from_file(path: &Path) -> Result<Self, ProfileError> {
@@ -135,8 +139,9 @@ impl RobotProfile {
         Ok(p)
     }
 
-    /// The limits the navigator keeps for this base: its speeds and accelerations, and its
-    /// response time (latency plus lag).
+    /// The limits the navigator keeps for this base: its speeds and accelerations, its
+    /// response time (latency plus lag), and three standard deviations of its odometry's
+    /// position noise as the room kept around the pose ([`POSE_MARGIN_SIGMAS`]).
     pub fn limits(&self) -> Limits {
         Limits {
             max_linear_speed: self.max_linear_speed,
@@ -144,6 +149,7 @@ impl RobotProfile {
             max_linear_accel: self.max_linear_accel,
             max_angular_accel: self.max_angular_accel,
             base_response_time: self.command_latency + self.actuator_time_constant,
+            pose_margin: POSE_MARGIN_SIGMAS * self.odom_noise_xy,
         }
     }
 
