@@ -283,6 +283,7 @@ const SMALL_BASE: Limits = Limits {
     max_linear_accel: 2.5,
     max_angular_accel: 3.2,
     base_response_time: 0.0,
+    pose_margin: 0.0,
 };
 
 /// Samples whose command breaks an acceleration limit after the one before.
