@@ -133,7 +133,7 @@ pub struct RunSummary {
     /// Samples where the limits could not be kept on the path.
     pub accel_exceeded: usize,
     /// Time the run stopped, s: settled within a tenth of the tolerances, collided, `t_max`,
-    /// or a failed integration.
+    /// or a failed integration (or [`MAX_ADAPTIVE_STEPS`] spent).
     pub t_end: f64,
     /// Accepted integrator steps (adaptive) or held commands (sampled).
     pub steps: usize,
@@ -143,6 +143,14 @@ pub struct RunSummary {
 
 /// An increase of Ṽ beyond this (relative) is counted as a violation of eq 55.
 pub const V_TILDE_ROUNDOFF: f64 = 1e-9;
+
+/// Most integrator steps of one continuous run; the run stops there (`t_end` before `t_max`,
+/// not reached). Case 1 takes 4,460. A run that needs this many sits where the law is not
+/// smooth: next to the set H of Sect. 2.2 with ‖Bᵀ∇V‖ small, the √g of eq 43 makes ∂f/∂y grow
+/// without bound (in one random world the Jacobian's largest eigenvalue went from -7e3 to -1e6
+/// as the difference step shrank from 1e-4 to 1e-8), and both methods' steps fall to
+/// microseconds while the robot creeps.
+pub const MAX_ADAPTIVE_STEPS: usize = 2_000_000;
 
 /// Book-keeping shared by both modes.
 struct Recorder<'a> {
@@ -442,6 +450,12 @@ fn run_adaptive<I: Integrator>(
     solver.set_max_step(0.05);
     let mut g0 = sup.switch_function(t, &z, &sc.nf);
     while t < opts.t_max && !rec.settled(&z) {
+        if steps >= MAX_ADAPTIVE_STEPS {
+            log::warn!(
+                "integration stopped at t = {t}: {steps} steps (the law is not smooth here; see simulate::MAX_ADAPTIVE_STEPS)"
+            );
+            break;
+        }
         let t_stop = sup
             .next_time_event()
             .map_or(opts.t_max, |te| te.min(opts.t_max));
