@@ -126,6 +126,16 @@ fn heavy(c: &mut Criterion) {
         b.iter(|| simulate(&sc, &start, &SimOptions::default()))
     });
     g.finish();
+
+    // The room's own start: 231 s of simulated time, stiff in part (DOPRI5 and RODAS4).
+    let mut g = c.benchmark_group("room");
+    g.sample_size(10).measurement_time(Duration::from_secs(5));
+    let sc = scenario(world("room.yaml"));
+    let start = sc.world.start.expect("room.yaml has a start");
+    g.bench_function("simulate_adaptive", |b| {
+        b.iter(|| simulate(&sc, &start, &SimOptions::default()))
+    });
+    g.finish();
 }
 
 fn scaling(c: &mut Criterion) {
