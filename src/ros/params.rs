@@ -716,6 +716,28 @@ mod tests {
     }
 
     #[test]
+    fn a_robot_profile_gives_the_navigator_its_limits_response_time_and_pose_margin() {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("config/robots/fast_amr.yaml");
+        let v = robot_values(&path, &specs()).unwrap();
+        let get = |name: &str| {
+            v.iter()
+                .find(|(n, _)| n == name)
+                .map(|(_, v)| v.clone())
+                .unwrap_or_else(|| panic!("{name} not set by the profile: {v:?}"))
+        };
+        assert_eq!(get("max_linear_accel"), ParameterValue::Double(1.0));
+        let near = |name: &str, want: f64| match get(name) {
+            ParameterValue::Double(x) => assert!((x - want).abs() < 1e-12, "{name} = {x}"),
+            other => panic!("{name} = {other:?}"),
+        };
+        // Latency 0.05 s + lag 0.1 s; 3 σ of the 5 mm position noise.
+        near("base_response_time", 0.15);
+        near("pose_margin", 0.015);
+        // The simulated robot's own keys are not the navigator's.
+        assert!(v.iter().all(|(n, _)| n != "odom_noise_xy"), "{v:?}");
+    }
+
+    #[test]
     fn descriptors_come_from_the_definitions() {
         let d = specs()
             .iter()
