@@ -614,3 +614,18 @@ fn a_too_small_lambda_s_is_reported_as_an_invalid_star_to_sphere_map() {
         "{warnings:?}"
     );
 }
+
+#[test]
+fn a_continuous_run_where_the_law_is_not_smooth_stops_at_the_step_budget() {
+    use navfield::simulate::{simulate, SimOptions, MAX_ADAPTIVE_STEPS};
+    // Random world 9 (six obstacles), certified: from this start near the goal the robot comes
+    // to creep next to the set H, where the √g of eq 43 makes the law's Jacobian unbounded;
+    // both integrators' steps fall to microseconds (11 M steps in 20 s before the budget).
+    let w = navfield::sim::worlds::random_world(9).unwrap();
+    let goal = w.goal.unwrap();
+    let sc = navfield::simulate::Scenario::from_config(w, goal, Default::default()).unwrap();
+    let start = navfield::State::new(2.5465, -0.0711, 0.0289);
+    let (r, _) = simulate(&sc, &start, &SimOptions::default());
+    assert_eq!(r.steps, MAX_ADAPTIVE_STEPS, "{r:?}");
+    assert!(!r.reached && !r.collided && r.t_end < 400.0, "{r:?}");
+}
