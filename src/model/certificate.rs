@@ -33,6 +33,11 @@ pub const VALLEY_TOLERANCE: f64 = 1e-9;
 pub const VALLEY_DEPTH_BOUND: f64 = 1e-2;
 /// Rays whose fall lies within this distance (m) of a saddle are the saddle's, not a valley.
 pub const SADDLE_EXEMPTION: f64 = 0.05;
+/// The least V_n on the surfaces ([`surface_minimum`]) that passes. V_n is 1 on every
+/// surface of a navigation function; at O_i = 1e-10 the worlds we certify give 0.983 (Case 1)
+/// to 0.99999, while two random worlds (50 and 9 of `bench-worlds --seed 1`) whose continuous
+/// runs hit the wall behind the goal, or crept against it, gave 0.005 and 0.10.
+pub const SURFACE_VALUE_BOUND: f64 = 0.9;
 
 /// The name of a check, as the certificate gives it.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -53,6 +58,8 @@ pub enum CheckName {
     /// ‖∇V_n‖ away from the critical points, and V's curvature at the goal, are large enough
     /// to arrive within t_max.
     Flatness,
+    /// V_n is (close to) 1 on every surface, so that the law's descent keeps the robot off it.
+    SurfaceValue,
 }
 
 impl CheckName {
@@ -72,6 +79,7 @@ impl std::fmt::Display for CheckName {
             CheckName::Degenerate => "degenerate",
             CheckName::SurfaceValleys => "surface_valleys",
             CheckName::Flatness => "flatness",
+            CheckName::SurfaceValue => "surface_value",
         };
         f.write_str(s)
     }
@@ -163,6 +171,10 @@ impl CheckName {
             CheckName::Flatness => {
                 "the field is too flat to arrive within t_max: move the goal away from the walls, \
                  or give the boundary a smaller disk_radius"
+            }
+            CheckName::SurfaceValue => {
+                "V_n does not reach 1 on a surface near the goal: move the goal away from that \
+                 surface"
             }
         }
     }
@@ -409,6 +421,7 @@ pub fn certify(
     let mut checks = critical_checks(world, critical);
     checks.push(valley_check(world, nf, critical));
     checks.push(flatness_check(world, nf, critical));
+    checks.push(surface_value_check(world, nf));
     let p = nf.params();
     Certificate {
         passed: checks.iter().all(|c| c.passed || !c.decisive),
@@ -545,6 +558,23 @@ fn valley_check(world: &World, nf: &NavigationFunction, critical: &CriticalRepor
     c.at(valleys.first().map(|v| v.at))
 }
 
+/// [`CheckName::SurfaceValue`]: the least V_n on the surfaces against [`SURFACE_VALUE_BOUND`].
+fn surface_value_check(world: &World, nf: &NavigationFunction) -> Check {
+    match surface_minimum(world, nf) {
+        None => check(CheckName::SurfaceValue, true, 1.0, "no surface point".into()),
+        Some((v, p)) => {
+            let passed = v >= SURFACE_VALUE_BOUND;
+            let detail = format!(
+                "least V_n {v:.4} (bound {SURFACE_VALUE_BOUND}) at ({:.3}, {:.3}), O_i = 1e-10{}",
+                p.x,
+                p.y,
+                if passed { "" } else { ": the law can take a robot onto that surface" }
+            );
+            check(CheckName::SurfaceValue, passed, v, detail).at(Some(p))
+        }
+    }
+}
+
 /// [`CheckName::Flatness`]: the smallest ‖∇V_n‖ away from the critical points against
 /// [`FLATNESS_BOUND`], and the smallest Hessian eigenvalue at the goal against
 /// [`GOAL_CURVATURE_BOUND`]; the figure is the former.
@@ -641,6 +671,35 @@ pub fn surface_valleys(
         .collect()
 }
 
+/// The least V_n at the surfaces: over [`VALLEY_RAYS`] points of every obstacle surface, V_n
+/// where O_i = 1e-10 on the normal into free space (by the linearisation of O_i there), and
+/// where. V_n is 1 on every surface of a navigation function; where it is lower, the law's
+/// descent does not keep the robot off that surface.
+pub fn surface_minimum(world: &World, nf: &NavigationFunction) -> Option<(f64, Point2<f64>)> {
+    let rays: Vec<(usize, usize)> = (0..world.obstacles.len())
+        .flat_map(|i| (0..VALLEY_RAYS).map(move |k| (i, k)))
+        .collect();
+    rays.par_iter()
+        .filter_map(|&(i, k)| {
+            let o = &world.obstacles[i];
+            let b = o
+                .shape
+                .boundary_point(2.0 * PI * k as f64 / VALLEY_RAYS as f64);
+            let n = o.shape.normal(&b);
+            let n = match o.side {
+                Side::Inner => n,
+                Side::Boundary => -n,
+            };
+            let slope = (o.at(&(b + n * 1e-6)) - o.at(&b)) / 1e-6;
+            if !(slope.is_finite() && slope > 0.0) {
+                return None;
+            }
+            let p = b + n * (1e-10 / slope);
+            world.is_free(&p).then(|| (nf.vn(&p), p))
+        })
+        .min_by(|a, b| a.0.total_cmp(&b.0))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -674,7 +733,7 @@ mod tests {
     fn the_papers_cases_are_certified() {
         let c = certificate(CASE1, [0.0, 0.0, 0.0], None);
         assert!(c.passed && c.checks.iter().all(|k| k.passed), "{c:#?}");
-        assert_eq!(c.checks.len(), 7);
+        assert_eq!(c.checks.len(), 8);
         // Case 2 folds the map on 2.8 % of its free space, which is information only.
         let c = certificate(CASE2, [0.0, 0.0, 0.0], None);
         assert!(c.passed, "{c:#?}");
@@ -772,5 +831,29 @@ mod tests {
         let c = certificate(CASE2, [1.0, -2.0, 2.5], None);
         let m = check(&c, CheckName::Minima);
         assert!(!m.passed && m.figure == 2.0, "{m:?}");
+    }
+
+    #[test]
+    fn a_goal_next_to_a_wall_where_v_n_stays_low_fails_the_surface_value() {
+        // Random world 50: at κ 2, λ_s 1e15, which passed every other check, V_n is 0.005 on
+        // the wall 0.3 m behind the goal, and the continuous law ran 49 of 50 starts into it.
+        let file = crate::sim::worlds::random_world_file(50).unwrap();
+        let yaml = serde_yaml::to_string(&file).unwrap();
+        let w = World::from_yaml(&yaml).unwrap();
+        let g = w.goal.unwrap();
+        let c = certificate(&yaml, [g.x, g.y, g.z], Some((2.0, 1e15)));
+        let s = check(&c, CheckName::SurfaceValue);
+        assert!(!s.passed && s.figure < 0.05, "{s:?}");
+        assert!(
+            c.checks.iter().all(|k| k.passed || k.name == CheckName::SurfaceValue),
+            "{c:#?}"
+        );
+        assert!(!c.passed);
+        // The paper's worlds pass it.
+        for yaml in [CASE1, CASE2] {
+            let c = certificate(yaml, [0.0, 0.0, 0.0], None);
+            let s = check(&c, CheckName::SurfaceValue);
+            assert!(s.passed && s.figure > 0.98, "{s:?}");
+        }
     }
 }
