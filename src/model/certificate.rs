@@ -561,10 +561,16 @@ fn valley_check(world: &World, nf: &NavigationFunction, critical: &CriticalRepor
 /// [`CheckName::SurfaceValue`]: the least V_n on the surfaces against [`SURFACE_VALUE_BOUND`].
 fn surface_value_check(world: &World, nf: &NavigationFunction) -> Check {
     match surface_minimum(world, nf) {
-        None => check(CheckName::SurfaceValue, true, 1.0, "no surface point".into()),
+        None => check(
+            CheckName::SurfaceValue,
+            true,
+            1.0,
+            "no surface point".into(),
+        ),
         Some((v, p)) => {
             let passed = v >= SURFACE_VALUE_BOUND;
-            let detail = format!(
+            let detail =
+                format!(
                 "least V_n {v:.4} (bound {SURFACE_VALUE_BOUND}) at ({:.3}, {:.3}), O_i = 1e-10{}",
                 p.x,
                 p.y,
@@ -845,7 +851,9 @@ mod tests {
         let s = check(&c, CheckName::SurfaceValue);
         assert!(!s.passed && s.figure < 0.05, "{s:?}");
         assert!(
-            c.checks.iter().all(|k| k.passed || k.name == CheckName::SurfaceValue),
+            c.checks
+                .iter()
+                .all(|k| k.passed || k.name == CheckName::SurfaceValue),
             "{c:#?}"
         );
         assert!(!c.passed);
