@@ -617,13 +617,31 @@ fn a_too_small_lambda_s_is_reported_as_an_invalid_star_to_sphere_map() {
 
 #[test]
 fn a_continuous_run_where_the_law_is_not_smooth_stops_at_the_step_budget() {
-    use navfield::simulate::{simulate, SimOptions, MAX_ADAPTIVE_STEPS};
-    // Random world 9 (six obstacles), certified: from this start near the goal the robot comes
-    // to creep next to the set H, where the √g of eq 43 makes the law's Jacobian unbounded;
-    // both integrators' steps fall to microseconds (11 M steps in 20 s before the budget).
+    use navfield::certificate::{tune, CheckName};
+    use navfield::simulate::{simulate, Scenario, SimOptions, MAX_ADAPTIVE_STEPS};
+    // Random world 9 (six obstacles) at κ 3, λ_s 1e16, which passed every check before
+    // `surface_value` refused it (V_n 0.10 on the surface next to the goal): from this start
+    // near the goal the robot creeps next to the set H, where the √g of eq 43 makes the law's
+    // Jacobian unbounded; both integrators' steps fall to microseconds (11 M steps in 20 s
+    // before the budget). The run is made with that V_n, uncertified, on purpose.
     let w = navfield::sim::worlds::random_world(9).unwrap();
     let goal = w.goal.unwrap();
-    let sc = navfield::simulate::Scenario::from_config(w, goal, Default::default()).unwrap();
+    let t = tune(&w, &goal).unwrap();
+    let failed: Vec<_> = t
+        .certificate
+        .checks
+        .iter()
+        .filter(|c| c.decisive && !c.passed)
+        .map(|c| c.name)
+        .collect();
+    assert_eq!(
+        failed,
+        [CheckName::SurfaceValue],
+        "{}",
+        t.certificate.summary()
+    );
+    assert_eq!((t.certificate.kappa, t.certificate.lambda_s), (3.0, 1e16));
+    let sc = Scenario::from_tuned(w, goal, t, Default::default());
     let start = navfield::State::new(2.5465, -0.0711, 0.0289);
     let (r, _) = simulate(&sc, &start, &SimOptions::default());
     assert_eq!(r.steps, MAX_ADAPTIVE_STEPS, "{r:?}");
