@@ -15,7 +15,7 @@ use crate::model::navigation_function::NavigationFunction;
 use crate::model::obstacle::Side;
 use crate::model::world::{NavigationParams, Setting, Tuning, World, WorldError};
 use crate::State;
-use nalgebra::{Point2, SymmetricEigen, Vector3};
+use nalgebra::{Point2, SymmetricEigen, Vector2, Vector3};
 use rayon::prelude::*;
 use serde::Serialize;
 use std::f64::consts::PI;
@@ -624,26 +624,10 @@ pub fn surface_valleys(
     nf: &NavigationFunction,
     saddles: &[Point2<f64>],
 ) -> Vec<Valley> {
-    let rays: Vec<(usize, usize)> = (0..world.obstacles.len())
-        .flat_map(|i| (0..VALLEY_RAYS).map(move |k| (i, k)))
-        .collect();
-    rays.par_iter()
-        .filter_map(|&(i, k)| {
-            let o = &world.obstacles[i];
-            let b = o
-                .shape
-                .boundary_point(2.0 * PI * k as f64 / VALLEY_RAYS as f64);
-            // The normal into free space, and |∇O_i| along it.
-            let n = o.shape.normal(&b);
-            let n = match o.side {
-                Side::Inner => n,
-                Side::Boundary => -n,
-            };
-            let slope = (o.at(&(b + n * 1e-6)) - o.at(&b)) / 1e-6;
-            if !(slope.is_finite() && slope > 0.0) {
-                return None;
-            }
-            let at = |l: usize| b + n * (10f64.powf(-1.0 - 0.5 * l as f64) / slope);
+    surface_rays(world)
+        .par_iter()
+        .filter_map(|ray| {
+            let at = |l: usize| ray.at(10f64.powf(-1.0 - 0.5 * l as f64));
             let mut high: Option<f64> = None;
             let mut deepest: Option<(usize, f64)> = None;
             for l in 0..VALLEY_LEVELS {
@@ -668,9 +652,9 @@ pub fn surface_valleys(
             }
             let (l, depth) = deepest?;
             Some(Valley {
-                obstacle: i,
+                obstacle: ray.obstacle,
                 at: at(l),
-                o: o.at(&at(l)),
+                o: world.obstacles[ray.obstacle].at(&at(l)),
                 depth,
             })
         })
@@ -682,11 +666,40 @@ pub fn surface_valleys(
 /// where. V_n is 1 on every surface of a navigation function; where it is lower, the law's
 /// descent does not keep the robot off that surface.
 pub fn surface_minimum(world: &World, nf: &NavigationFunction) -> Option<(f64, Point2<f64>)> {
-    let rays: Vec<(usize, usize)> = (0..world.obstacles.len())
+    surface_rays(world)
+        .par_iter()
+        .filter_map(|ray| {
+            let p = ray.at(1e-10);
+            world.is_free(&p).then(|| (nf.vn(&p), p))
+        })
+        .min_by(|a, b| a.0.total_cmp(&b.0))
+}
+
+/// A ray normal to an obstacle surface, into free space, that the surface checks sample.
+struct SurfaceRay {
+    /// The obstacle's index in the world.
+    obstacle: usize,
+    /// The surface point.
+    b: Point2<f64>,
+    /// The unit normal into free space.
+    n: Vector2<f64>,
+    /// |∇O_i| along `n` at `b`.
+    slope: f64,
+}
+
+impl SurfaceRay {
+    /// The point on the ray where O_i = `o` by the linearisation of O_i at the surface.
+    fn at(&self, o: f64) -> Point2<f64> {
+        self.b + self.n * (o / self.slope)
+    }
+}
+
+/// [`VALLEY_RAYS`] rays on every obstacle surface, at equal parameter steps of its boundary;
+/// those where O_i does not rise into free space are left out.
+fn surface_rays(world: &World) -> Vec<SurfaceRay> {
+    (0..world.obstacles.len())
         .flat_map(|i| (0..VALLEY_RAYS).map(move |k| (i, k)))
-        .collect();
-    rays.par_iter()
-        .filter_map(|&(i, k)| {
+        .filter_map(|(i, k)| {
             let o = &world.obstacles[i];
             let b = o
                 .shape
@@ -697,13 +710,14 @@ pub fn surface_minimum(world: &World, nf: &NavigationFunction) -> Option<(f64, P
                 Side::Boundary => -n,
             };
             let slope = (o.at(&(b + n * 1e-6)) - o.at(&b)) / 1e-6;
-            if !(slope.is_finite() && slope > 0.0) {
-                return None;
-            }
-            let p = b + n * (1e-10 / slope);
-            world.is_free(&p).then(|| (nf.vn(&p), p))
+            (slope.is_finite() && slope > 0.0).then_some(SurfaceRay {
+                obstacle: i,
+                b,
+                n,
+                slope,
+            })
         })
-        .min_by(|a, b| a.0.total_cmp(&b.0))
+        .collect()
 }
 
 #[cfg(test)]
