@@ -110,8 +110,8 @@ pub fn arc_checkpoints(z: &State, u: &Vector2<f64>, h: f64) -> impl Iterator<Ite
 /// obstacle may move, but not closer to it.
 fn arc_is_free(world: &World, z: &State, u: &Vector2<f64>, h: f64, margin: f64, from: f64) -> bool {
     arc_checkpoints(z, u, h).all(|p| {
-        world.is_free(&p)
-            && (margin == 0.0 || world.disk_is_free(&p, margin) || world.clearance(&p) >= from)
+        let c = world.clearance(&p);
+        c > 0.0 && (margin == 0.0 || c >= from || world.disk_is_free(&p, margin))
     })
 }
 
