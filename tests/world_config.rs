@@ -647,3 +647,47 @@ fn a_continuous_run_where_the_law_is_not_smooth_stops_at_the_step_budget() {
     assert_eq!(r.steps, MAX_ADAPTIVE_STEPS, "{r:?}");
     assert!(!r.reached && !r.collided && r.t_end < 400.0, "{r:?}");
 }
+
+#[test]
+fn a_field_slow_to_flow_is_refused_though_nowhere_flat_and_the_search_finds_a_faster_one() {
+    use navfield::certificate::{CheckName, FLATNESS_BOUND, FLOW_TIME_BOUND};
+    use navfield::simulate::{simulate, Scenario, SimOptions};
+    // Random world 71 of `bench-worlds --seed 1`: at κ 2, λ_s 1e6 ‖∇V_n‖ >= 1.2e-3 away from
+    // the critical points (the flatness bound is 1e-3), yet the gradient flow takes up to
+    // about 700 s, and the continuous law left 22 of 50 starts short of the goal in 400 s.
+    let mut w = navfield::sim::worlds::random_world(71).unwrap();
+    let goal = w.goal.unwrap();
+    let start = navfield::State::new(-2.803038408054353, -1.1742798929498113, -2.5081661066838477);
+    w.navigation.tuning = Tuning::Fixed;
+    (w.nav.kappa, w.nav.lambda_s) = (2.0, 1e6);
+    let fixed = tune(&w, &goal).unwrap();
+    let c = &fixed.certificate;
+    let named = |n: CheckName| c.checks.iter().find(|k| k.name == n).unwrap().clone();
+    let (flat, flow) = (named(CheckName::Flatness), named(CheckName::FlowTime));
+    assert!(flat.passed && flat.figure >= FLATNESS_BOUND, "{flat:?}");
+    assert!(!flow.passed && flow.figure > FLOW_TIME_BOUND, "{flow:?}");
+    assert_eq!(
+        c.failure().map(|f| f.name),
+        Some(CheckName::FlowTime),
+        "{}",
+        c.summary()
+    );
+    let slow = Scenario::from_tuned(w.clone(), goal, fixed, Default::default());
+    let (r, _) = simulate(&slow, &start, &SimOptions::default());
+    assert!(!r.reached, "{r:?}");
+    // The search goes on to κ 3, where the flow is fast enough, and from that start the
+    // law arrives.
+    w.navigation.tuning = Tuning::Raise;
+    let raised = tune(&w, &goal).unwrap().certified().unwrap();
+    let c = &raised.certificate;
+    assert_eq!((c.kappa, c.lambda_s), (3.0, 1e6), "{}", c.summary());
+    let flow = c
+        .checks
+        .iter()
+        .find(|k| k.name == CheckName::FlowTime)
+        .unwrap();
+    assert!(flow.passed && flow.figure <= FLOW_TIME_BOUND, "{flow:?}");
+    let fast = Scenario::from_tuned(w, goal, raised, Default::default());
+    let (r, _) = simulate(&fast, &start, &SimOptions::default());
+    assert!(r.reached && !r.collided, "{r:?}");
+}

@@ -58,6 +58,8 @@ pub enum CheckName {
     /// ‖∇V_n‖ away from the critical points, and V's curvature at the goal, are large enough
     /// to arrive within t_max.
     Flatness,
+    /// The gradient flow of V_n reaches a critical point within t_max / 2 from every start.
+    FlowTime,
     /// V_n is (close to) 1 on every surface, so that the law's descent keeps the robot off it.
     SurfaceValue,
 }
@@ -79,6 +81,7 @@ impl std::fmt::Display for CheckName {
             CheckName::Degenerate => "degenerate",
             CheckName::SurfaceValleys => "surface_valleys",
             CheckName::Flatness => "flatness",
+            CheckName::FlowTime => "flow_time",
             CheckName::SurfaceValue => "surface_value",
         };
         f.write_str(s)
@@ -171,6 +174,10 @@ impl CheckName {
             CheckName::Flatness => {
                 "the field is too flat to arrive within t_max: move the goal away from the walls, \
                  or give the boundary a smaller disk_radius"
+            }
+            CheckName::FlowTime => {
+                "the field is too flat on the way to the goal to arrive within t_max: move the \
+                 goal towards the middle of the free space, or shrink the open space around it"
             }
             CheckName::SurfaceValue => {
                 "V_n does not reach 1 on a surface near the goal: move the goal away from that \
@@ -308,7 +315,8 @@ pub fn tune(world: &World, goal: &State) -> Result<Tuned, WorldError> {
                 return Ok(finish(world, t, started, tried));
             }
             // ‖∇V_n‖ away from the goal only falls as κ grows (V_n flattens towards 1): a
-            // field flat there at this κ is flatter at every larger one.
+            // field flat there at this κ is flatter at every larger one. (Not so the flow
+            // time: random world 51 flows for 234 s at κ 2 and 122 s at κ 3, λ_s 1e6.)
             let flat =
                 t.certificate.checks.iter().any(|c| {
                     c.name == CheckName::Flatness && !c.passed && c.figure < FLATNESS_BOUND
@@ -397,6 +405,106 @@ pub fn flattest(
     }
 }
 
+/// The time the gradient flow ż = -α ∇V_n (α = [`DESIGN_ALPHA`]) takes from a grid of free
+/// starts (every [`FLOW_STRIDE`]-th point of the flatness grid) to within
+/// [`FLATNESS_EXEMPTION`] of a critical point in `points` (the goal, or a saddle, where the
+/// escape of Sect. 3.3 takes over) or a surface: the longest, where it starts, and the median.
+/// A flow is followed for at most [`DESIGN_T_MAX`] (its time is then just above it), and is
+/// infinite where it stops short in [`FLOW_STEPS_MAX`] steps.
+///
+/// The pointwise bound of [`CheckName::Flatness`] misses a long way through a field that is
+/// only moderately flat: random world 71 of `bench-worlds --seed 1` has ‖∇V_n‖ >= 1.2e-3
+/// everywhere, yet flows of 700 s, and the law left 22 of 50 starts short of the goal.
+pub fn flow_times(world: &World, nf: &NavigationFunction, points: &[Point2<f64>]) -> FlowTimes {
+    let (lo, hi) = world.bounds();
+    let n = FLATNESS_GRID / FLOW_STRIDE;
+    let h = (hi - lo) / n as f64;
+    let mut t: Vec<(f64, bool, Point2<f64>)> = (0..(n + 1).pow(2))
+        .into_par_iter()
+        .filter_map(|k| {
+            let (i, j) = (k / (n + 1), k % (n + 1));
+            let p = Point2::new(lo.x + i as f64 * h.x, lo.y + j as f64 * h.y);
+            let far = points.iter().all(|c| (c - p).norm() >= FLATNESS_EXEMPTION);
+            (world.is_free(&p) && far).then(|| {
+                let (t, surface) = flow_time(world, nf, points, p);
+                (t, surface, p)
+            })
+        })
+        .collect();
+    t.sort_by(|a, b| b.0.total_cmp(&a.0));
+    let (longest, _, from) = t.first().copied().unwrap_or((0.0, false, nf.goal()));
+    FlowTimes {
+        longest,
+        from,
+        median: t.get(t.len() / 2).map_or(0.0, |m| m.0),
+        starts: t.len(),
+        on_surfaces: t.iter().filter(|f| f.1).count(),
+    }
+}
+
+/// What [`flow_times`] found.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FlowTimes {
+    /// The longest flow time, s.
+    pub longest: f64,
+    /// Its start.
+    pub from: Point2<f64>,
+    /// The median flow time, s.
+    pub median: f64,
+    /// Starts flowed.
+    pub starts: usize,
+    /// Flows that ended on a surface (see [`flow_time`]).
+    pub on_surfaces: usize,
+}
+
+/// Grid stride of [`flow_times`]' starts.
+pub const FLOW_STRIDE: usize = 4;
+/// The longest flow time allowed, s: half of [`DESIGN_T_MAX`], the other half for what the
+/// unicycle loses to the gradient flow (it moves only along its heading, and turns first).
+pub const FLOW_TIME_BOUND: f64 = DESIGN_T_MAX / 2.0;
+/// The longest path step of [`flow_time`], m.
+const FLOW_STEP: f64 = 0.02;
+
+/// The flow time of [`flow_times`] from `p`, and whether the flow ended on a surface: midpoint
+/// steps along the direction of -∇V_n, of at most [`FLOW_STEP`], halved until V_n falls and
+/// the point is free, each taking its length over the speed α‖∇V_n‖. A flow whose step falls
+/// below [`FLOW_STEP_MIN`] has reached the thin s_i layer of a surface, where ∇V_n turns
+/// within a step; it ends there (the surface checks judge the surfaces).
+fn flow_time(
+    world: &World,
+    nf: &NavigationFunction,
+    points: &[Point2<f64>],
+    mut p: Point2<f64>,
+) -> (f64, bool) {
+    let (mut t, mut ds) = (0.0, FLOW_STEP);
+    let (mut v, mut g) = nf.vn_gradient(&p);
+    for _ in 0..FLOW_STEPS_MAX {
+        if t > DESIGN_T_MAX || points.iter().any(|c| (c - p).norm() < FLATNESS_EXEMPTION) {
+            return (t, false);
+        }
+        let mid = p - g * (0.5 * ds / g.norm());
+        let (_, gm) = nf.vn_gradient(&mid);
+        let q = p - gm * (ds / gm.norm());
+        let (vq, gq) = nf.vn_gradient(&q);
+        if vq.is_nan() || vq >= v || !world.is_free(&q) || !gq.norm().is_finite() {
+            ds *= 0.5;
+            if ds < FLOW_STEP_MIN {
+                return (t, true);
+            }
+            continue;
+        }
+        t += ds / (DESIGN_ALPHA * gm.norm());
+        (p, v, g) = (q, vq, gq);
+        ds = (2.0 * ds).min(FLOW_STEP);
+    }
+    (f64::INFINITY, false)
+}
+
+/// Steps of [`flow_time`] (halvings included) before it gives up: at most 400 m of path.
+const FLOW_STEPS_MAX: usize = 20_000;
+/// The shortest step of [`flow_time`], m.
+const FLOW_STEP_MIN: f64 = 1e-4;
+
 /// A point of a ray where V_n falls towards an obstacle.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Valley {
@@ -421,6 +529,16 @@ pub fn certify(
     let mut checks = critical_checks(world, critical);
     checks.push(valley_check(world, nf, critical));
     checks.push(flatness_check(world, nf, critical));
+    // The flows are the dearest check, and meaningful only in a field that passes the others.
+    checks.push(match checks.iter().find(|c| c.decisive && !c.passed) {
+        None => flow_time_check(world, nf, critical),
+        Some(f) => check(
+            CheckName::FlowTime,
+            false,
+            f64::NAN,
+            format!("not run: {} failed", f.name),
+        ),
+    });
     checks.push(surface_value_check(world, nf));
     let p = nf.params();
     Certificate {
@@ -602,6 +720,26 @@ fn flatness_check(world: &World, nf: &NavigationFunction, critical: &CriticalRep
     check(CheckName::Flatness, passed, g, detail).at(Some(at))
 }
 
+/// [`CheckName::FlowTime`]: the longest flow time of [`flow_times`] against
+/// [`FLOW_TIME_BOUND`]; the figure is that time, s.
+fn flow_time_check(world: &World, nf: &NavigationFunction, critical: &CriticalReport) -> Check {
+    let points: Vec<Point2<f64>> = critical.points.iter().map(|p| p.position()).collect();
+    let f = flow_times(world, nf, &points);
+    let detail = format!(
+        "the gradient flow at α {DESIGN_ALPHA} takes up to {:.0} s (bound {FLOW_TIME_BOUND:.0} s, \
+         followed up to {DESIGN_T_MAX:.0} s) from ({:.3}, {:.3}) to the goal or a saddle; median \
+         {:.0} s over {} starts ({} ended on a surface)",
+        f.longest, f.from.x, f.from.y, f.median, f.starts, f.on_surfaces
+    );
+    check(
+        CheckName::FlowTime,
+        f.longest <= FLOW_TIME_BOUND,
+        f.longest,
+        detail,
+    )
+    .at(Some(f.from))
+}
+
 /// The smallest eigenvalue of the Hessian of V at the goal (zero heading error): how fast the
 /// law closes the last metre, see [`GOAL_CURVATURE_BOUND`].
 pub fn goal_curvature(nf: &NavigationFunction) -> f64 {
@@ -753,7 +891,7 @@ mod tests {
     fn the_papers_cases_are_certified() {
         let c = certificate(CASE1, [0.0, 0.0, 0.0], None);
         assert!(c.passed && c.checks.iter().all(|k| k.passed), "{c:#?}");
-        assert_eq!(c.checks.len(), 8);
+        assert_eq!(c.checks.len(), 9);
         // Case 2 folds the map on 2.8 % of its free space, which is information only.
         let c = certificate(CASE2, [0.0, 0.0, 0.0], None);
         assert!(c.passed, "{c:#?}");
