@@ -378,6 +378,23 @@ pub const FLATNESS_BOUND: f64 = 0.01 / DESIGN_ALPHA;
 /// take at most half of [`DESIGN_T_MAX`].
 pub const GOAL_CURVATURE_BOUND: f64 = 2.0 * 4.605_170_185_988_091 / (DESIGN_ALPHA * DESIGN_T_MAX);
 
+/// The free points of an (n + 1) x (n + 1) grid over the world's bounds at least
+/// [`FLATNESS_EXEMPTION`] from every critical point in `points`, in parallel.
+fn far_grid<'a>(
+    world: &'a World,
+    points: &'a [Point2<f64>],
+    n: usize,
+) -> impl ParallelIterator<Item = Point2<f64>> + 'a {
+    let (lo, hi) = world.bounds();
+    let h = (hi - lo) / n as f64;
+    (0..(n + 1).pow(2)).into_par_iter().filter_map(move |k| {
+        let (i, j) = (k / (n + 1), k % (n + 1));
+        let p = Point2::new(lo.x + i as f64 * h.x, lo.y + j as f64 * h.y);
+        let far = points.iter().all(|c| (c - p).norm() >= FLATNESS_EXEMPTION);
+        (world.is_free(&p) && far).then_some(p)
+    })
+}
+
 /// The smallest ‖∇V_n‖ on a grid of free points at least [`FLATNESS_EXEMPTION`] from every
 /// critical point in `points`: its value, where, and the 1 % quantile.
 pub fn flattest(
@@ -385,16 +402,8 @@ pub fn flattest(
     nf: &NavigationFunction,
     points: &[Point2<f64>],
 ) -> (f64, Point2<f64>, f64) {
-    let (lo, hi) = world.bounds();
-    let h = (hi - lo) / FLATNESS_GRID as f64;
-    let mut g: Vec<(f64, Point2<f64>)> = (0..(FLATNESS_GRID + 1).pow(2))
-        .into_par_iter()
-        .filter_map(|k| {
-            let (i, j) = (k / (FLATNESS_GRID + 1), k % (FLATNESS_GRID + 1));
-            let p = Point2::new(lo.x + i as f64 * h.x, lo.y + j as f64 * h.y);
-            let far = points.iter().all(|c| (c - p).norm() >= FLATNESS_EXEMPTION);
-            (world.is_free(&p) && far).then(|| (nf.vn_gradient(&p).1.norm(), p))
-        })
+    let mut g: Vec<(f64, Point2<f64>)> = far_grid(world, points, FLATNESS_GRID)
+        .map(|p| (nf.vn_gradient(&p).1.norm(), p))
         // Where V_n is undefined the model-world check fails already.
         .filter(|(g, _)| g.is_finite())
         .collect();
@@ -416,19 +425,10 @@ pub fn flattest(
 /// only moderately flat: random world 71 of `bench-worlds --seed 1` has ‖∇V_n‖ >= 1.2e-3
 /// everywhere, yet flows of 700 s, and the law left 22 of 50 starts short of the goal.
 pub fn flow_times(world: &World, nf: &NavigationFunction, points: &[Point2<f64>]) -> FlowTimes {
-    let (lo, hi) = world.bounds();
-    let n = FLATNESS_GRID / FLOW_STRIDE;
-    let h = (hi - lo) / n as f64;
-    let mut t: Vec<(f64, bool, Point2<f64>)> = (0..(n + 1).pow(2))
-        .into_par_iter()
-        .filter_map(|k| {
-            let (i, j) = (k / (n + 1), k % (n + 1));
-            let p = Point2::new(lo.x + i as f64 * h.x, lo.y + j as f64 * h.y);
-            let far = points.iter().all(|c| (c - p).norm() >= FLATNESS_EXEMPTION);
-            (world.is_free(&p) && far).then(|| {
-                let (t, surface) = flow_time(world, nf, points, p);
-                (t, surface, p)
-            })
+    let mut t: Vec<(f64, bool, Point2<f64>)> = far_grid(world, points, FLATNESS_GRID / FLOW_STRIDE)
+        .map(|p| {
+            let (t, surface) = flow_time(world, nf, points, p);
+            (t, surface, p)
         })
         .collect();
     t.sort_by(|a, b| b.0.total_cmp(&a.0));
