@@ -58,10 +58,10 @@ pub enum CheckName {
     /// ‖∇V_n‖ away from the critical points, and V's curvature at the goal, are large enough
     /// to arrive within t_max.
     Flatness,
-    /// The gradient flow of V_n reaches a critical point within t_max / 2 from every start.
-    FlowTime,
     /// V_n is (close to) 1 on every surface, so that the law's descent keeps the robot off it.
     SurfaceValue,
+    /// The gradient flow of V_n reaches a critical point within t_max / 2 from every start.
+    FlowTime,
 }
 
 impl CheckName {
@@ -529,17 +529,21 @@ pub fn certify(
     let mut checks = critical_checks(world, critical);
     checks.push(valley_check(world, nf, critical));
     checks.push(flatness_check(world, nf, critical));
-    // The flows are the dearest check, and meaningful only in a field that passes the others.
+    checks.push(surface_value_check(world, nf));
+    // The flows are the dearest check, and meaningful only in a field that passes the others;
+    // one not run decides nothing.
     checks.push(match checks.iter().find(|c| c.decisive && !c.passed) {
         None => flow_time_check(world, nf, critical),
-        Some(f) => check(
-            CheckName::FlowTime,
-            false,
-            f64::NAN,
-            format!("not run: {} failed", f.name),
-        ),
+        Some(f) => Check {
+            decisive: false,
+            ..check(
+                CheckName::FlowTime,
+                false,
+                f64::NAN,
+                format!("not run: {} failed", f.name),
+            )
+        },
     });
-    checks.push(surface_value_check(world, nf));
     let p = nf.params();
     Certificate {
         passed: checks.iter().all(|c| c.passed || !c.decisive),
@@ -1002,10 +1006,11 @@ mod tests {
         let c = certificate(&yaml, [g.x, g.y, g.z], Some((2.0, 1e15)));
         let s = check(&c, CheckName::SurfaceValue);
         assert!(!s.passed && s.figure < 0.05, "{s:?}");
+        // (flow_time is not run where another check failed, and then decides nothing)
         assert!(
-            c.checks
-                .iter()
-                .all(|k| k.passed || k.name == CheckName::SurfaceValue),
+            c.checks.iter().all(|k| k.passed
+                || k.name == CheckName::SurfaceValue
+                || (k.name == CheckName::FlowTime && !k.decisive && k.figure.is_nan())),
             "{c:#?}"
         );
         assert!(!c.passed);
