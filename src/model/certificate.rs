@@ -81,8 +81,8 @@ impl std::fmt::Display for CheckName {
             CheckName::Degenerate => "degenerate",
             CheckName::SurfaceValleys => "surface_valleys",
             CheckName::Flatness => "flatness",
-            CheckName::FlowTime => "flow_time",
             CheckName::SurfaceValue => "surface_value",
+            CheckName::FlowTime => "flow_time",
         };
         f.write_str(s)
     }
@@ -528,12 +528,14 @@ pub fn certify(
 ) -> Certificate {
     let mut checks = critical_checks(world, critical);
     checks.push(valley_check(world, nf, critical));
-    checks.push(flatness_check(world, nf, critical));
+    // Flatness and the flows leave out the neighbourhoods of the critical points.
+    let points: Vec<Point2<f64>> = critical.points.iter().map(|p| p.position()).collect();
+    checks.push(flatness_check(world, nf, &points));
     checks.push(surface_value_check(world, nf));
     // The flows are the dearest check, and meaningful only in a field that passes the others;
     // one not run decides nothing.
     checks.push(match checks.iter().find(|c| c.decisive && !c.passed) {
-        None => flow_time_check(world, nf, critical),
+        None => flow_time_check(world, nf, &points),
         Some(f) => Check {
             decisive: false,
             ..check(
@@ -706,9 +708,8 @@ fn surface_value_check(world: &World, nf: &NavigationFunction) -> Check {
 /// [`CheckName::Flatness`]: the smallest ‖∇V_n‖ away from the critical points against
 /// [`FLATNESS_BOUND`], and the smallest Hessian eigenvalue at the goal against
 /// [`GOAL_CURVATURE_BOUND`]; the figure is the former.
-fn flatness_check(world: &World, nf: &NavigationFunction, critical: &CriticalReport) -> Check {
-    let points: Vec<Point2<f64>> = critical.points.iter().map(|p| p.position()).collect();
-    let (g, at, q) = flattest(world, nf, &points);
+fn flatness_check(world: &World, nf: &NavigationFunction, points: &[Point2<f64>]) -> Check {
+    let (g, at, q) = flattest(world, nf, points);
     let curvature = goal_curvature(nf);
     let detail = format!(
         "min ‖∇V_n‖ {g:.2e} (bound {FLATNESS_BOUND:.0e}) at ({:.3}, {:.3}), 1 % quantile {q:.2e}; \
@@ -726,9 +727,8 @@ fn flatness_check(world: &World, nf: &NavigationFunction, critical: &CriticalRep
 
 /// [`CheckName::FlowTime`]: the longest flow time of [`flow_times`] against
 /// [`FLOW_TIME_BOUND`]; the figure is that time, s.
-fn flow_time_check(world: &World, nf: &NavigationFunction, critical: &CriticalReport) -> Check {
-    let points: Vec<Point2<f64>> = critical.points.iter().map(|p| p.position()).collect();
-    let f = flow_times(world, nf, &points);
+fn flow_time_check(world: &World, nf: &NavigationFunction, points: &[Point2<f64>]) -> Check {
+    let f = flow_times(world, nf, points);
     let detail = format!(
         "the gradient flow at α {DESIGN_ALPHA} takes up to {:.0} s (bound {FLOW_TIME_BOUND:.0} s, \
          followed up to {DESIGN_T_MAX:.0} s) from ({:.3}, {:.3}) to the goal or a saddle; median \
