@@ -218,9 +218,8 @@ def test_a_sample_sent_as_soon_as_a_new_publisher_matches_arrives_at_once(nodes,
     its participant has matched the node's reader, which can be before the node has matched the
     new writer: the node discards that sample. Fast DDS sends it again only when asked, and
     a preemptive ACKNACK only brings its next periodic heartbeat, 3 s later, by which time a
-    one-shot publisher is gone. The patched rustdds (patches/rustdds/) keeps those samples and
-    takes them when the writer matches (0006), and asks for any it did not keep (0001): Fast
-    DDS ignores a request that comes too soon after its DATA. Each try here is a fresh DDS participant that publishes
+    one-shot publisher is gone. The patched rustdds (patches/rustdds/) asks for the discarded
+    samples when the writer matches. Each try here is a fresh DDS participant that publishes
     an initialpose the moment its writer matches, and must see it taken within 1 s."""
     nodes.sim_robot(None)
     peer.discover(nodes.running_nodes())
