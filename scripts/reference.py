@@ -420,6 +420,12 @@ def theta_d(step, sads, t):
     return target / 2 * (1 + math.cos(a)), -rate  # eq 57
 
 
+def entry_terms(world, sads, heading, z):
+    """Per saddle S_i, <= 0 where z ∈ R_i (eq 52) and V(z) > V(z_si): step 1 ends."""
+    v = potential(world, z[0], z[1], z[2] - heading)
+    return [max(math.hypot(z[0] - s.x, z[1] - s.y) - TAU, s.value - v) for s in sads]
+
+
 def switch_function(world, sads, heading, step, t, z):
     """<= 0 where the step ends; continuous along a run (for solve_ivp's event location)."""
     number, i, t0 = step
@@ -427,11 +433,7 @@ def switch_function(world, sads, heading, step, t, z):
     if number in (2, 4):
         return t0 + TURN_TIME - t
     if number == 1:
-        # Step 1 ends where z ∈ R_i (eq 52) and V(z) > V(z_si).
-        v = potential(world, x, y, theta - heading)
-        return min(
-            (max(math.hypot(x - s.x, y - s.y) - TAU, s.value - v) for s in sads), default=math.inf
-        )
+        return min(entry_terms(world, sads, heading, z), default=math.inf)
     # Step 3 ends where Ṽ(z, θ_si) <= V(z_si) or z ∈ R_j, j ≠ i.
     s = sads[i]
     v = potential(world, x, y, theta - heading - s.theta_d)
@@ -443,13 +445,8 @@ def next_step(world, sads, heading, step, t, z):
     """The step after `step`, entered at time t."""
     number, i, _ = step
     if number == 1:
-        v = potential(world, z[0], z[1], z[2] - heading)
-        inside = [
-            k
-            for k, s in enumerate(sads)
-            if math.hypot(z[0] - s.x, z[1] - s.y) < TAU and v > s.value
-        ]
-        return 2, inside[0] if inside else 0, t
+        terms = entry_terms(world, sads, heading, z)
+        return 2, terms.index(min(terms)), t  # the saddle whose R_i was entered
     return number % 4 + 1, i, t
 
 
@@ -461,76 +458,89 @@ def errors(world, heading, z):
     return math.hypot(z[0] - world.goal[0], z[1] - world.goal[1]), abs(z[2] - heading)
 
 
+def advance(world, sads, heading, step, t, z, summary):
+    """Applies steps 1-4 at time t while the current step's exit condition holds; counts the
+    entries into step 2 and the intervals of step 3 in `summary`."""
+    for _ in range(4):
+        if switch_function(world, sads, heading, step, t, z) > 0.0:
+            break
+        new = next_step(world, sads, heading, step, t, z)
+        if step[0] == 1:
+            summary["saddle_entries"] += 1
+        if new[0] == 3:
+            summary["escape_intervals"].append([t, None])
+        if step[0] == 3:
+            summary["escape_intervals"][-1][1] = t
+        step = new
+    return step
+
+
+def tolerance_event(world, heading, scale):
+    """<= 0 where z is within `scale` times the tolerances of "reached"."""
+
+    def excess(_t, z):
+        p, h = errors(world, heading, z)
+        return max(p - scale * XY_TOL, h - scale * YAW_TOL)
+
+    excess.direction = -1
+    return excess
+
+
+def segment(world, sads, heading, step, t, z, events):
+    """Integrates eq 54 in eq 31 through one step of the supervisor from (t, z): a turn to its
+    end, steps 1 and 3 until they end (a switch event, the last of `events`) or T_MAX."""
+    turning = step[0] in (2, 4)
+
+    def rhs(tt, y):
+        th_d, rate = theta_d(step, sads, tt)
+        (u1, u2), _ = command(world, y, heading + th_d)
+        return [u1 * math.cos(y[2]), u1 * math.sin(y[2]), u2 + rate]
+
+    def switch(tt, y):
+        return switch_function(world, sads, heading, step, tt, y)
+
+    switch.terminal, switch.direction = True, -1
+    t_stop = min(step[2] + TURN_TIME, T_MAX) if turning else T_MAX
+    return solve_ivp(rhs, (t, t_stop), z, method="LSODA", rtol=RTOL, atol=ATOL,
+                     max_step=MAX_STEP, events=events + ([] if turning else [switch]))
+
+
+def collision(world):
+    """min_i O_i: the run stops where it reaches 0."""
+
+    def event(_t, z):
+        return clearance(world, z[0], z[1])
+
+    event.terminal = True
+    return event
+
+
 def simulate(world, sads, start):
-    """One continuous run from `start` (eq 54 in eq 31); a summary like `navfield simulate`'s."""
+    """One continuous run from `start`; a summary like `navfield simulate`'s: the first time
+    within the tolerances, located; the run stops settled within a tenth of them, at a
+    collision, or at T_MAX."""
     started = time.perf_counter()
     heading = goal_heading(world, start[2])
     summary = {"reached": False, "time_to_goal_s": None, "saddle_entries": 0, "escape_intervals": []}
-
-    def advance(step, t, z):
-        for _ in range(4):
-            if switch_function(world, sads, heading, step, t, z) > 0.0:
-                break
-            new = next_step(world, sads, heading, step, t, z)
-            if step[0] == 1:
-                summary["saddle_entries"] += 1
-            if new[0] == 3:
-                summary["escape_intervals"].append([t, None])
-            if step[0] == 3:
-                summary["escape_intervals"][-1][1] = t
-            step = new
-        return step
-
-    def within(scale):
-        def g(_t, z):
-            p, h = errors(world, heading, z)
-            return max(p - scale * XY_TOL, h - scale * YAW_TOL)
-
-        return g
-
-    arrived, settled = within(1.0), within(SETTLED)
+    settled, arrived = tolerance_event(world, heading, SETTLED), tolerance_event(world, heading, 1.0)
     settled.terminal = True
-    arrived.direction = settled.direction = -1
-
-    def collision(_t, z):
-        return clearance(world, z[0], z[1])
-
-    collision.terminal = True
-    t, z, steps = 0.0, np.array(start, dtype=float), 0
-    step = advance((1, 0, 0.0), t, z)
+    events = [settled, arrived, collision(world)]
+    t, z, steps, collided = 0.0, np.array(start, dtype=float), 0, False
+    step = advance(world, sads, heading, (1, 0, 0.0), t, z, summary)
     if arrived(t, z) <= 0.0:
         summary["time_to_goal_s"] = 0.0
-    collided = False
     while t < T_MAX and settled(t, z) > 0.0:
-        turning = step[0] in (2, 4)
-        t_stop = min(step[2] + TURN_TIME, T_MAX) if turning else T_MAX
-
-        def rhs(tt, y, step=step):
-            th_d, rate = theta_d(step, sads, tt)
-            (u1, u2), _ = command(world, y, heading + th_d)
-            return [u1 * math.cos(y[2]), u1 * math.sin(y[2]), u2 + rate]  # eqs 31, 54
-
-        def switch(tt, y, step=step):
-            return switch_function(world, sads, heading, step, tt, y)
-
-        switch.terminal, switch.direction = True, -1
-        events = [settled, arrived, collision] + ([] if turning else [switch])
-        sol = solve_ivp(
-            rhs, (t, t_stop), z, method="LSODA", rtol=RTOL, atol=ATOL, max_step=MAX_STEP, events=events
-        )
+        sol = segment(world, sads, heading, step, t, z, events)
         if sol.status < 0:
             break
         steps += len(sol.t) - 1
-        if summary["time_to_goal_s"] is None and len(sol.t_events[1]):
-            summary["time_to_goal_s"] = float(sol.t_events[1][0])
         t, z = float(sol.t[-1]), sol.y[:, -1]
-        if len(sol.t_events[2]):
-            collided = True
+        done, within, collided = (len(e) > 0 for e in sol.t_events[:3])
+        if within and summary["time_to_goal_s"] is None:
+            summary["time_to_goal_s"] = float(sol.t_events[1][0])
+        if done or collided:
             break
-        if len(sol.t_events[0]):
-            break
-        if turning or (len(events) > 3 and len(sol.t_events[3])):
-            step = advance(step, t, z)
+        step = advance(world, sads, heading, step, t, z, summary)
     for interval in summary["escape_intervals"]:
         interval[1] = t if interval[1] is None else interval[1]
     p, h = errors(world, heading, z)
@@ -563,10 +573,10 @@ def _run(args):
     return simulate(world, sads, start)
 
 
-def sweep(world, starts, processes=2):
-    """Runs from every start, in `processes` processes; a summary like `navfield sweep`'s."""
+def sweep(world, sads, starts, processes=2):
+    """Runs from every start, in `processes` processes; a summary like `navfield sweep`'s
+    (its wall time, like navfield's, without the saddle search)."""
     started = time.perf_counter()
-    sads = saddles(world)
     with multiprocessing.Pool(processes) as pool:
         runs = pool.map(_run, [(world, sads, s) for s in starts], chunksize=1)
     times = sorted(r["time_to_goal_s"] for r in runs if r["reached"])
@@ -624,7 +634,7 @@ def bench(worlds_dir, starts, seed, loops):
         runs = [simulate(world, sads, world.start) for _ in range(loops)]
         figures[f"{name}_loop_ms"] = statistics.median(r["wall_ms"] for r in runs)
         figures[f"{name}_loop"] = {k: runs[0][k] for k in ("reached", "time_to_goal_s", "escape_intervals")}
-    result = sweep(case2, random_poses(case2, starts, np.random.default_rng(seed)))
+    result = sweep(case2, saddles(case2), random_poses(case2, starts, np.random.default_rng(seed)))
     figures["case2_sweep_ms"] = result["wall_ms"]
     figures["case2_sweep"] = result
     return figures
@@ -661,7 +671,7 @@ def main():
             result = simulate(world, saddles(world), start)
         else:
             starts = random_poses(world, args.starts, np.random.default_rng(args.seed))
-            result = sweep(world, starts)
+            result = sweep(world, saddles(world), starts)
     print(json.dumps(result))
 
 
