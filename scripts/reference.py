@@ -649,7 +649,7 @@ def main():
     p.add_argument("--seed", type=int, default=1)
     p = sub.add_parser("simulate")
     p.add_argument("--world", required=True)
-    p.add_argument("--start", help="x,y,theta (default: the world file's start)")
+    p.add_argument("--start", help="--start=x,y,theta (default: the world file's start)")
     p = sub.add_parser("sweep")
     p.add_argument("--world", required=True)
     p.add_argument("--starts", type=int, default=200)
