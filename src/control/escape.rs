@@ -194,6 +194,12 @@ impl SaddleEscape {
         }
     }
 
+    /// How far `r` (with V(z) = `v`) is from step 1's exit into saddle `s`'s step 2 (eq 52):
+    /// z ∈ R_i and V(z) >= V(z_si) where it is <= 0.
+    fn entry_margin(&self, s: &EscapePoint, r: &Point2<f64>, v: f64) -> f64 {
+        ((r - s.position).norm() - self.params.tau).max(s.value - v)
+    }
+
     /// Signed distance to leaving the current step: the step ends where it is <= 0.
     /// Continuous along a run, so an integrator can locate the switch on its dense output.
     pub fn switch_function(&self, t: f64, z: &State, nf: &NavigationFunction) -> f64 {
@@ -206,10 +212,9 @@ impl SaddleEscape {
         match self.step {
             Step::Descend => {
                 let v = nf.v(&Vector3::new(z.x, z.y, z.z - goal_heading));
-                // z ∈ R_i and V(z) > V(z_si)
                 self.saddles
                     .iter()
-                    .map(|s| ((r - s.position).norm() - tau).max(s.value - v))
+                    .map(|s| self.entry_margin(s, &r, v))
                     .fold(f64::INFINITY, f64::min)
             }
             Step::TurnIn { t0, .. } | Step::TurnOut { t0, .. } => t0 + self.params.turn_time - t,
@@ -243,14 +248,17 @@ impl SaddleEscape {
             let from = self.step;
             self.step = match from {
                 Step::Descend => {
+                    // The saddle whose entry condition ended step 1 (the least margin).
                     let v = nf.v(&Vector3::new(z.x, z.y, z.z - self.goal_heading));
                     let r = Point2::new(z.x, z.y);
-                    let i = (0..self.saddles.len())
-                        .find(|&i| {
-                            let s = &self.saddles[i];
-                            (r - s.position).norm() < self.params.tau && v > s.value
-                        })
-                        .unwrap_or(0);
+                    let margins = self.saddles.iter().map(|s| self.entry_margin(s, &r, v));
+                    let (i, _) = margins.enumerate().fold((0, f64::INFINITY), |a, (i, m)| {
+                        if m < a.1 {
+                            (i, m)
+                        } else {
+                            a
+                        }
+                    });
                     Step::TurnIn { saddle: i, t0: t }
                 }
                 Step::TurnIn { saddle, .. } => Step::Escape { saddle, t0: t },
@@ -304,6 +312,29 @@ mod tests {
         let s = EscapePoint::new(Point2::origin(), 0.5, 0.1, 3.0);
         // Directions 0.1 and 0.1 + π; from heading 3.0 the nearer is 0.1 + π.
         assert!((s.theta_d - (0.1 + PI - 3.0)).abs() < 1e-12);
+    }
+
+    #[test]
+    fn step_2_turns_to_the_saddle_whose_entry_ended_step_1_also_on_its_boundary() {
+        let w =
+            crate::model::world::World::from_yaml(include_str!("../../config/worlds/case2.yaml"))
+                .unwrap();
+        let nf = NavigationFunction::new(&w, Point2::origin()).unwrap();
+        // τ and the offset below are exact in binary, so the distance is exactly τ.
+        let params = EscapeParams {
+            tau: 0.25,
+            ..EscapeParams::default()
+        };
+        // A pose exactly τ from the second point, whose value is below V there, and far from
+        // the first: the entry condition of eq 52 holds (with equality) for the second only.
+        let z = State::new(2.0, 1.0, 0.0);
+        let v = nf.v(&Vector3::new(z.x, z.y, z.z));
+        let far = EscapePoint::new(Point2::new(-3.0, -3.0), v - 1e-3, 0.3, 0.0);
+        let near = EscapePoint::new(Point2::new(2.0 + params.tau, 1.0), v - 1e-3, 1.2, 0.0);
+        let mut e = SaddleEscape::new(params, vec![far, near], 0.0);
+        assert!(e.switch_function(0.0, &z, &nf) <= 0.0);
+        e.advance(0.0, &z, &nf, |_| ());
+        assert_eq!(e.step, Step::TurnIn { saddle: 1, t0: 0.0 });
     }
 
     #[test]
