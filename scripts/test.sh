@@ -57,6 +57,10 @@ echo "test.sh: scripts/setup_ros_python.sh (alongside cargo) took $(cat "$venv_t
 # launch file as far as it can be checked without ros2 launch. Fails if any of it cannot run.
 phase scripts/check_ros_package.sh
 
+# navfield against the independent Python reference (scripts/reference.py, numpy and scipy):
+# the command and V at random poses, the saddles and the paper's two loops.
+phase .venv-ros/bin/python -m pytest -q tests/reference
+
 # The rclpy suite. No test collected (pytest's exit 5) is a failure, not a pass.
 status=0
 t0=$(date +%s)
