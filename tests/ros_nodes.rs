@@ -936,6 +936,8 @@ fn a_small_fleet_in_one_process_arrives() {
         "1",
         "--trip-limit",
         "35",
+        "--spacing",
+        "0.5",
         "--timeout",
         "60",
         "--json",
@@ -968,7 +970,10 @@ fn a_small_fleet_in_one_process_arrives() {
         .collect();
     for (i, a) in goals.iter().enumerate() {
         for b in &goals[i + 1..] {
-            assert!((a[0] - b[0]).hypot(a[1] - b[1]) > 0.4, "goals {goals:?}");
+            assert!(
+                (a[0] - b[0]).hypot(a[1] - b[1]) >= 0.5,
+                "goals {goals:?} (--spacing 0.5)"
+            );
         }
     }
 }

@@ -15,7 +15,8 @@
 //!
 //! Starts and goals come from `--seed`: uniform in the free space, at least [`CLEARANCE`] m
 //! (beyond the world's inflation) from every obstacle, goals [`MIN_TRIP`]..[`MAX_TRIP`] m from
-//! their start, and a pair is kept only if the sampled closed loop at the control rate
+//! their start, starts and goals at least `--spacing` ([`DEFAULT_SPACING`]) apart, and a pair
+//! is kept only if the sampled closed loop at the control rate
 //! reaches the goal offline within `--trip-limit` s without collision.
 //!
 //! Timing: wall time (no `/clock`, which is global per domain). A control cycle is *late*
@@ -49,8 +50,11 @@ pub const CLEARANCE: f64 = 0.3;
 pub const MIN_TRIP: f64 = 1.5;
 /// Longest straight-line distance from a start to its goal, m.
 pub const MAX_TRIP: f64 = 4.0;
-/// Least distance between two starts and between two goals, m.
-pub const SPACING: f64 = 0.5;
+/// Default least distance between two starts and between two goals, m (`--spacing`): about
+/// the footprint of a small base. The simulated robots do not see each other, so it only keeps
+/// the missions apart; at 0.5 m the room held no more than about 47 missions whose goal can be
+/// certified (the areas where goals certify fill up first).
+pub const DEFAULT_SPACING: f64 = 0.3;
 /// Upper bound of `--robots`.
 pub const MAX_ROBOTS: usize = 500;
 
@@ -82,6 +86,9 @@ pub struct FleetArgs {
     /// Keep only start/goal pairs the offline sampled loop drives home within this many s.
     #[cfg_attr(feature = "cli", arg(long, default_value_t = 60.0))]
     pub trip_limit: f64,
+    /// Least distance between two starts and between two goals, m.
+    #[cfg_attr(feature = "cli", arg(long, default_value_t = DEFAULT_SPACING))]
+    pub spacing: f64,
     /// plan_horizon of every navigator, s (default: the parameter file's, else 30).
     #[cfg_attr(feature = "cli", arg(long))]
     pub plan_horizon: Option<f64>,
@@ -224,9 +231,11 @@ fn missions(world: &World, a: &FleetArgs) -> Result<Vec<Mission>, RosError> {
                 a.robots,
                 format!(
                     "found only {} start/goal pairs in '{}' that are {CLEARANCE} m clear of obstacles, \
-                     {SPACING} m apart and reach their goal within --trip-limit = {} s",
+                     --spacing = {} m apart and reach their goal within --trip-limit = {} s \
+                     (a smaller --spacing or a longer --trip-limit finds more)",
                     out.len(),
                     world.name,
+                    a.spacing,
                     a.trip_limit
                 ),
             ));
@@ -252,8 +261,8 @@ fn missions(world: &World, a: &FleetArgs) -> Result<Vec<Mission>, RosError> {
             let d = ((s.x - g.x).powi(2) + (s.y - g.y).powi(2)).sqrt();
             // Too close to a mission already kept: it would be dropped after its check anyway.
             let crowded = out.iter().any(|m| {
-                (m.start.x - s.x).hypot(m.start.y - s.y) < SPACING
-                    || (m.goal.x - g.x).hypot(m.goal.y - g.y) < SPACING
+                (m.start.x - s.x).hypot(m.start.y - s.y) < a.spacing
+                    || (m.goal.x - g.x).hypot(m.goal.y - g.y) < a.spacing
             });
             if (MIN_TRIP..=MAX_TRIP).contains(&d) && !crowded {
                 batch.push((s, g));
@@ -273,7 +282,7 @@ fn missions(world: &World, a: &FleetArgs) -> Result<Vec<Mission>, RosError> {
             if out.len() < a.robots
                 && out
                     .iter()
-                    .all(|m| apart(&m.start, &s) >= SPACING && apart(&m.goal, &g) >= SPACING)
+                    .all(|m| apart(&m.start, &s) >= a.spacing && apart(&m.goal, &g) >= a.spacing)
             {
                 out.push(Mission {
                     start: s,
@@ -299,6 +308,7 @@ fn check_args(a: &FleetArgs) -> Result<(), RosError> {
         ("--control-rate", a.control_rate),
         ("--late-fraction", a.late_fraction),
         ("--trip-limit", a.trip_limit),
+        ("--spacing", a.spacing),
     ] {
         if !(v.is_finite() && v > 0.0) {
             return Err(RosError::setting(name, v, "must be finite and > 0"));
