@@ -251,14 +251,13 @@ impl SaddleEscape {
                     // The saddle whose entry condition ended step 1 (the least margin).
                     let v = nf.v(&Vector3::new(z.x, z.y, z.z - self.goal_heading));
                     let r = Point2::new(z.x, z.y);
-                    let margins = self.saddles.iter().map(|s| self.entry_margin(s, &r, v));
-                    let (i, _) = margins.enumerate().fold((0, f64::INFINITY), |a, (i, m)| {
-                        if m < a.1 {
-                            (i, m)
-                        } else {
-                            a
-                        }
-                    });
+                    let i = self
+                        .saddles
+                        .iter()
+                        .map(|s| self.entry_margin(s, &r, v))
+                        .enumerate()
+                        .min_by(|a, b| a.1.total_cmp(&b.1))
+                        .map_or(0, |(i, _)| i);
                     Step::TurnIn { saddle: i, t0: t }
                 }
                 Step::TurnIn { saddle, .. } => Step::Escape { saddle, t0: t },
