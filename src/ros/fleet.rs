@@ -208,6 +208,12 @@ fn random_free_pose(world: &World, rng: &mut ChaCha8Rng) -> Option<State> {
     random_pose(world, rng, |p| world.disk_is_free(p, CLEARANCE))
 }
 
+/// Whether a mission from `s` to `g` would start or end closer than `spacing` to one of `kept`.
+fn crowds(kept: &[Mission], s: &State, g: &State, spacing: f64) -> bool {
+    let near = |p: &State, q: &State| (p.x - q.x).hypot(p.y - q.y) < spacing;
+    kept.iter().any(|m| near(&m.start, s) || near(&m.goal, g))
+}
+
 /// `n` missions from `seed`: candidates are drawn in order and checked offline in batches,
 /// the first `n` that pass are kept (so the result depends only on the arguments).
 fn missions(world: &World, a: &FleetArgs) -> Result<Vec<Mission>, RosError> {
@@ -260,11 +266,7 @@ fn missions(world: &World, a: &FleetArgs) -> Result<Vec<Mission>, RosError> {
             };
             let d = ((s.x - g.x).powi(2) + (s.y - g.y).powi(2)).sqrt();
             // Too close to a mission already kept: it would be dropped after its check anyway.
-            let crowded = out.iter().any(|m| {
-                (m.start.x - s.x).hypot(m.start.y - s.y) < a.spacing
-                    || (m.goal.x - g.x).hypot(m.goal.y - g.y) < a.spacing
-            });
-            if (MIN_TRIP..=MAX_TRIP).contains(&d) && !crowded {
+            if (MIN_TRIP..=MAX_TRIP).contains(&d) && !crowds(&out, &s, &g, a.spacing) {
                 batch.push((s, g));
             }
         }
@@ -278,12 +280,8 @@ fn missions(world: &World, a: &FleetArgs) -> Result<Vec<Mission>, RosError> {
             .collect();
         for ((s, g), t) in batch.into_iter().zip(checked) {
             let Some(t) = t else { continue };
-            let apart = |p: &State, q: &State| ((p.x - q.x).powi(2) + (p.y - q.y).powi(2)).sqrt();
-            if out.len() < a.robots
-                && out
-                    .iter()
-                    .all(|m| apart(&m.start, &s) >= a.spacing && apart(&m.goal, &g) >= a.spacing)
-            {
+            // Candidates of one batch may crowd each other.
+            if out.len() < a.robots && !crowds(&out, &s, &g, a.spacing) {
                 out.push(Mission {
                     start: s,
                     goal: g,
