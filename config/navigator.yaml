@@ -15,6 +15,7 @@ navigator:
     stamped_cmd_vel: false     # publish TwistStamped instead of Twist (read-only)
     xy_goal_tolerance: 0.01    # m
     yaw_goal_tolerance: 0.01   # rad
+    goal_check_samples: 3      # odometry messages in a row within the tolerances before a goal succeeds
     odom_timeout: 0.5          # s: older odometry stops the robot
     failure_tolerance: 5.0     # s: odometry stale this long aborts a navigate_to_pose goal (TIMEOUT)
     progress_timeout: 30.0     # s: a navigate_to_pose goal whose potential has not fallen by 0.1 % for this long is aborted (0: never)

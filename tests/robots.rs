@@ -147,3 +147,26 @@ fn noisy_odometry_keeps_its_margin_from_obstacles() {
     let (r, _) = simulate(&sc, &start, &o);
     assert!(!r.collided && r.reached, "{r:?}");
 }
+
+#[test]
+fn success_needs_several_odometry_messages_inside_not_one_lucky_one() {
+    // The fast AMR (10 mrad of yaw noise per message) in Case 1 at 50 Hz, tolerances 0.05:
+    // a robot hovering at the tolerance draws a new error with every message. Judged on one
+    // message, some runs "succeed" with the true heading outside; on three in a row, none.
+    let amr = profile("fast_amr");
+    let sc = scenario("case1.yaml", &amr);
+    let starts = random_starts(&sc, 60, 1);
+    let run = |k: u32| {
+        let opts = SimOptions {
+            goal_check_samples: k,
+            seed: 0,
+            ..options(amr, 50.0, 0.05)
+        };
+        sweep(&sc, &starts, &opts, || {}).0
+    };
+    let one = run(1);
+    assert!(one.declared_outside > 0, "{one:?}");
+    let three = run(3);
+    assert_eq!(three.declared_outside, 0, "{three:?}");
+    assert_eq!(three.reached, three.runs, "{three:?}");
+}

@@ -58,6 +58,10 @@ pub struct CommonArgs {
     /// Seed of the odometry's errors with --robot.
     #[arg(long, default_value_t = 0)]
     odom_seed: u64,
+    /// With --robot: odometry messages in a row within the tolerances before the controller
+    /// declares success (the navigator's goal_check_samples).
+    #[arg(long, default_value_t = crate::control::DEFAULT_GOAL_CHECK_SAMPLES, value_parser = clap::value_parser!(u32).range(1..))]
+    goal_check_samples: u32,
 }
 
 /// `--robot FILE`: the profile, or the error that names the file and the field.
@@ -189,6 +193,7 @@ pub fn options(c: &CommonArgs, record: bool) -> SimOptions {
         record_dt: record.then_some(0.01),
         robot: c.robot.unwrap_or_default(),
         seed: c.odom_seed,
+        goal_check_samples: c.goal_check_samples,
     }
 }
 

@@ -15,4 +15,4 @@ pub mod scenario;
 pub use config::ControllerConfig;
 pub use law::{feedback, unwrap_goal_heading, wrap_angle, ControlParams, Feedback, Saturation};
 pub use limits::Limits;
-pub use scenario::{Scenario, Tolerance};
+pub use scenario::{GoalCheck, Scenario, Tolerance, DEFAULT_GOAL_CHECK_SAMPLES};

@@ -4,7 +4,9 @@ use crate::control::config::ControllerConfig;
 use crate::control::escape::Step;
 use crate::control::law::wrap_angle;
 use crate::control::sampled::SampledController;
-use crate::control::scenario::{GoalError, Scenario, Tolerance};
+use crate::control::scenario::{
+    GoalCheck, GoalError, Scenario, Tolerance, DEFAULT_GOAL_CHECK_SAMPLES,
+};
 use crate::diagnostics::{Diagnosis, Level};
 use crate::frames::{self, TfBuffer, TfError};
 use crate::model::certificate::Uncertified;
@@ -40,6 +42,8 @@ pub struct NavigatorParams {
     pub xy_goal_tolerance: f64,
     /// Heading tolerance of success, rad.
     pub yaw_goal_tolerance: f64,
+    /// Odometry messages in a row within the tolerances before a goal succeeds ([`GoalCheck`]).
+    pub goal_check_samples: u32,
     /// Odometry older than this (s) stops the robot.
     pub odom_timeout: f64,
     /// How long (s) odometry may stay stale before an action goal is aborted.
@@ -106,6 +110,7 @@ impl Default for NavigatorParams {
             stamped_cmd_vel: false,
             xy_goal_tolerance: 0.01,
             yaw_goal_tolerance: 0.01,
+            goal_check_samples: DEFAULT_GOAL_CHECK_SAMPLES,
             odom_timeout: 0.5,
             failure_tolerance: 5.0,
             progress_timeout: 30.0,
@@ -123,7 +128,7 @@ impl Parameters for NavigatorParams {
     /// The node's parameters in the order they are declared; the controller's between the
     /// tolerances and the plan's.
     fn params() -> Vec<Param<Self>> {
-        use Rule::{Any, NonNegative, OneOf, Positive};
+        use Rule::{Any, NonNegative, OneOf, Positive, Within};
         type N = NavigatorParams;
         // A table: one parameter a line.
         #[rustfmt::skip]
@@ -137,6 +142,7 @@ impl Parameters for NavigatorParams {
             Param::new("stamped_cmd_vel", Any, true, "publish geometry_msgs/TwistStamped instead of Twist", |n: &N| &n.stamped_cmd_vel, |n| &mut n.stamped_cmd_vel),
             Param::new("xy_goal_tolerance", Positive, false, "position tolerance of success, m", |n: &N| &n.xy_goal_tolerance, |n| &mut n.xy_goal_tolerance),
             Param::new("yaw_goal_tolerance", Positive, false, "heading tolerance of success, rad", |n: &N| &n.yaw_goal_tolerance, |n| &mut n.yaw_goal_tolerance),
+            Param::new("goal_check_samples", Within(1.0, 1000.0), false, "odometry messages in a row within the tolerances before a goal succeeds (one noisy message inside is not enough)", |n: &N| &n.goal_check_samples, |n| &mut n.goal_check_samples),
             Param::new("odom_timeout", Positive, false, "odometry older than this stops the robot, s", |n: &N| &n.odom_timeout, |n| &mut n.odom_timeout),
             Param::new("failure_tolerance", NonNegative, false, "odometry stale this long aborts a navigate_to_pose goal (TIMEOUT), s", |n: &N| &n.failure_tolerance, |n| &mut n.failure_tolerance),
             Param::new("progress_timeout", NonNegative, false, "a navigate_to_pose goal whose potential has not fallen by 0.1 % for this long is aborted, s (0: never)", |n: &N| &n.progress_timeout, |n| &mut n.progress_timeout),
@@ -439,6 +445,8 @@ struct ActiveGoal {
     stale_since: Option<f64>,
     /// The lowest Ṽ so far that counted as progress, and when.
     progress: Option<(f64, f64)>,
+    /// Odometry messages in a row within the tolerances.
+    check: GoalCheck,
 }
 
 /// One control cycle's output.
@@ -908,6 +916,7 @@ impl Navigator {
             origin,
             stale_since: None,
             progress: None,
+            check: GoalCheck::new(self.params.goal_check_samples),
         });
         self.state = NavState::Navigating;
         self.next_plan = f64::NEG_INFINITY;
@@ -1068,8 +1077,11 @@ impl Navigator {
         let tolerance = self.params.tolerance();
         let within = |z: &State| tolerance.contains(g.sc.goal_errors(heading, z));
         // Arrived only if the held command, run until the stop takes effect (at most one hold
-        // time), does not carry the robot out of the tolerances again.
-        if within(&z) && within(&arc(&z, &g.ctl.held(), h)) {
+        // time), does not carry the robot out of the tolerances again, for
+        // `goal_check_samples` messages in a row.
+        if g.check
+            .observe(odom.t, within(&z) && within(&arc(&z, &g.ctl.held(), h)))
+        {
             let v = g.sc.nf.v(&nalgebra::Vector3::new(z.x, z.y, z.z - heading));
             self.end_goal(GoalEnd::Succeeded);
             self.state = NavState::Succeeded;
@@ -1385,11 +1397,37 @@ mod tests {
         let yaw = 0.009 * u.y.signum();
         n.on_odom(0.02, 0.0, 0.0, yaw).unwrap();
         assert_ne!(n.tick(0.02).state, NavState::Succeeded);
-        // The same pose with the robot at rest succeeds.
+        // The same pose with the robot at rest succeeds on the goal_check_samples-th
+        // odometry message there.
         let mut m = nav();
         m.on_goal(GoalOrigin::Topic, "odom", 0.0, 0.0, 0.0).unwrap();
-        m.on_odom(0.0, 0.0, 0.0, yaw).unwrap();
-        assert_eq!(m.tick(0.0).state, NavState::Succeeded);
+        let k = m.params().goal_check_samples;
+        assert_eq!(k, 3);
+        for i in 0..k {
+            let t = 0.02 * f64::from(i);
+            m.on_odom(t, 0.0, 0.0, yaw).unwrap();
+            let succeeded = m.tick(t).state == NavState::Succeeded;
+            assert_eq!(succeeded, i + 1 == k, "message {i}");
+        }
+    }
+
+    #[test]
+    fn one_odometry_message_outside_the_tolerances_starts_the_goal_check_again() {
+        let mut m = nav();
+        m.on_goal(GoalOrigin::Topic, "odom", 0.0, 0.0, 0.0).unwrap();
+        // Inside, inside, 2 cm off (a noisy message), inside, inside: not yet.
+        for (i, x) in [0.0, 0.0, 0.02, 0.0, 0.0].into_iter().enumerate() {
+            let t = 0.02 * i as f64;
+            m.on_odom(t, x, 0.0, 0.0).unwrap();
+            assert_ne!(m.tick(t).state, NavState::Succeeded, "message {i}");
+        }
+        // A timer cycle on the same message does not count it again.
+        let mut p = m.params().clone();
+        p.trigger = ControlTrigger::Timer;
+        m.set_params(p).unwrap();
+        assert_ne!(m.tick(0.09).state, NavState::Succeeded);
+        m.on_odom(0.1, 0.0, 0.0, 0.0).unwrap();
+        assert_eq!(m.tick(0.1).state, NavState::Succeeded);
     }
 
     #[test]

@@ -42,6 +42,46 @@ impl Tolerance {
     }
 }
 
+/// Poses in a row that must be within the tolerances before a goal succeeds, by default.
+pub const DEFAULT_GOAL_CHECK_SAMPLES: u32 = 3;
+
+/// Success on `samples` poses in a row within the tolerances, not on the first one: with
+/// noisy odometry the first pose inside is biased, because the robot hovers at the tolerance
+/// and every message is a new draw; one in 740 is 3 σ off, so a check on single messages at
+/// 50 Hz declares a pose 3 σ outside a success within seconds. k in a row are that far off
+/// together with probability (1/740)^k.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GoalCheck {
+    samples: u32,
+    in_a_row: u32,
+    /// Stamp of the latest pose counted.
+    last: f64,
+}
+
+impl GoalCheck {
+    /// A check that needs `samples` (at least 1) poses in a row inside.
+    pub fn new(samples: u32) -> Self {
+        GoalCheck {
+            samples: samples.max(1),
+            in_a_row: 0,
+            last: f64::NEG_INFINITY,
+        }
+    }
+
+    /// Records whether the pose stamped `stamp` is inside; true once `samples` poses in a row
+    /// were. A pose seen again (same stamp, as a timer-driven cycle can) counts once, but
+    /// still resets the count if it is outside now.
+    pub fn observe(&mut self, stamp: f64, inside: bool) -> bool {
+        if !inside {
+            self.in_a_row = 0;
+        } else if stamp > self.last {
+            self.in_a_row += 1;
+        }
+        self.last = self.last.max(stamp);
+        self.in_a_row >= self.samples
+    }
+}
+
 /// Why no scenario is built for a goal.
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
@@ -192,5 +232,27 @@ impl Scenario {
                 (c.u, c.v)
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_goal_check_needs_its_samples_in_a_row_and_counts_a_pose_once() {
+        let mut c = GoalCheck::new(3);
+        assert!(!c.observe(0.0, true));
+        assert!(!c.observe(0.1, true));
+        // One pose outside starts the count again.
+        assert!(!c.observe(0.2, false));
+        assert!(!c.observe(0.3, true));
+        assert!(!c.observe(0.4, true));
+        // The same pose again does not count twice.
+        assert!(!c.observe(0.4, true));
+        assert!(c.observe(0.5, true));
+        // One sample is today's single-pose check.
+        assert!(GoalCheck::new(1).observe(0.0, true));
+        assert!(GoalCheck::new(0).observe(0.0, true));
     }
 }

@@ -3,7 +3,7 @@
 use crate::control::escape::{SaddleEscape, Step, Transition};
 use crate::control::sampled::{arc_checkpoints, SampledController, ARC_CHECKS};
 pub use crate::control::Scenario;
-use crate::control::{Feedback, Tolerance};
+use crate::control::{Feedback, GoalCheck, Tolerance, DEFAULT_GOAL_CHECK_SAMPLES};
 use crate::model::unicycle::{arc, velocity};
 use crate::sim::base::{Base, Odometry, RobotProfile};
 use crate::sim::ode::{locate_crossing, Integrator, Tolerances};
@@ -43,6 +43,9 @@ pub struct SimOptions {
     pub robot: RobotProfile,
     /// The odometry's errors are drawn from this and the start.
     pub seed: u64,
+    /// With a non-ideal robot: odometry messages in a row within the declared tolerances
+    /// before the controller declares success ([`GoalCheck`]).
+    pub goal_check_samples: u32,
 }
 
 impl SimOptions {
@@ -65,6 +68,7 @@ impl Default for SimOptions {
             record_dt: None,
             robot: RobotProfile::default(),
             seed: 0,
+            goal_check_samples: DEFAULT_GOAL_CHECK_SAMPLES,
         }
     }
 }
@@ -104,6 +108,10 @@ pub struct RunSummary {
     /// First time within the tolerances, s (located on the dense output in adaptive runs, at
     /// a sample in sampled runs); `None` if never.
     pub time_to_goal_s: Option<f64>,
+    /// When the controller declared success, s (runs with a non-ideal robot, on its odometry;
+    /// `None` otherwise): where the true pose was outside the tolerances then, the run has
+    /// this time but no `time_to_goal_s` and is not `reached`.
+    pub declared_s: Option<f64>,
     /// Distance from the goal position at the end, m.
     pub final_position_error_m: f64,
     /// |θ - θ_goal| at the end, rad, with θ_goal unwrapped against the start heading.
@@ -152,6 +160,12 @@ pub const V_TILDE_ROUNDOFF: f64 = 1e-9;
 /// microseconds while the robot creeps.
 pub const MAX_ADAPTIVE_STEPS: usize = 2_000_000;
 
+/// How far inside the tolerances the offline loop's controller declares success, in standard
+/// deviations of the odometry's noise, as README "On a real robot" advises a user to set a
+/// navigator's tolerances: with [`DEFAULT_GOAL_CHECK_SAMPLES`] messages in a row inside, a
+/// pose on the tolerance passes a window of three with probability Φ(-2)³ ≈ 1.2e-5.
+pub const DECLARE_MARGIN: f64 = 2.0;
+
 /// Book-keeping shared by both modes.
 struct Recorder<'a> {
     sc: &'a Scenario,
@@ -164,8 +178,6 @@ struct Recorder<'a> {
     escape_open: Option<f64>,
     scale: f64,
     manoeuvre: bool,
-    /// When the controller declared success (runs with a non-ideal robot).
-    declared: Option<f64>,
 }
 
 impl<'a> Recorder<'a> {
@@ -179,6 +191,7 @@ impl<'a> Recorder<'a> {
             s: RunSummary {
                 reached: false,
                 time_to_goal_s: None,
+                declared_s: None,
                 final_position_error_m: f64::NAN,
                 final_heading_error_rad: f64::NAN,
                 min_obstacle_value: f64::INFINITY,
@@ -200,7 +213,6 @@ impl<'a> Recorder<'a> {
             escape_open: None,
             scale: 1.0,
             manoeuvre: false,
-            declared: None,
         }
     }
 
@@ -220,7 +232,7 @@ impl<'a> Recorder<'a> {
     /// The controller declared success at `t`: the time to goal is that time (the true pose is
     /// judged at the end).
     fn declared(&mut self, t: f64) {
-        self.declared = Some(t);
+        self.s.declared_s = Some(t);
     }
 
     /// Settled well inside the tolerances: the run can stop.
@@ -308,7 +320,7 @@ impl<'a> Recorder<'a> {
         if self.plant() {
             // Arrived when the controller declared success with the true pose within the
             // tolerances.
-            self.s.time_to_goal_s = self.declared.filter(|_| self.within(z));
+            self.s.time_to_goal_s = self.s.declared_s.filter(|_| self.within(z));
         }
         self.s.reached = !self.s.collided && self.within(z) && self.s.time_to_goal_s.is_some();
         self.s.t_end = t;
@@ -340,9 +352,10 @@ pub fn simulate(sc: &Scenario, start: &State, opts: &SimOptions) -> (RunSummary,
 /// arc and the run stops settled within a tenth of the tolerances. With another
 /// [`RobotProfile`] the base follows it through its latency, limits and lag (in substeps of at
 /// most 5 ms), the controller sees the odometry (noisy; a lost message leaves the command held
-/// one more period), and the run stops when the odometry is within the tolerances less three
-/// standard deviations of its noise (at most halved), as a navigator with those tolerances
-/// declares success: `reached` then judges the true pose there against the tolerances.
+/// one more period), and the run stops when the odometry is within the tolerances less
+/// [`DECLARE_MARGIN`] standard deviations of its noise (at most halved) for
+/// `goal_check_samples` messages in a row, as a navigator with those tolerances declares success: `reached` then judges the true
+/// pose there against the tolerances.
 fn run_sampled(
     sc: &Scenario,
     opts: &SimOptions,
@@ -365,14 +378,16 @@ fn run_sampled(
     let substeps = (dt / 0.005).ceil().max(1.0) as usize;
     let tol = opts.tolerance();
     let declare = Tolerance {
-        xy: (tol.xy - 3.0 * opts.robot.odom_noise_xy).max(0.5 * tol.xy),
-        yaw: (tol.yaw - 3.0 * opts.robot.odom_noise_yaw).max(0.5 * tol.yaw),
+        xy: (tol.xy - DECLARE_MARGIN * opts.robot.odom_noise_xy).max(0.5 * tol.xy),
+        yaw: (tol.yaw - DECLARE_MARGIN * opts.robot.odom_noise_yaw).max(0.5 * tol.yaw),
     };
+    let mut check = GoalCheck::new(opts.goal_check_samples);
     loop {
         let seen = if plant { odometry.measure(&z) } else { Some(z) };
         match seen {
-            // The odometry is within the tolerances: the controller declares success.
-            Some(q) if plant && steps > 0 && declare.contains(rec.errors(&q)) => {
+            // The odometry has been within the tolerances for long enough: the controller
+            // declares success.
+            Some(q) if plant && steps > 0 && check.observe(t, declare.contains(rec.errors(&q))) => {
                 rec.declared(t);
                 break;
             }

@@ -46,6 +46,9 @@ pub struct SweepSummary {
     pub reached: usize,
     /// Runs that collided.
     pub collisions: usize,
+    /// Runs whose controller declared success on its odometry while the true pose was outside
+    /// the tolerances (with a non-ideal robot; [`RunSummary::declared_s`]): not reached.
+    pub declared_outside: usize,
     /// Entries into step 2 at a saddle, all runs.
     pub saddle_entries: usize,
     /// Rises of Ṽ beyond round-off, all runs ([`RunSummary::v_tilde_increases`]).
@@ -110,6 +113,10 @@ pub fn sweep(
         runs: runs.len(),
         reached: runs.iter().filter(|r| r.reached).count(),
         collisions: runs.iter().filter(|r| r.collided).count(),
+        declared_outside: runs
+            .iter()
+            .filter(|r| r.declared_s.is_some() && !r.reached)
+            .count(),
         saddle_entries: runs.iter().map(|r| r.saddle_entries).sum(),
         v_tilde_increases: runs.iter().map(|r| r.v_tilde_increases).sum(),
         stall_escapes: runs.iter().map(|r| r.stall_escapes).sum(),
