@@ -35,7 +35,7 @@ navigator:
     max_angular_speed: 0.0     # rad/s: largest |ω| (0: none)
     max_linear_accel: 2.5      # m/s²: largest |Δv| per second between commands (0: none); Nav2's default
     max_angular_accel: 3.2     # rad/s²: largest |Δω| per second (0: none); Nav2's default
-    base_response_time: 0.0    # s: the base's command latency + actuator time constant; each held arc leaves room to stop after it
+    base_response_time: 0.0    # s: the base's command latency + actuator time constant; each command is computed for where the base will act on it, and each held arc leaves room to stop after it
     pose_margin: 0.0           # m: room kept free around the pose on each held and stopping arc (what the odometry may be off by)
     plan_rate: 2.0             # Hz of ~/plan
     plan_horizon: 30.0         # s ahead in ~/plan

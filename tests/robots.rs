@@ -170,3 +170,25 @@ fn success_needs_several_odometry_messages_inside_not_one_lucky_one() {
     assert_eq!(three.declared_outside, 0, "{three:?}");
     assert_eq!(three.reached, three.runs, "{three:?}");
 }
+
+#[test]
+fn a_base_that_responds_late_is_commanded_for_where_it_will_be() {
+    // The small base (latency 20 ms, lag 50 ms) in Case 1 to (3, -2, 0.5) at 50 Hz: computed
+    // for the measured pose, the commands arrived late for the goal's short back-and-forth
+    // moves and 3 of these 30 starts (13 of 100) were still wandering around it at 400 s;
+    // computed for the pose where the base will act on them, every start arrives.
+    let small = profile("small_base");
+    let w = world("case1.yaml");
+    let cfg = ControllerConfig {
+        limits: small.limits(),
+        ..ControllerConfig::default()
+    };
+    let sc = Scenario::from_config(w, State::new(3.0, -2.0, 0.5), cfg).unwrap();
+    let starts = random_starts(&sc, 30, 1);
+    let opts = SimOptions {
+        seed: 0,
+        ..options(small, 50.0, 0.05)
+    };
+    let s = sweep(&sc, &starts, &opts, || {}).0;
+    assert_eq!((s.reached, s.collisions), (s.runs, 0), "{s:?}");
+}

@@ -26,6 +26,9 @@
 //!   sample: the path is kept, only its timing changes. Where no s' ≤ s keeps the limits (the
 //!   law's direction turned too far between samples), the path and free space win: s' exceeds
 //!   them least, and the sample is counted. The descent check applies before limiting.
+//! - **A base that responds late** (`base_response_time` > 0) gets the command for the pose
+//!   where it will act on it: the measured pose advanced along the commands it has still to
+//!   act on ([`SampledController::predicted`]).
 
 use crate::control::escape::{EscapePoint, SaddleEscape, Step, Transition};
 use crate::control::law::ControlParams;
@@ -175,6 +178,9 @@ pub struct SampledController {
     last_u: Vector2<f64>,
     /// Samples where the limits could not be kept on the law's path (or a manoeuvre's).
     pub accel_exceeded: usize,
+    /// The commands of the last `base_response_time` s with their hold times, newest last:
+    /// those the base has still to act on ([`predicted`](Self::predicted)).
+    in_flight: VecDeque<(f64, Vector2<f64>)>,
 }
 
 impl SampledController {
@@ -197,6 +203,7 @@ impl SampledController {
             manoeuvre: None,
             last_u: Vector2::zeros(),
             accel_exceeded: 0,
+            in_flight: VecDeque::new(),
         }
     }
 
@@ -211,8 +218,55 @@ impl SampledController {
         self.last_u
     }
 
-    /// The command at the sampled state `z` of the goal `sc`, to be held for `h` s.
+    /// The command at the sampled state `z` of the goal `sc`, to be held for `h` s. With a
+    /// base that responds late (`base_response_time` > 0), the command is the one for the
+    /// pose where the base will act on it ([`predicted`](Self::predicted)).
     pub fn sample(
+        &mut self,
+        sc: &Scenario,
+        z: &State,
+        h: f64,
+        on: impl FnMut(Transition),
+    ) -> SampledCommand {
+        let at = self.predicted(z);
+        let cmd = self.sample_at(sc, &at, h, on);
+        let delay = self.limits.base_response_time;
+        if delay > 0.0 {
+            self.in_flight.push_back((h, cmd.u));
+            while self.in_flight.len() > 1
+                && self.in_flight.iter().skip(1).map(|(h, _)| h).sum::<f64>() >= delay
+            {
+                self.in_flight.pop_front();
+            }
+        }
+        cmd
+    }
+
+    /// Where the base will be when it acts on a command sent now, from the measured pose `z`:
+    /// a base whose response time is D (`base_response_time`, its latency plus its lag) acts
+    /// on each command about D after it was sent, so over the next D s it runs the commands
+    /// of the last D s, each for its hold time (the oldest for what is left of D). The
+    /// dead-time predictor of Smith (1957), with the unicycle's exact arcs as the model; `z`
+    /// itself for the paper's robot (D = 0).
+    pub fn predicted(&self, z: &State) -> State {
+        let mut left = self.limits.base_response_time;
+        if left <= 0.0 {
+            return *z;
+        }
+        let mut pieces = Vec::with_capacity(self.in_flight.len());
+        for &(h, u) in self.in_flight.iter().rev() {
+            let t = h.min(left);
+            pieces.push((t, u));
+            left -= t;
+            if left <= 0.0 {
+                break;
+            }
+        }
+        pieces.iter().rev().fold(*z, |z, (t, u)| arc(&z, u, *t))
+    }
+
+    /// [`sample`](Self::sample) at the pose `z` the base will act from.
+    fn sample_at(
         &mut self,
         sc: &Scenario,
         z: &State,
@@ -454,6 +508,7 @@ impl SampledController {
 
     /// The closed loop predicted from `z` by this controller (continued on a copy): poses
     /// every 1/`rate` s for up to `horizon` s, ending early within `tolerance` of the goal.
+    /// Each command is taken to act at once (the commands in flight are not replayed).
     pub fn predict(
         &self,
         sc: &Scenario,
@@ -473,7 +528,7 @@ impl SampledController {
             if near || !sc.world.is_free(&Point2::new(z.x, z.y)) {
                 break;
             }
-            z = ctl.sample(sc, &z, h, |_| {}).next;
+            z = ctl.sample_at(sc, &z, h, |_| {}).next;
             out.push(z);
         }
         out
@@ -514,6 +569,40 @@ mod tests {
             assert!(c.u.norm() > 0.0, "{design:?}");
             assert_eq!(ctl.held(), c.u, "{design:?}");
         }
+    }
+
+    #[test]
+    fn a_late_base_is_commanded_for_the_pose_it_will_act_from() {
+        let w = World::from_yaml(include_str!("../../config/worlds/case2.yaml")).unwrap();
+        let g = w.goal.unwrap();
+        let cfg = ControllerConfig {
+            limits: Limits {
+                base_response_time: 0.05,
+                ..Limits::NONE
+            },
+            ..ControllerConfig::default()
+        };
+        let sc = Scenario::from_config(w, g, cfg).unwrap();
+        let z = State::new(3.5, 3.5, 0.0);
+        let mut ctl = sc.sampled_controller(sc.goal_heading(z.z));
+        // Nothing in flight yet: the measured pose.
+        assert_eq!(ctl.predicted(&z), z);
+        let h = 0.02;
+        let us: Vec<_> = (0..4).map(|_| ctl.sample(&sc, &z, h, |_| {}).u).collect();
+        assert!(us.iter().all(|u| u.norm() > 0.0));
+        // Over the next 0.05 s the base runs the commands of the last 0.05 s, oldest first:
+        // 0.01 s of the second, then the third and the fourth for their hold times.
+        let expect = arc(&arc(&arc(&z, &us[1], 0.01), &us[2], h), &us[3], h);
+        assert!((ctl.predicted(&z) - expect).norm() < 1e-12);
+        // The command sampled now is the law's at that pose, not at the measured one.
+        let at = ctl.predicted(&z);
+        let mut fresh = ctl.clone();
+        let got = ctl.sample(&sc, &z, h, |_| {}).u;
+        assert_eq!(got, fresh.sample_at(&sc, &at, h, |_| {}).u);
+        // The paper's robot responds at once: its pose is the measured one.
+        let mut ideal = case2(SampledDesign::Retimed, true).sampled_controller(0.0);
+        ideal.sample(&case2(SampledDesign::Retimed, true), &z, h, |_| {});
+        assert_eq!(ideal.predicted(&z), z);
     }
 
     #[test]
