@@ -110,6 +110,22 @@ fn a_start_next_to_a_saddle_arrives_where_stall_escapes_turned_in_place() {
 }
 
 #[test]
+fn a_step_3_that_does_not_lower_v_tilde_gets_a_manoeuvre_below_its_saddle() {
+    // The room, its own goal, from next to its flat saddle at (-5.55, -0.92) (Hessian
+    // eigenvalues -8e-3 and 3e-5): step 3 runs the α-term alone, and 10 m from the goal the
+    // heading term is too weak to turn the robot onto the saddle's way down; the robot drove
+    // back and forth across the saddle until 400 s. The watchdog now also runs in step 3 and
+    // plans a manoeuvre that ends below the saddle's value.
+    let sc = scenario("room.yaml", None, SampledDesign::Retimed);
+    for rate in [20.0, 50.0] {
+        let (r, _) = run(&sc, State::new(-5.3097, -0.8782, -2.3354), rate, false);
+        assert!(r.reached && !r.collided, "{rate} Hz: {r:?}");
+        let [t0, t1] = r.escape_intervals[0];
+        assert!(t1 - t0 < 10.0, "{rate} Hz: step 3 for {} s", t1 - t0);
+    }
+}
+
+#[test]
 fn a_start_that_slides_into_a_narrow_valley_arrives() {
     // No held arc of the law lowers Ṽ on the valley floor (curvature 0.9 across, ‖∇V_n‖ 4e-4
     // along); stall escapes along -∇V_n ran 40 times and the robot ended 8.6 m from the goal.

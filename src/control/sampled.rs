@@ -16,11 +16,13 @@
 //!   until z has also left a disk of radius `exit_radius` around S_i.
 //! - **Stall watchdog.** Where no held arc lowers Ṽ (a narrow valley of V_n, or near the set H
 //!   of Sect. 2.2, where the continuous law turns faster than any sample), s collapses. After
-//!   `stall_time` s of s < `stall_scale` in step 1, or of Ṽ falling by less than the fraction
-//!   `stall_progress` of itself, the controller runs a [`Manoeuvre`] (turn in place, drive
-//!   straight, turn in place) planned so that Ṽ at its end is below Ṽ at the stall, and below
-//!   the value of a saddle within `exit_radius` (R_i of eq 52 is only τ wide), if it lowers Ṽ
-//!   faster than the law did.
+//!   `stall_time` s of s < `stall_scale` in step 1 or 3, or of Ṽ falling by less than the
+//!   fraction `stall_progress` of itself, the controller runs a [`Manoeuvre`] (turn in place,
+//!   drive straight, turn in place) planned so that Ṽ at its end is below Ṽ at the stall, and
+//!   below the value of a saddle within `exit_radius` (R_i of eq 52 is only τ wide; in step 3,
+//!   of its saddle), if it lowers Ṽ faster than the law did. So no step 3 lasts longer than
+//!   `stall_time` without Ṽ falling, unless no manoeuvre within `manoeuvre_reach` goes below
+//!   the saddle.
 //! - **The base's limits** ([`Limits`]: per-axis speed and acceleration) lower s further, so
 //!   |v| and |ω| stay within the speed limits and the held command changes by at most a·h per
 //!   sample: the path is kept, only its timing changes. Where no s' ≤ s keeps the limits (the
@@ -163,10 +165,10 @@ pub struct SampledController {
     pub clock: f64,
     /// Ṽ at the latest samples of the current step, newest last.
     recent: VecDeque<f64>,
-    /// How far the held arcs of the latest samples of step 1 lower Ṽ by the model, newest
+    /// How far the held arcs of the latest samples of step 1 or 3 lower Ṽ by the model, newest
     /// last: the watchdog's measure of progress (the law's own, whether or not the base follows).
     planned: VecDeque<f64>,
-    /// Consecutive slow samples (s < `stall_scale`) in step 1.
+    /// Consecutive slow samples (s < `stall_scale`) in step 1 or 3.
     slow: usize,
     /// Stall manoeuvres started so far.
     pub stalls: usize,
@@ -358,7 +360,10 @@ impl SampledController {
         self.last_u = cmd.u;
         self.clock += h;
         let next = Point2::new(cmd.next.x, cmd.next.y);
-        let drop = law.v - v_tilde(nf, &next, cmd.next.z, self.supervisor.goal_heading);
+        // Ṽ with the step's heading reference (θ_d is constant in steps 1 and 3, where the
+        // watchdog runs).
+        let reference = self.supervisor.goal_heading + self.supervisor.theta_d(self.clock).0;
+        let drop = law.v - v_tilde(nf, &next, cmd.next.z, reference);
         if let Some(fell) = self.stalled(cmd.scale, law.v, drop, h) {
             self.recent.clear();
             self.planned.clear();
@@ -453,11 +458,11 @@ impl SampledController {
     }
 
     /// The stall watchdog, after a sample with retiming factor `scale`, Ṽ = `v` and a held arc
-    /// that lowers Ṽ by `drop` (by the model): in step 1, too many slow samples, or the arcs of
+    /// that lowers Ṽ by `drop` (by the model): in step 1 or 3, too many slow samples, or the arcs of
     /// the last `stall_time` lowering Ṽ by less than `stall_progress` of itself. Then how far
     /// they lowered it (0 if the window is not yet full).
     fn stalled(&mut self, scale: f64, v: f64, drop: f64, h: f64) -> Option<f64> {
-        if self.supervisor.step != Step::Descend {
+        if !matches!(self.supervisor.step, Step::Descend | Step::Escape { .. }) {
             return None;
         }
         let n = Self::window(self.params.stall_time, h);
@@ -485,14 +490,21 @@ impl SampledController {
             .find(|s| (r - s.position).norm() < self.params.exit_radius && v > s.value)
     }
 
-    /// The watchdog's recovery in step 1, where the law lowered Ṽ = `v` at `rate` per second: a
-    /// [`Manoeuvre`] from `z` that ends below Ṽ (and below the value of a saddle within
-    /// `exit_radius`) and lowers it faster. With the escape off, none: the paper's law alone.
+    /// The watchdog's recovery in step 1 or 3, where the law lowered Ṽ = `v` at `rate` per
+    /// second: a [`Manoeuvre`] from `z` that ends below Ṽ and lowers it faster; in step 1 also
+    /// below the value of a saddle within `exit_radius`, in step 3 below the value of the
+    /// saddle it escapes from (the end of step 3 the law did not reach: far from the goal the
+    /// heading term is too weak to turn the robot onto the saddle's way down). With the escape
+    /// off, none: the paper's law alone.
     fn on_stall(&mut self, sc: &Scenario, z: &State, v: f64, rate: f64) {
-        if !self.supervisor.params.enabled || self.supervisor.step != Step::Descend {
+        if !self.supervisor.params.enabled {
             return;
         }
-        let bound = self.saddle_near(z, v).map_or(v, |s| s.value.min(v));
+        let bound = match self.supervisor.step {
+            Step::Descend => self.saddle_near(z, v).map_or(v, |s| s.value.min(v)),
+            Step::Escape { saddle, .. } => self.supervisor.saddles[saddle].value.min(v),
+            _ => return,
+        };
         let (nf, world, gh) = (&sc.nf, &sc.world, self.supervisor.goal_heading);
         let speed = self.limits.top_speed(sc.control.k_l);
         // The drive brakes within the limits by itself (Manoeuvre::command); a base that lags
