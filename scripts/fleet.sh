@@ -22,6 +22,10 @@ export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-43}"
 # Per-node start-up lines would be 2N lines of noise; warnings still show.
 export RUST_LOG="${RUST_LOG:-warn,rustdds=error,rustdds::network::udp_listener=off,rustdds::discovery::discovery_db=off,rustdds::dds::pubsub=off,ros2_client=error}"
 
+# Each robot pair holds about 250 file descriptors (navfield::ros::fleet::FDS_PER_PAIR): use
+# as many as the hard limit allows.
+ulimit -n "$(ulimit -Hn)" 2>/dev/null || true
+
 cargo build --release --locked --quiet
 echo "fleet: $n robots, ROS_DOMAIN_ID=$ROS_DOMAIN_ID, $(nproc) cores" >&2
 exec target/release/navfield fleet --robots "$n" "$@"

@@ -57,6 +57,40 @@ pub const MAX_TRIP: f64 = 4.0;
 pub const DEFAULT_SPACING: f64 = 0.3;
 /// Upper bound of `--robots`.
 pub const MAX_ROBOTS: usize = 500;
+/// File descriptors a robot pair holds, measured (`ls /proc/PID/fd` during `navfield fleet
+/// --robots 10` and `30`: 2,653 and 7,653): rustdds 0.15 opens a socket pair (2 descriptors)
+/// for the status channel of every writer and two for every reader (status, and its wake-up),
+/// and a navigator and a simulated robot have about 60 endpoints between them.
+pub const FDS_PER_PAIR: u64 = 250;
+/// File descriptors of the fleet process besides its robot pairs (the same measurement).
+pub const FDS_BASE: u64 = 160;
+
+/// The soft limit on open files of this process (`ulimit -n`), from `/proc/self/limits`.
+pub fn open_files_limit() -> Option<u64> {
+    let s = std::fs::read_to_string("/proc/self/limits").ok()?;
+    let line = s.lines().find(|l| l.starts_with("Max open files"))?;
+    line.split_whitespace().nth(3)?.parse().ok()
+}
+
+/// Refuses a fleet that would run out of file descriptors: a node that cannot open its
+/// endpoints stays unconfigured, and the run would end after `--timeout` with no answer.
+fn check_open_files(robots: usize, limit: Option<u64>) -> Result<(), RosError> {
+    let need = FDS_BASE + FDS_PER_PAIR * robots as u64;
+    match limit {
+        Some(limit) if need > limit => Err(RosError::setting(
+            "--robots",
+            robots,
+            format!(
+                "needs about {need} open files ({FDS_PER_PAIR} per robot pair: rustdds opens a \
+                 socket pair for each endpoint's status channel and each reader's wake-up), \
+                 more than this process may open ({limit}, `ulimit -n`): raise `ulimit -n` \
+                 (as far as `ulimit -Hn`) or run at most {} robots",
+                limit.saturating_sub(FDS_BASE) / FDS_PER_PAIR
+            ),
+        )),
+        _ => Ok(()),
+    }
+}
 
 /// Arguments of `navfield fleet` (its command line, too).
 #[derive(Debug, Clone)]
@@ -373,6 +407,7 @@ impl Seen {
 /// Runs the fleet until every robot has arrived (or failed) or the timeout.
 pub async fn run(a: FleetArgs) -> Result<FleetReport, RosError> {
     check_args(&a)?;
+    check_open_files(a.robots, open_files_limit())?;
     let world = World::from_file(&a.world).map_err(RosError::world(&a.world))?;
     let t_setup = Instant::now();
     let missions = missions(&world, &a)?;
@@ -704,9 +739,26 @@ impl Supervisor {
         }
         while self.seen().iter().any(|s| s.states.is_empty()) {
             if Instant::now() > deadline {
-                return Err(RosError::NoAnswer(
-                    "not every navigator published its state in time".into(),
-                ));
+                let silent: Vec<String> = self
+                    .seen()
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, s)| s.states.is_empty())
+                    .map(|(i, _)| format!("/robot_{i}"))
+                    .collect();
+                let shown = silent
+                    .iter()
+                    .take(10)
+                    .cloned()
+                    .collect::<Vec<_>>()
+                    .join(", ");
+                return Err(RosError::NoAnswer(format!(
+                    "{} of {} navigators' latched ~/state never reached the supervisor ({shown}{}): \
+                     their endpoints were not discovered in time",
+                    silent.len(),
+                    self.seen().len(),
+                    if silent.len() > 10 { ", ..." } else { "" }
+                )));
             }
             tokio::time::sleep(Duration::from_millis(20)).await;
         }
@@ -838,4 +890,24 @@ pub fn human(r: &FleetReport) -> String {
         ));
     }
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_fleet_that_would_run_out_of_file_descriptors_is_refused_up_front() {
+        // This machine's 20,000 open files hold 79 pairs.
+        assert!(check_open_files(79, Some(20_000)).is_ok());
+        let e = check_open_files(80, Some(20_000)).unwrap_err().to_string();
+        assert!(e.contains("--robots") && e.contains("80"), "{e}");
+        assert!(
+            e.contains("20000") && e.contains("at most 79 robots"),
+            "{e}"
+        );
+        // No limit known: no refusal.
+        assert!(check_open_files(500, None).is_ok());
+        assert!(open_files_limit().is_some_and(|l| l > 0));
+    }
 }
