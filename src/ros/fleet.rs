@@ -416,7 +416,12 @@ pub async fn run(a: FleetArgs) -> Result<FleetReport, RosError> {
     let robots = Robots::spawn(&a, &missions, late_after)?;
     let sup = Supervisor::new(a.robots)?;
     let deadline = Instant::now() + Duration::from_secs_f64(a.timeout);
-    sup.wait_ready(deadline).await?;
+    if let Err(e) = sup.wait_ready(deadline).await {
+        // What stopped the nodes that never answered (their errors are logged).
+        robots.stop().await;
+        sup.stop();
+        return Err(e);
+    }
     let startup_s = t_setup.elapsed().as_secs_f64() - missions_s;
 
     let (load0, cpu0) = (loadavg(), process_cpu_s());
