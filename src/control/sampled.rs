@@ -251,20 +251,20 @@ impl SampledController {
     /// dead-time predictor of Smith (1957), with the unicycle's exact arcs as the model; `z`
     /// itself for the paper's robot (D = 0).
     pub fn predicted(&self, z: &State) -> State {
-        let mut left = self.limits.base_response_time;
-        if left <= 0.0 {
+        let delay = self.limits.base_response_time;
+        if delay <= 0.0 {
             return *z;
         }
-        let mut pieces = Vec::with_capacity(self.in_flight.len());
-        for &(h, u) in self.in_flight.iter().rev() {
-            let t = h.min(left);
-            pieces.push((t, u));
-            left -= t;
-            if left <= 0.0 {
-                break;
-            }
-        }
-        pieces.iter().rev().fold(*z, |z, (t, u)| arc(&z, u, *t))
+        // `sample` keeps only the commands that cover the delay: all but the oldest are run
+        // whole, the oldest for what is left.
+        let whole: f64 = self.in_flight.iter().skip(1).map(|(h, _)| h).sum();
+        self.in_flight
+            .iter()
+            .enumerate()
+            .fold(*z, |z, (i, (h, u))| {
+                let t = if i == 0 { h.min(delay - whole) } else { *h };
+                arc(&z, u, t.max(0.0))
+            })
     }
 
     /// [`sample`](Self::sample) at the pose `z` the base will act from.
